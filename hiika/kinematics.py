@@ -1,0 +1,120 @@
+"""Vectorised forward kinematics and the checks shared by every solver."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import InvalidJoints, InvalidPose
+from .robot import Robot
+
+FloatArray = NDArray[np.float64]
+
+
+def check_joints(q: ArrayLike) -> FloatArray:
+    """Return ``q`` as float64 of shape (6,) or (n, 6).
+
+    Raises:
+        InvalidJoints: wrong shape or a non-finite value (naming the row).
+    """
+    arr = np.asarray(q, dtype=np.float64)
+    if arr.ndim not in (1, 2) or arr.shape[-1] != 6:
+        raise InvalidJoints(None, f"expected shape (6,) or (n, 6), got {arr.shape}")
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        row = int(np.argwhere(bad)[0][0]) if arr.ndim == 2 else None
+        raise InvalidJoints(row, "values must be finite")
+    return arr
+
+
+def check_poses(T: ArrayLike, tol: float = 1e-6) -> FloatArray:
+    """Return ``T`` as float64 of shape (4, 4) or (n, 4, 4) after checking it is rigid.
+
+    Args:
+        T: Pose or stack of poses.
+        tol: Allowed deviation of R^T R from identity and of det R from 1.
+
+    Raises:
+        InvalidPose: wrong shape, non-finite values, bottom row not (0, 0, 0, 1), or a rotation
+            block that is not orthonormal with determinant +1 (naming the pose index).
+    """
+    arr = np.asarray(T, dtype=np.float64)
+    if arr.ndim not in (2, 3) or arr.shape[-2:] != (4, 4):
+        raise InvalidPose(None, f"expected shape (4, 4) or (n, 4, 4), got {arr.shape}")
+    stack = arr.reshape(-1, 4, 4)
+    single = arr.ndim == 2
+
+    def fail(mask: NDArray[np.bool_], reason: str) -> None:
+        if mask.any():
+            raise InvalidPose(None if single else int(np.argmax(mask)), reason)
+
+    fail(~np.all(np.isfinite(stack), axis=(1, 2)), "values must be finite")
+    fail(np.any(np.abs(stack[:, 3] - [0, 0, 0, 1]) > tol, axis=1), "bottom row must be 0 0 0 1")
+    R = stack[:, :3, :3]
+    ortho = np.max(np.abs(np.swapaxes(R, 1, 2) @ R - np.eye(3)), axis=(1, 2))
+    fail(ortho > tol, f"rotation block is not orthonormal (|R^T R - I| > {tol:g})")
+    fail(np.linalg.det(R) < 0, "rotation block is a reflection (det R = -1)")
+    return arr
+
+
+def _dh_stack(a: float, alpha: float, d: float, theta: FloatArray) -> FloatArray:
+    """Modified DH transforms for many joint angles, shape (n, 4, 4)."""
+    n = theta.shape[0]
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    ct, st = np.cos(theta), np.sin(theta)
+    T = np.zeros((n, 4, 4))
+    T[:, 0, 0], T[:, 0, 1], T[:, 0, 3] = ct, -st, a
+    T[:, 1, 0], T[:, 1, 1], T[:, 1, 2], T[:, 1, 3] = st * ca, ct * ca, -sa, -d * sa
+    T[:, 2, 0], T[:, 2, 1], T[:, 2, 2], T[:, 2, 3] = st * sa, ct * sa, ca, d * ca
+    T[:, 3, 3] = 1.0
+    return T
+
+
+def link_frames(robot: Robot, qs: FloatArray) -> FloatArray:
+    """Frames 1..6 in the DH base frame, shape (n, 6, 4, 4), for joint vectors (n, 6) [rad]."""
+    n = qs.shape[0]
+    out = np.empty((n, 6, 4, 4))
+    T = np.broadcast_to(np.eye(4), (n, 4, 4))
+    for i in range(6):
+        theta = qs[:, i] + robot.dh_theta_offset[i]
+        T = T @ _dh_stack(robot.dh_a[i], robot.dh_alpha[i], robot.dh_d[i], theta)
+        out[:, i] = T
+    return out
+
+
+def forward_kinematics(robot: Robot, q: ArrayLike) -> FloatArray:
+    """Tool pose in the world frame for one or many joint vectors.
+
+    Args:
+        robot: The arm.
+        q: Joint vector, shape (6,) or (n, 6) [rad].
+
+    Returns:
+        ``T_world_tool``, shape (4, 4) or (n, 4, 4) [m].
+
+    Raises:
+        InvalidJoints: wrong shape or non-finite values.
+    """
+    arr = check_joints(q)
+    qs = arr.reshape(-1, 6)
+    T06 = link_frames(robot, qs)[:, 5]
+    T = robot.T_world_base @ T06 @ robot.T_6_tool
+    return T[0] if arr.ndim == 1 else T
+
+
+def pose_errors(T_a: ArrayLike, T_b: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Position [m] and orientation [rad] distance between poses, each shape (...,).
+
+    The orientation distance is the angle of ``R_a^T R_b``, computed with atan2 so that it is
+    accurate near zero.
+    """
+    A, B = np.asarray(T_a), np.asarray(T_b)
+    dp = np.linalg.norm(A[..., :3, 3] - B[..., :3, 3], axis=-1)
+    Rd = np.swapaxes(A[..., :3, :3], -1, -2) @ B[..., :3, :3]
+    tr = np.trace(Rd, axis1=-2, axis2=-1)
+    skew = np.stack(
+        [Rd[..., 2, 1] - Rd[..., 1, 2], Rd[..., 0, 2] - Rd[..., 2, 0], Rd[..., 1, 0] - Rd[..., 0, 1]],
+        axis=-1,
+    )
+    ang = np.arctan2(0.5 * np.linalg.norm(skew, axis=-1), 0.5 * (tr - 1.0))
+    return dp, ang

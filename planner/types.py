@@ -1,0 +1,182 @@
+"""Values and errors of the planner: options in, trajectory out."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+class PlanningError(ValueError):
+    """Base class of every error raised by :mod:`planner`.
+
+    Attributes:
+        index: The request's waypoint index the failure is attached to, or None.
+        field: The request field at fault (for example ``"waypoints"``, ``"start"``,
+            ``"limits.velocity"``), or None.
+        reason: A short machine-friendly reason code.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        index: int | None = None,
+        field: str | None = None,
+        reason: str = "planning_failed",
+    ) -> None:
+        self.index, self.field, self.reason = index, field, reason
+        super().__init__(message)
+
+
+class InvalidRequest(PlanningError):
+    """The request itself is malformed (bad shapes, values, limits, start configuration)."""
+
+    def __init__(self, field: str, message: str, *, index: int | None = None) -> None:
+        super().__init__(message, index=index, field=field, reason="invalid_request")
+
+
+class UnreachableWaypoint(PlanningError):
+    """No exact IK solution (or none within the joint limits) for a waypoint or the path near it."""
+
+    def __init__(self, index: int, detail: str, *, reason: str = "unreachable") -> None:
+        self.detail = detail
+        super().__init__(
+            f"waypoint {index} is unreachable: {detail}", index=index, field="waypoints",
+            reason=reason,
+        )
+
+
+class Discontinuity(PlanningError):
+    """No continuous, in-limit IK branch sequence exists between two waypoints."""
+
+    def __init__(self, index: int, detail: str, *, joint: int | None = None,
+                 jump: float | None = None) -> None:
+        self.detail, self.joint, self.jump = detail, joint, jump
+        super().__init__(
+            f"no continuous joint path near waypoint {index}: {detail}", index=index,
+            field="waypoints", reason="discontinuity",
+        )
+
+
+class TimingError(PlanningError):
+    """Time parameterisation (TOPP-RA) or jerk limiting (Ruckig) failed; the cause is attached."""
+
+    def __init__(self, stage: str, detail: str, *, index: int | None = None) -> None:
+        self.stage, self.detail = stage, detail
+        super().__init__(f"{stage} failed: {detail}", index=index, reason="timing_failed")
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Per-joint limits used by the time parameterisation, each shape (6,).
+
+    Attributes:
+        q_min, q_max: Position limits [rad].
+        v_max: Velocity limits [rad/s].
+        a_max: Acceleration limits [rad/s^2].
+        j_max: Jerk limits [rad/s^3].
+    """
+
+    q_min: FloatArray
+    q_max: FloatArray
+    v_max: FloatArray
+    a_max: FloatArray
+    j_max: FloatArray
+
+
+@dataclass(frozen=True)
+class PlanOptions:
+    """Options of :func:`planner.plan`; SI units.
+
+    Attributes:
+        max_step_translation: Largest Cartesian step between path samples [m].
+        max_step_rotation: Largest rotation step between path samples [rad].
+        precision: Allowed deviation of the joint-space midpoint's FK from the Cartesian line
+            [m]; a step beyond it is bisected (MoveIt's 2024 precision check).
+        precision_rotation: The same for orientation [rad].
+        densify: Interpolate between waypoints (False: take the waypoints as the path, for a path
+            that is already dense).
+        jump_threshold: Largest joint change allowed between neighbouring path samples [rad].
+        cost: Branch-selection cost: "time" (max_j |dq_j| / v_max_j) or "l2" (weighted L2).
+        weights: Per-joint weights of the "l2" cost, shape (6,).
+        sample_period: Output sample period [s].
+        velocity_scale, acceleration_scale, jerk_scale: Factors in (0, 1] applied to the limits.
+        ik_method: "hiika" (default), "analytic" or "paper".
+        deadline: Absolute ``time.monotonic()`` after which planning stops with an error, or None.
+    """
+
+    max_step_translation: float = 0.005
+    max_step_rotation: float = 0.05
+    precision: float = 1e-3
+    precision_rotation: float = 0.01
+    densify: bool = True
+    jump_threshold: float = 0.5
+    cost: str = "time"
+    weights: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
+    sample_period: float = 0.004
+    velocity_scale: float = 1.0
+    acceleration_scale: float = 1.0
+    jerk_scale: float = 1.0
+    ik_method: str = "hiika"
+    deadline: float | None = None
+
+
+@dataclass(frozen=True)
+class Diagnostics:
+    """What a plan cost and how close it sits to the limits.
+
+    Attributes:
+        stage_times: Wall time of each stage [s]: "sampling", "ik", "selection", "toppra",
+            "ruckig", "output".
+        utilisation: Peak |value| / limit per joint for "velocity", "acceleration", "jerk",
+            each shape (6,).
+        max_deviation_position: Largest distance of the trajectory's tool from the Cartesian path
+            [m], measured on the output samples.
+        max_deviation_rotation: The same for orientation [rad].
+        duration: Trajectory duration [s].
+        time_optimal_duration: TOPP-RA's velocity/acceleration-only duration of the same path [s].
+        duration_ratio: duration / time_optimal_duration (approach move excluded).
+        path_samples: Number of Cartesian samples the IK solved.
+        warnings: Human-readable warnings (near-singular samples, ...).
+    """
+
+    stage_times: dict[str, float]
+    utilisation: dict[str, FloatArray]
+    max_deviation_position: float
+    max_deviation_rotation: float
+    duration: float
+    time_optimal_duration: float
+    duration_ratio: float
+    path_samples: int
+    warnings: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A time-parameterised joint trajectory sampled at a fixed period.
+
+    Attributes:
+        times: Sample times from the start, shape (n,) [s]; strictly increasing, the last sample
+            at the exact end.
+        positions, velocities, accelerations: Shape (n, 6) [rad, rad/s, rad/s^2].
+        waypoint_times: When each request waypoint is passed, shape (m,) [s].
+        branches: Chosen IK branch slot per request waypoint, shape (m,) (int).
+        waypoint_positions: Joint vector at each request waypoint, shape (m, 6) [rad].
+        joint_names: Six names.
+        diagnostics: See :class:`Diagnostics`.
+    """
+
+    times: FloatArray
+    positions: FloatArray
+    velocities: FloatArray
+    accelerations: FloatArray
+    waypoint_times: FloatArray
+    branches: NDArray[np.int64]
+    waypoint_positions: FloatArray
+    joint_names: tuple[str, ...]
+    diagnostics: Diagnostics
+    extras: dict[str, object] = field(default_factory=dict)
