@@ -1,0 +1,379 @@
+"""Branch selection along a path: pure functions on arrays, no robot needed.
+
+The IK gives each path sample a rung of candidate joint vectors (every in-limit solution, plus its
+2*pi copies for joints whose range exceeds 2*pi). :func:`select_dp` picks one candidate per rung
+by global dynamic programming over this ladder (Descartes' ladder graph), minimising the sum of a
+time-like step cost ``max_j |dq_j| / v_max_j``, with an absolute per-joint jump threshold that no
+step may exceed. :func:`select_greedy` is MoveIt-style nearest-branch selection, kept only as a
+comparison for the benchmark: it commits to the nearest candidate at every step and may paint
+itself into a corner that the DP sees coming.
+
+Indices in this module are sample (rung) indices; the caller maps them to request waypoints.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .types import FloatArray, PlanningError
+
+TWO_PI = 2.0 * np.pi
+
+#: Default absolute jump threshold: the largest change of any joint between neighbouring samples
+#: [rad]. With samples 5 mm / 0.05 rad apart a continuous branch moves a few hundredths of a
+#: radian per sample; a branch switch (elbow or wrist flip) moves one or more joints by ~1-3 rad.
+DEFAULT_JUMP_THRESHOLD = 0.5
+
+#: The "time" cost adds this fraction of sum_j |dq_j| / v_max_j to break ties between steps whose
+#: slowest joint is the same (otherwise the other joints could wander at no cost).
+TIE_BREAK = 1e-3
+
+#: Rungs per batch when computing edge costs (bounds memory at (chunk, C, C, 6) floats).
+_CHUNK = 1024
+
+#: Names of the singularity bits of ``hiika.result`` (kept here so that selection needs no robot).
+_SINGULAR_NAMES = {1: "shoulder", 2: "elbow", 4: "wrist"}
+
+
+class SelectionError(PlanningError):
+    """No continuous, in-limit candidate sequence exists; carries the failing sample.
+
+    Attributes:
+        sample: The first sample (rung) that cannot be reached.
+        kind: "no_solution", "outside_limits", "jump" or "singular".
+        joint: For a jump, the joint (0-based) whose step is the largest, else None.
+        jump: For a jump, the smallest achievable largest joint step at that sample [rad].
+        threshold: The jump threshold of that joint [rad], or None.
+        detail: A sentence with the numbers.
+    """
+
+    def __init__(self, sample: int, kind: str, detail: str, *, joint: int | None = None,
+                 jump: float | None = None, threshold: float | None = None) -> None:
+        self.sample, self.kind, self.detail = sample, kind, detail
+        self.joint, self.jump, self.threshold = joint, jump, threshold
+        super().__init__(f"sample {sample}: {detail}", reason=kind)
+
+
+@dataclass(frozen=True)
+class Ladder:
+    """Candidate joint vectors per path sample, padded to a fixed width C.
+
+    Attributes:
+        q: Candidates, shape (n, C, 6) [rad]; NaN where invalid.
+        valid: Whether a candidate exists within the limits, shape (n, C).
+        slot: IK branch slot each candidate comes from, shape (n, C) (int, -1 where invalid).
+        singular: Singularity bits of the candidate's solution, shape (n, C) (int).
+        n_exist: Exact IK solutions per sample before the limit filter, shape (n,) (int).
+        n_within: Solutions per sample within the limits, shape (n,) (int).
+        reasons: Per sample, the IK's reason when it found no solution ("" otherwise).
+    """
+
+    q: FloatArray
+    valid: NDArray[np.bool_]
+    slot: NDArray[np.int64]
+    singular: NDArray[np.int64]
+    n_exist: NDArray[np.int64]
+    n_within: NDArray[np.int64]
+    reasons: tuple[str, ...]
+
+    def __len__(self) -> int:
+        """Number of rungs n."""
+        return int(self.q.shape[0])
+
+
+@dataclass(frozen=True)
+class Selection:
+    """One candidate per rung.
+
+    Attributes:
+        choice: Candidate index per rung, shape (n,) (int).
+        q: Chosen joint path, shape (n, 6) [rad].
+        slot: IK branch slot per rung, shape (n,) (int).
+        cost: Total step cost (the anchor step included when a start was given).
+        max_step: Largest |dq_j| between neighbouring rungs per joint, shape (6,) [rad].
+        jumps: Number of steps where some joint moves more than the jump threshold (0 for DP).
+    """
+
+    choice: NDArray[np.int64]
+    q: FloatArray
+    slot: NDArray[np.int64]
+    cost: float
+    max_step: FloatArray
+    jumps: int
+
+
+def expand_candidates(
+    q: ArrayLike,
+    exists: ArrayLike,
+    within_limits: ArrayLike,
+    q_min: ArrayLike,
+    q_max: ArrayLike,
+    *,
+    singular: ArrayLike | None = None,
+    reasons: tuple[str, ...] | None = None,
+    tol: float = 1e-9,
+) -> Ladder:
+    """Build the ladder: every in-limit IK solution per sample plus its 2*pi copies.
+
+    Args:
+        q: IK solutions per sample and slot, shape (n, S, 6) [rad]; NaN for empty slots.
+        exists: Slot holds an exact solution, shape (n, S).
+        within_limits: The solution lies within the limits, shape (n, S).
+        q_min, q_max: Joint position limits, shape (6,) [rad]. A solution outside them is
+            dropped even if ``within_limits`` says otherwise (narrower request limits).
+        singular: Singularity bits per slot, shape (n, S) (int), or None.
+        reasons: The IK's reason per sample, or None.
+        tol: Slack on the position limits [rad].
+
+    Returns:
+        The ladder with C = S * P candidates per rung, P the number of 2*pi offset combinations
+        of the joints whose range exceeds 2*pi (P = 1 when none does). Candidate ``c`` comes from
+        slot ``c // P``.
+    """
+    Q = np.asarray(q, dtype=np.float64)
+    n, S, _ = Q.shape
+    ex = np.asarray(exists, dtype=bool)
+    ok = ex & np.asarray(within_limits, dtype=bool)
+    lo = np.asarray(q_min, dtype=np.float64)
+    hi = np.asarray(q_max, dtype=np.float64)
+    sing = np.zeros((n, S), np.int64) if singular is None else np.asarray(singular, np.int64)
+    wide = np.flatnonzero(hi - lo > TWO_PI)
+    copies = [int(np.floor((hi[j] - lo[j]) / TWO_PI)) + 1 for j in wide]
+    # Offsets (P, 6) in turns: the Cartesian product over the wide joints.
+    grids = np.meshgrid(*[np.arange(c) for c in copies], indexing="ij") if wide.size else []
+    P = int(np.prod(copies)) if wide.size else 1
+    turns = np.zeros((P, 6))
+    for j, g in zip(wide, grids, strict=True):
+        turns[:, j] = g.reshape(-1)
+    base = np.where(ok[..., None], Q, np.nan)
+    if wide.size:
+        # The lowest 2*pi-equivalent within the limits, then whole turns upwards from it.
+        base[..., wide] = lo[wide] + np.mod(base[..., wide] - lo[wide], TWO_PI)
+    cand = base[:, :, None, :] + TWO_PI * turns[None, None, :, :]  # (n, S, P, 6)
+    inside = np.all((cand >= lo - tol) & (cand <= hi + tol), axis=-1)
+    valid = ok[:, :, None] & inside
+    C = S * P
+    cand = np.where(valid[..., None], cand, np.nan).reshape(n, C, 6)
+    slot = np.where(valid, np.arange(S)[None, :, None], -1).reshape(n, C)
+    sing_c = np.broadcast_to(sing[:, :, None], (n, S, P)).reshape(n, C)
+    n_within = valid.any(axis=2).sum(axis=1)
+    valid = valid.reshape(n, C)
+    return Ladder(
+        q=cand,
+        valid=valid,
+        slot=slot.astype(np.int64),
+        singular=np.where(valid, sing_c, 0).astype(np.int64),
+        n_exist=ex.sum(axis=1).astype(np.int64),
+        n_within=n_within.astype(np.int64),
+        reasons=tuple(reasons) if reasons is not None else ("",) * n,
+    )
+
+
+def step_cost(
+    dq: ArrayLike, v_max: ArrayLike, *, cost: str = "time", weights: ArrayLike | None = None
+) -> FloatArray:
+    """Cost of joint steps, shape (...,), for steps ``dq`` of shape (..., 6) [rad].
+
+    Args:
+        dq: Joint steps [rad].
+        v_max: Velocity limits, shape (6,) [rad/s]; the "time" cost is the slowest joint's time.
+        cost: "time": ``max_j |dq_j| / v_max_j`` plus :data:`TIE_BREAK` times the sum;
+            "l2": ``sqrt(sum_j w_j dq_j^2)``.
+        weights: Per-joint weights of "l2", shape (6,); ones if None.
+    """
+    d = np.abs(np.asarray(dq, dtype=np.float64))
+    if cost == "time":
+        t = d / np.asarray(v_max, dtype=np.float64)
+        return t.max(axis=-1) + TIE_BREAK * t.sum(axis=-1)
+    if cost == "l2":
+        w = np.ones(6) if weights is None else np.asarray(weights, dtype=np.float64)
+        return np.sqrt(np.sum(w * d * d, axis=-1))
+    raise ValueError(f"unknown cost {cost!r}; expected 'time' or 'l2'")
+
+
+def path_cost(qs: ArrayLike, v_max: ArrayLike, *, start: ArrayLike | None = None,
+              cost: str = "time", weights: ArrayLike | None = None) -> float:
+    """Total step cost of a joint path, shape (n, 6) [rad], from ``start`` (6,) when given."""
+    q = np.asarray(qs, dtype=np.float64)
+    if start is not None:
+        q = np.concatenate([np.asarray(start, dtype=np.float64)[None], q])
+    return float(step_cost(np.diff(q, axis=0), v_max, cost=cost, weights=weights).sum())
+
+
+def _thresholds(jump_threshold: float | ArrayLike) -> FloatArray:
+    thr = np.broadcast_to(np.asarray(jump_threshold, dtype=np.float64), (6,)).copy()
+    if not np.all(thr > 0):
+        raise ValueError("jump_threshold must be > 0")
+    return thr
+
+
+def _edges(ladder: Ladder, k0: int, k1: int, v_max: FloatArray, thr: FloatArray, cost: str,
+           weights: ArrayLike | None) -> FloatArray:
+    """Edge costs from rung k to k + 1 for k in [k0, k1), shape (k1 - k0, C, C); inf = no edge."""
+    a = ladder.q[k0:k1]
+    b = ladder.q[k0 + 1:k1 + 1]
+    dq = b[:, None, :, :] - a[:, :, None, :]  # (k, C_prev, C_next, 6)
+    with np.errstate(invalid="ignore"):
+        e = step_cost(dq, v_max, cost=cost, weights=weights)
+        bad = np.any(np.abs(dq) > thr, axis=-1) | np.isnan(e)
+    e[bad] = np.inf
+    return e
+
+
+def _diagnose(ladder: Ladder, k: int, reachable: NDArray[np.bool_], thr: FloatArray,
+              prev_q: FloatArray | None = None) -> SelectionError:
+    """Explain why rung k cannot be reached from the reachable candidates of rung k - 1."""
+    if not ladder.valid[k].any():
+        if ladder.n_exist[k] == 0:
+            why = ladder.reasons[k] or "the IK found no solution"
+            return SelectionError(k, "no_solution", f"no IK solution ({why})")
+        return SelectionError(
+            k, "outside_limits",
+            f"{int(ladder.n_exist[k])} IK solution(s), none within the joint limits",
+        )
+    a = ladder.q[k - 1][reachable] if prev_q is None else prev_q[None]
+    b = ladder.q[k][ladder.valid[k]]
+    dq = np.abs(b[None, :, :] - a[:, None, :])  # (A, B, 6)
+    ratio = (dq / thr).max(axis=-1)
+    ia, ib = np.unravel_index(int(np.argmin(ratio)), ratio.shape)
+    joint = int(np.argmax(dq[ia, ib] / thr))
+    jump = float(dq[ia, ib, joint])
+    bits = int(np.bitwise_or.reduce(ladder.singular[max(k - 1, 0):k + 1].reshape(-1)))
+    detail = (f"joint {joint + 1} would jump by {jump:.3f} rad between samples {k - 1} and {k} "
+              f"(threshold {thr[joint]:.3f} rad)")
+    if bits:
+        names = ", ".join(v for b_, v in _SINGULAR_NAMES.items() if bits & b_)
+        return SelectionError(k, "singular", f"only through a singularity ({names}): {detail}",
+                              joint=joint, jump=jump, threshold=float(thr[joint]))
+    return SelectionError(k, "jump", detail, joint=joint, jump=jump, threshold=float(thr[joint]))
+
+
+def _finish(ladder: Ladder, choice: NDArray[np.int64], v_max: FloatArray, thr: FloatArray,
+            start: FloatArray | None, cost: str, weights: ArrayLike | None) -> Selection:
+    n = len(ladder)
+    q = ladder.q[np.arange(n), choice]
+    steps = np.abs(np.diff(q, axis=0))
+    return Selection(
+        choice=choice.astype(np.int64),
+        q=q,
+        slot=ladder.slot[np.arange(n), choice],
+        cost=path_cost(q, v_max, start=start, cost=cost, weights=weights),
+        max_step=steps.max(axis=0) if n > 1 else np.zeros(6),
+        jumps=int(np.any(steps > thr, axis=1).sum()),
+    )
+
+
+def select_dp(
+    ladder: Ladder,
+    v_max: ArrayLike,
+    *,
+    start: ArrayLike | None = None,
+    jump_threshold: float | ArrayLike = DEFAULT_JUMP_THRESHOLD,
+    cost: str = "time",
+    weights: ArrayLike | None = None,
+    start_weight: float = 1.0,
+) -> Selection:
+    """Globally cheapest continuous candidate sequence (dynamic programming over the ladder).
+
+    Args:
+        ladder: Candidates per sample (see :func:`expand_candidates`).
+        v_max: Velocity limits, shape (6,) [rad/s], for the "time" cost.
+        start: Anchor configuration, shape (6,) [rad], or None. The first rung then costs the
+            step from the start (no jump threshold: an approach move joins them), so a candidate
+            equal to the start is preferred.
+        jump_threshold: Largest allowed |dq_j| between neighbouring samples [rad], scalar or
+            shape (6,).
+        cost: "time" or "l2" (see :func:`step_cost`).
+        weights: Per-joint weights of "l2", shape (6,).
+        start_weight: Weight of the anchor step against the path steps.
+
+    Returns:
+        The selection; ``jumps`` is 0.
+
+    Raises:
+        SelectionError: at the first sample no continuous in-limit sequence reaches, with the
+            reason (no IK solution, none within limits, a joint jump and its size, or only
+            through a singularity).
+    """
+    vm = np.asarray(v_max, dtype=np.float64)
+    thr = _thresholds(jump_threshold)
+    n, C = ladder.valid.shape
+    st = None if start is None else np.asarray(start, dtype=np.float64)
+    if st is not None:
+        with np.errstate(invalid="ignore"):
+            acc = start_weight * step_cost(ladder.q[0] - st, vm, cost=cost, weights=weights)
+        acc = np.where(ladder.valid[0], acc, np.inf)
+    else:
+        acc = np.where(ladder.valid[0], 0.0, np.inf)
+    if not np.isfinite(acc).any():
+        raise _diagnose(ladder, 0, np.zeros(0, bool), thr)
+    back = np.empty((max(n - 1, 0), C), dtype=np.int64)
+    cols = np.arange(C)
+    for k0 in range(0, n - 1, _CHUNK):
+        k1 = min(k0 + _CHUNK, n - 1)
+        E = _edges(ladder, k0, k1, vm, thr, cost, weights)
+        for i in range(k1 - k0):
+            tot = acc[:, None] + E[i]
+            b = np.argmin(tot, axis=0)
+            new = tot[b, cols]
+            if not np.isfinite(new).any():
+                raise _diagnose(ladder, k0 + i + 1, np.isfinite(acc), thr)
+            back[k0 + i] = b
+            acc = new
+    choice = np.empty(n, dtype=np.int64)
+    choice[-1] = int(np.argmin(acc))
+    for k in range(n - 2, -1, -1):
+        choice[k] = back[k, choice[k + 1]]
+    return _finish(ladder, choice, vm, thr, st, cost, weights)
+
+
+def select_greedy(
+    ladder: Ladder,
+    v_max: ArrayLike,
+    *,
+    start: ArrayLike | None = None,
+    jump_threshold: float | ArrayLike = DEFAULT_JUMP_THRESHOLD,
+    cost: str = "time",
+    weights: ArrayLike | None = None,
+    allow_jumps: bool = True,
+) -> Selection:
+    """Nearest-branch selection: at each sample the cheapest step from the previous choice.
+
+    For comparison only (MoveIt's computeCartesianPath seeds each IK with the previous state).
+    Without a start the first rung takes its first valid candidate.
+
+    Args:
+        ladder, v_max, start, jump_threshold, cost, weights: As for :func:`select_dp`.
+        allow_jumps: Take the nearest candidate even beyond the threshold and count the jump
+            (the benchmark's view); False raises instead.
+
+    Raises:
+        SelectionError: a rung without candidates, or (``allow_jumps=False``) a jump.
+    """
+    vm = np.asarray(v_max, dtype=np.float64)
+    thr = _thresholds(jump_threshold)
+    n = len(ladder)
+    st = None if start is None else np.asarray(start, dtype=np.float64)
+    choice = np.empty(n, dtype=np.int64)
+    prev = st
+    for k in range(n):
+        ok = ladder.valid[k]
+        if not ok.any():
+            raise _diagnose(ladder, k, np.zeros(0, bool), thr)
+        if prev is None:
+            c = int(np.argmax(ok))
+        else:
+            with np.errstate(invalid="ignore"):
+                e = step_cost(ladder.q[k] - prev, vm, cost=cost, weights=weights)
+            e = np.where(ok, e, np.inf)
+            c = int(np.argmin(e))
+            if k > 0 and not allow_jumps and np.any(
+                np.abs(ladder.q[k, c] - prev) > thr
+            ):
+                raise _diagnose(ladder, k, np.ones(1, bool), thr, prev_q=prev)
+        choice[k] = c
+        prev = ladder.q[k, c]
+    return _finish(ladder, choice, vm, thr, st, cost, weights)
