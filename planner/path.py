@@ -83,12 +83,16 @@ def check_waypoints(waypoints: ArrayLike, *, field: str = "waypoints") -> FloatA
             raise InvalidRequest(f"{field}[{i}]", f"waypoint {i}: {reason}", index=i)
 
     fail(~np.all(np.isfinite(arr), axis=(1, 2)), "values must be finite")
-    fail(np.any(np.abs(arr[:, 3] - [0.0, 0.0, 0.0, 1.0]) > RIGID_TOLERANCE, axis=1),
-         "bottom row must be 0 0 0 1")
+    fail(
+        np.any(np.abs(arr[:, 3] - [0.0, 0.0, 0.0, 1.0]) > RIGID_TOLERANCE, axis=1),
+        "bottom row must be 0 0 0 1",
+    )
     R = arr[:, :3, :3]
     ortho = np.max(np.abs(np.swapaxes(R, 1, 2) @ R - np.eye(3)), axis=(1, 2))
-    fail(ortho > RIGID_TOLERANCE,
-         f"rotation block is not orthonormal (|R^T R - I| > {RIGID_TOLERANCE:g})")
+    fail(
+        ortho > RIGID_TOLERANCE,
+        f"rotation block is not orthonormal (|R^T R - I| > {RIGID_TOLERANCE:g})",
+    )
     fail(np.linalg.det(R) < 0.0, "rotation block is a reflection (det R = -1)")
     return arr
 
@@ -172,8 +176,10 @@ def sample_path(
     W = check_waypoints(waypoints)
     if W.shape[0] == 0:
         raise InvalidRequest("waypoints", "at least one waypoint is needed")
-    for name, value in (("max_step_translation", max_step_translation),
-                        ("max_step_rotation", max_step_rotation)):
+    for name, value in (
+        ("max_step_translation", max_step_translation),
+        ("max_step_rotation", max_step_rotation),
+    ):
         if not (np.isfinite(value) and value > 0.0):
             raise InvalidRequest(f"interpolation.{name}", f"{name} must be > 0, got {value}")
     kept, mapping = _dedupe(W) if W.shape[0] > 1 else (np.zeros(1, np.int64), np.zeros(1, np.int64))
@@ -238,8 +244,9 @@ def midpoint_deviation(
     return pose_errors(fk, mid)
 
 
-def deviation_from_path(poses: ArrayLike, T_out: ArrayLike, segment: ArrayLike
-                        ) -> tuple[FloatArray, FloatArray]:
+def deviation_from_path(
+    poses: ArrayLike, T_out: ArrayLike, segment: ArrayLike
+) -> tuple[FloatArray, FloatArray]:
     """Distance of poses from given segments of the sampled path.
 
     Args:

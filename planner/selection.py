@@ -50,8 +50,16 @@ class SelectionError(PlanningError):
         detail: A sentence with the numbers.
     """
 
-    def __init__(self, sample: int, kind: str, detail: str, *, joint: int | None = None,
-                 jump: float | None = None, threshold: float | None = None) -> None:
+    def __init__(
+        self,
+        sample: int,
+        kind: str,
+        detail: str,
+        *,
+        joint: int | None = None,
+        jump: float | None = None,
+        threshold: float | None = None,
+    ) -> None:
         self.sample, self.kind, self.detail = sample, kind, detail
         self.joint, self.jump, self.threshold = joint, jump, threshold
         super().__init__(f"sample {sample}: {detail}", reason=kind)
@@ -194,8 +202,14 @@ def step_cost(
     raise ValueError(f"unknown cost {cost!r}; expected 'time' or 'l2'")
 
 
-def path_cost(qs: ArrayLike, v_max: ArrayLike, *, start: ArrayLike | None = None,
-              cost: str = "time", weights: ArrayLike | None = None) -> float:
+def path_cost(
+    qs: ArrayLike,
+    v_max: ArrayLike,
+    *,
+    start: ArrayLike | None = None,
+    cost: str = "time",
+    weights: ArrayLike | None = None,
+) -> float:
     """Total step cost of a joint path, shape (n, 6) [rad], from ``start`` (6,) when given."""
     q = np.asarray(qs, dtype=np.float64)
     if start is not None:
@@ -210,11 +224,18 @@ def _thresholds(jump_threshold: float | ArrayLike) -> FloatArray:
     return thr
 
 
-def _edges(ladder: Ladder, k0: int, k1: int, v_max: FloatArray, thr: FloatArray, cost: str,
-           weights: ArrayLike | None) -> FloatArray:
+def _edges(
+    ladder: Ladder,
+    k0: int,
+    k1: int,
+    v_max: FloatArray,
+    thr: FloatArray,
+    cost: str,
+    weights: ArrayLike | None,
+) -> FloatArray:
     """Edge costs from rung k to k + 1 for k in [k0, k1), shape (k1 - k0, C, C); inf = no edge."""
     a = ladder.q[k0:k1]
-    b = ladder.q[k0 + 1:k1 + 1]
+    b = ladder.q[k0 + 1 : k1 + 1]
     dq = b[:, None, :, :] - a[:, :, None, :]  # (k, C_prev, C_next, 6)
     with np.errstate(invalid="ignore"):
         e = step_cost(dq, v_max, cost=cost, weights=weights)
@@ -223,15 +244,21 @@ def _edges(ladder: Ladder, k0: int, k1: int, v_max: FloatArray, thr: FloatArray,
     return e
 
 
-def _diagnose(ladder: Ladder, k: int, reachable: NDArray[np.bool_], thr: FloatArray,
-              prev_q: FloatArray | None = None) -> SelectionError:
+def _diagnose(
+    ladder: Ladder,
+    k: int,
+    reachable: NDArray[np.bool_],
+    thr: FloatArray,
+    prev_q: FloatArray | None = None,
+) -> SelectionError:
     """Explain why rung k cannot be reached from the reachable candidates of rung k - 1."""
     if not ladder.valid[k].any():
         if ladder.n_exist[k] == 0:
             why = ladder.reasons[k] or "the IK found no solution"
             return SelectionError(k, "no_solution", f"no IK solution ({why})")
         return SelectionError(
-            k, "outside_limits",
+            k,
+            "outside_limits",
             f"{int(ladder.n_exist[k])} IK solution(s), none within the joint limits",
         )
     a = ladder.q[k - 1][reachable] if prev_q is None else prev_q[None]
@@ -241,18 +268,33 @@ def _diagnose(ladder: Ladder, k: int, reachable: NDArray[np.bool_], thr: FloatAr
     ia, ib = np.unravel_index(int(np.argmin(ratio)), ratio.shape)
     joint = int(np.argmax(dq[ia, ib] / thr))
     jump = float(dq[ia, ib, joint])
-    bits = int(np.bitwise_or.reduce(ladder.singular[max(k - 1, 0):k + 1].reshape(-1)))
-    detail = (f"joint {joint + 1} would jump by {jump:.3f} rad between samples {k - 1} and {k} "
-              f"(threshold {thr[joint]:.3f} rad)")
+    bits = int(np.bitwise_or.reduce(ladder.singular[max(k - 1, 0) : k + 1].reshape(-1)))
+    detail = (
+        f"joint {joint + 1} would jump by {jump:.3f} rad between samples {k - 1} and {k} "
+        f"(threshold {thr[joint]:.3f} rad)"
+    )
     if bits:
         names = ", ".join(v for b_, v in _SINGULAR_NAMES.items() if bits & b_)
-        return SelectionError(k, "singular", f"only through a singularity ({names}): {detail}",
-                              joint=joint, jump=jump, threshold=float(thr[joint]))
+        return SelectionError(
+            k,
+            "singular",
+            f"only through a singularity ({names}): {detail}",
+            joint=joint,
+            jump=jump,
+            threshold=float(thr[joint]),
+        )
     return SelectionError(k, "jump", detail, joint=joint, jump=jump, threshold=float(thr[joint]))
 
 
-def _finish(ladder: Ladder, choice: NDArray[np.int64], v_max: FloatArray, thr: FloatArray,
-            start: FloatArray | None, cost: str, weights: ArrayLike | None) -> Selection:
+def _finish(
+    ladder: Ladder,
+    choice: NDArray[np.int64],
+    v_max: FloatArray,
+    thr: FloatArray,
+    start: FloatArray | None,
+    cost: str,
+    weights: ArrayLike | None,
+) -> Selection:
     n = len(ladder)
     q = ladder.q[np.arange(n), choice]
     steps = np.abs(np.diff(q, axis=0))
@@ -370,9 +412,7 @@ def select_greedy(
                 e = step_cost(ladder.q[k] - prev, vm, cost=cost, weights=weights)
             e = np.where(ok, e, np.inf)
             c = int(np.argmin(e))
-            if k > 0 and not allow_jumps and np.any(
-                np.abs(ladder.q[k, c] - prev) > thr
-            ):
+            if k > 0 and not allow_jumps and np.any(np.abs(ladder.q[k, c] - prev) > thr):
                 raise _diagnose(ladder, k, np.ones(1, bool), thr, prev_q=prev)
         choice[k] = c
         prev = ladder.q[k, c]

@@ -131,8 +131,9 @@ def test_failure_kinds_and_sample_index():
     within = exists.copy()
     exists[6] = False  # sample 6: the IK found nothing
     reasons = tuple("target beyond reach" if k == 6 else "" for k in range(n))
-    lad = expand_candidates(np.where(exists[..., None], q, np.nan), exists, within & exists, LO,
-                            HI, reasons=reasons)
+    lad = expand_candidates(
+        np.where(exists[..., None], q, np.nan), exists, within & exists, LO, HI, reasons=reasons
+    )
     with pytest.raises(SelectionError) as err:
         select_dp(lad, VMAX)
     assert (err.value.sample, err.value.kind) == (6, "no_solution")
