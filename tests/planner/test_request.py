@@ -1,0 +1,216 @@
+"""Request parsing: every error names its field (and waypoint); the output is finite JSON."""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+
+import numpy as np
+import pytest
+
+from hiika.robot import load_robot
+from planner.request import (
+    matrix_to_quaternion,
+    parse_request,
+    pose_to_dict,
+    quaternion_to_matrix,
+    trajectory_to_dict,
+)
+from planner.types import Diagnostics, InvalidRequest, PlanningError, Trajectory
+
+
+def base_request() -> dict:
+    q = {"w": math.cos(0.3), "x": 0.0, "y": math.sin(0.3), "z": 0.0}
+    return {
+        "robot": "paper-arm",
+        "waypoints": [
+            {"position": {"x": 0.3, "y": 0.1, "z": 0.2}, "orientation": dict(q)},
+            {"position": {"x": 0.3, "y": 0.2, "z": 0.2}, "orientation": dict(q)},
+        ],
+    }
+
+
+def test_minimal_request_uses_defaults():
+    req = parse_request(base_request())
+    assert req.robot.name == "paper-arm"
+    assert req.waypoints.shape == (2, 4, 4)
+    assert req.start is None and req.limits is None
+    assert req.options.sample_period == 0.004 and req.options.densify
+    R = req.waypoints[0, :3, :3]
+    np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-15)
+    np.testing.assert_allclose(req.waypoints[1, :3, 3], [0.3, 0.2, 0.2])
+
+
+def test_full_request():
+    r = base_request()
+    r.update(
+        start={"positions": [1.5, 1.6, 1.5, 0.1, -1.5, -1.5]},
+        interpolation={"densify": False, "max_step_translation": 0.01, "max_step_rotation": 0.1,
+                       "precision": 0.002, "precision_rotation": 0.02},
+        branch={"jump_threshold": 0.3, "cost": "l2", "weights": [1, 1, 1, 0.5, 0.5, 0.5]},
+        limits={"velocity": [1, 1, 1, 1, 1, 1], "jerk_scale": 0.5},
+        sample_period=0.002,
+        ik_method="analytic",
+    )  # fmt: skip
+    req = parse_request(r)
+    o = req.options
+    assert (o.densify, o.max_step_translation, o.precision_rotation) == (False, 0.01, 0.02)
+    assert (o.jump_threshold, o.cost, o.weights[3]) == (0.3, "l2", 0.5)
+    assert (o.jerk_scale, o.velocity_scale, o.sample_period, o.ik_method) == (
+        0.5,
+        1.0,
+        0.002,
+        "analytic",
+    )
+    np.testing.assert_array_equal(req.limits.v_max, np.ones(6))
+    np.testing.assert_array_equal(req.limits.a_max, req.robot.a_max)
+    np.testing.assert_array_equal(req.start, [1.5, 1.6, 1.5, 0.1, -1.5, -1.5])
+
+
+def test_inline_robot_matches_the_preset():
+    preset = load_robot("paper-arm")
+    d = preset.to_dict()
+    flange = {"a": 0.1415, "alpha": math.pi / 2, "d": 0.0, "theta": math.pi}
+    r = base_request()
+    r["robot"] = {
+        "name": "mine",
+        "dh": {k: d["dh"][k] for k in ("a", "alpha", "d", "theta_offset")},
+        "flange": flange,
+        "limits": d["limits"],
+        "T_world_base": np.eye(4).tolist(),
+    }
+    robot = parse_request(r).robot
+    assert robot.name == "mine"
+    np.testing.assert_allclose(robot.T_6_flange, preset.T_6_flange, atol=1e-15)
+    r["robot"]["dh"]["alpha"] = [0.0] * 6  # all axes parallel: outside the family
+    with pytest.raises(InvalidRequest) as err:
+        parse_request(r)
+    assert err.value.field.startswith("robot")
+
+
+def edit(path: str, value) -> dict:
+    r = base_request()
+    r.setdefault("limits", {})
+    r.setdefault("start", {"positions": [1.5, 1.6, 1.5, 0.1, -1.5, -1.5]})
+    keys = path.split(".")
+    node = r
+    for k in keys[:-1]:
+        node = node[int(k)] if k.isdigit() else node[k]
+    last = keys[-1]
+    if value is KeyError:
+        del node[last]
+    elif last.isdigit():
+        node[int(last)] = value
+    else:
+        node[last] = value
+    return r
+
+
+@pytest.mark.parametrize(
+    "path, value, field, index",
+    [
+        ("waypoints.1.orientation.w", 2.0, "waypoints[1].orientation", 1),
+        ("waypoints.1.position.x", float("nan"), "waypoints[1].position.x", 1),
+        ("waypoints.0.position.z", float("inf"), "waypoints[0].position.z", 0),
+        ("waypoints.1.position.y", False, "waypoints[1].position.y", 1),
+        ("waypoints.1.position.y", "0.2", "waypoints[1].position.y", 1),
+        ("waypoints.1.position.y", KeyError, "waypoints[1].position.y", 1),
+        ("waypoints.1.orientation.q", 1.0, "waypoints[1].orientation.q", 1),
+        ("waypoints.1.color", "red", "waypoints[1].color", 1),
+        ("colour", "red", "colour", None),
+        ("robot", "no-such-arm", "robot", None),
+        ("start.positions", [0.0] * 5, "start.positions", None),
+        ("start.positions.2", float("nan"), "start.positions[2]", None),
+        ("limits.velocity", [1, 1, 0, 1, 1, 1], "limits.velocity[2]", None),
+        ("limits.jerk", [1, 1, 1, 1, 1, -1], "limits.jerk[5]", None),
+        ("limits.velocity_scale", 0.0, "limits.velocity_scale", None),
+        ("limits.acceleration_scale", 1.5, "limits.acceleration_scale", None),
+        ("limits.speed", 1.0, "limits.speed", None),
+        ("sample_period", 0.0, "sample_period", None),
+        ("ik_method", "magic", "ik_method", None),
+        ("waypoints", {}, "waypoints", None),
+    ],
+)
+def test_errors_name_the_field(path, value, field, index):
+    with pytest.raises(InvalidRequest) as err:
+        parse_request(edit(path, value))
+    assert err.value.field == field
+    assert err.value.index == index
+
+
+def test_quaternion_norm_tolerance():
+    r = base_request()
+    q = r["waypoints"][0]["orientation"]
+    for k in q:
+        q[k] *= 1.0 + 0.9e-3  # within tolerance: normalised
+    T = parse_request(r).waypoints[0]
+    np.testing.assert_allclose(T[:3, :3].T @ T[:3, :3], np.eye(3), atol=1e-15)
+    for k in q:
+        q[k] *= 1.0 + 0.2e-3  # now 1.1e-3 off: rejected
+    with pytest.raises(InvalidRequest, match="unit quaternion"):
+        parse_request(r)
+
+
+def test_quaternion_round_trip(rng):
+    for _ in range(20):
+        v = rng.normal(size=4)
+        v /= np.linalg.norm(v)
+        R = quaternion_to_matrix(*v)
+        back = matrix_to_quaternion(R)
+        np.testing.assert_allclose(quaternion_to_matrix(**back), R, atol=1e-14)
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = [0.1, 0.2, 0.3]
+    r = base_request()
+    r["waypoints"][1] = pose_to_dict(T)
+    np.testing.assert_allclose(parse_request(r).waypoints[1], T, atol=1e-14)
+
+
+def small_trajectory(value: float = 0.0) -> Trajectory:
+    n = 3
+    diag = Diagnostics(
+        stage_times={"ik": 0.001}, utilisation={"velocity": np.full(6, 0.5)},
+        max_deviation_position=1e-5, max_deviation_rotation=1e-4, duration=0.008,
+        time_optimal_duration=0.006, duration_ratio=4 / 3, path_samples=2, warnings=("w",),
+    )  # fmt: skip
+    q = np.zeros((n, 6))
+    q[1, 2] = value
+    return Trajectory(
+        times=np.array([0.0, 0.004, 0.008]), positions=q, velocities=np.zeros((n, 6)),
+        accelerations=np.zeros((n, 6)), waypoint_times=np.array([0.0, 0.008]),
+        branches=np.array([3, 3]), waypoint_positions=np.zeros((2, 6)),
+        joint_names=tuple(f"j{i}" for i in range(6)), diagnostics=diag,
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("layout", ["columns", "points"])
+def test_trajectory_to_dict(layout):
+    d = trajectory_to_dict(small_trajectory(0.25), layout=layout)
+    text = json.dumps(d, allow_nan=False)
+    back = json.loads(text)
+    assert back["joint_names"][0] == "j0" and back["branches"] == [3, 3]
+    if layout == "columns":
+        assert back["positions"][1][2] == 0.25 and back["time_from_start"][-1] == 0.008
+    else:
+        assert back["points"][1]["positions"][2] == 0.25
+        assert set(back["points"][0]) == {
+            "positions",
+            "velocities",
+            "accelerations",
+            "time_from_start",
+        }
+    assert back["diagnostics"]["duration_ratio"] == pytest.approx(4 / 3)
+
+
+def test_non_finite_output_is_refused():
+    with pytest.raises(PlanningError) as err:
+        trajectory_to_dict(small_trajectory(float("nan")))
+    assert err.value.field == "positions"
+
+
+def test_request_is_not_mutated():
+    r = base_request()
+    before = copy.deepcopy(r)
+    parse_request(r)
+    assert r == before
