@@ -1,0 +1,33 @@
+"""``python -m api --host H --port P``: run the service with uvicorn."""
+
+from __future__ import annotations
+
+import argparse
+
+import uvicorn
+
+from .app import create_app
+from .logs import configure_logging
+from .settings import get_settings
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Parse the command line and serve until SIGINT or SIGTERM."""
+    settings = get_settings()
+    parser = argparse.ArgumentParser(prog="python -m api", description=__doc__)
+    parser.add_argument("--host", default=settings.host, help="address to bind (HIIKA_HOST)")
+    parser.add_argument("--port", type=int, default=settings.port, help="port (HIIKA_PORT)")
+    args = parser.parse_args(argv)
+    configure_logging(settings.log_level, settings.log_json)
+    uvicorn.run(
+        create_app(settings),
+        host=args.host,
+        port=args.port,
+        log_config=None,
+        access_log=False,
+        timeout_graceful_shutdown=10,
+    )
+
+
+if __name__ == "__main__":
+    main()

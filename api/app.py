@@ -1,0 +1,115 @@
+"""The application factory: routes, error handlers, middleware, docs, the worker pool."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from pathlib import Path
+from typing import Any
+
+from fastapi import FastAPI
+from fastapi.openapi.utils import get_openapi
+from fastapi.responses import FileResponse, RedirectResponse, Response
+from starlette.middleware.cors import CORSMiddleware
+from starlette.staticfiles import StaticFiles
+
+from . import worker
+from .docs import install_docs
+from .errors import PROBLEM_MEDIA_TYPE, install_handlers
+from .metrics import Metrics
+from .middleware import RequestGuard
+from .pool import WorkerPool
+from .routes import ops, preset_list, v1
+from .settings import Settings, get_settings
+
+log = logging.getLogger("api")
+
+STATIC_DIR = Path(__file__).parent / "static"
+
+DESCRIPTION = """\
+Exact, complete inverse kinematics (HIIKA) and jerk-limited Cartesian trajectory planning for
+6-DOF arms with reduced wrists. SI units throughout (m, rad, s). Poses are
+`{"position": {"x", "y", "z"}, "orientation": {"w", "x", "y", "z"}}` in the world frame; a
+quaternion whose norm is off by more than 1e-3 is rejected. Every error is
+`application/problem+json` (RFC 9457) with an `errors` list of `{loc, type, msg}`.
+"""
+
+
+def _problem_openapi(app: FastAPI) -> dict[str, Any]:
+    """The OpenAPI schema, with every 4xx/5xx response under the problem media type."""
+    if app.openapi_schema is None:
+        schema = get_openapi(
+            title=app.title, version=app.version, description=app.description, routes=app.routes
+        )
+        for path_item in schema.get("paths", {}).values():
+            for op in path_item.values():
+                for code, resp in op.get("responses", {}).items():
+                    content = resp.get("content", {})
+                    if code[0] in "45" and "application/json" in content:
+                        resp["content"] = {PROBLEM_MEDIA_TYPE: content["application/json"]}
+        app.openapi_schema = schema
+    return app.openapi_schema
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """Build the service.
+
+    Args:
+        settings: Configuration; None reads it from the ``HIIKA_*`` environment.
+    """
+    settings = settings or get_settings()
+    metrics = Metrics()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        pool = WorkerPool(settings.workers, settings.queue_limit, settings.retry_after_s, metrics)
+        app.state.pool = pool
+        await pool.start(worker.warm)
+        log.info("started", extra={"workers": settings.workers, "capacity": pool.capacity})
+        try:
+            yield
+        finally:
+            await pool.stop()
+            log.info("stopped")
+
+    app = FastAPI(
+        title="HIIKA planner",
+        version=worker.versions()["service"],
+        description=DESCRIPTION,
+        docs_url=None,
+        redoc_url=None,
+        lifespan=lifespan,
+    )
+    app.state.settings = settings
+    app.state.metrics = metrics
+    app.state.log = log
+    app.state.robots = preset_list()
+    install_handlers(app)
+    app.include_router(v1)
+    app.include_router(ops)
+    install_docs(app)
+    # Room for the web page of a later issue: api/static/index.html at "/", assets at /static.
+    app.mount("/static", StaticFiles(directory=STATIC_DIR, check_dir=False), name="static")
+
+    @app.get("/", include_in_schema=False)
+    async def index() -> Response:
+        page = STATIC_DIR / "index.html"
+        if page.is_file():
+            return FileResponse(page)
+        return RedirectResponse("/docs")
+
+    app.openapi = lambda: _problem_openapi(app)  # type: ignore[method-assign]
+    if settings.cors_origins:
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=settings.cors_origins,
+            allow_methods=["GET", "POST"],
+            allow_headers=["Authorization", "Content-Type", "X-Request-ID"],
+            expose_headers=["X-Request-ID", "Retry-After"],
+        )
+    json_paths = {"/v1/fk", "/v1/ik", "/v1/plan"}
+    app.add_middleware(
+        RequestGuard, metrics=metrics, max_body_bytes=settings.max_body_bytes, json_paths=json_paths
+    )
+    return app

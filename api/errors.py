@@ -1,0 +1,215 @@
+"""Every error the service answers, as RFC 9457 ``application/problem+json``: the one place
+where domain errors of :mod:`hiika` and :mod:`planner` become HTTP statuses."""
+
+from __future__ import annotations
+
+import logging
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from http import HTTPStatus
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from hiika import HiikaError, InvalidJoints, InvalidPose, InvalidRobot, UnknownRobot
+from planner.types import PlanningError
+
+from .context import request_id_var
+
+log = logging.getLogger(__name__)
+
+PROBLEM_MEDIA_TYPE = "application/problem+json"
+_TYPE_BASE = "https://hiika.dev/problems/"
+
+Loc = list[str | int]
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A problem to answer: a plain, picklable value (it crosses the process pool).
+
+    Attributes:
+        status: HTTP status.
+        kind: Short slug naming the problem type (``validation``, ``unreachable``, ...).
+        detail: One sentence for a person.
+        errors: ``(loc, type, msg)`` per thing wrong.
+        headers: Extra response headers (Allow, Retry-After, WWW-Authenticate).
+    """
+
+    status: int
+    kind: str
+    detail: str
+    errors: tuple[tuple[tuple[str | int, ...], str, str], ...] = ()
+    headers: tuple[tuple[str, str], ...] = field(default=())
+
+
+class ProblemError(Exception):
+    """Raised by routes and middleware to answer a :class:`Problem`."""
+
+    def __init__(self, problem: Problem) -> None:
+        self.problem = problem
+        super().__init__(problem.detail)
+
+
+def problem(
+    status: int,
+    kind: str,
+    detail: str,
+    errors: Sequence[tuple[Sequence[str | int], str, str]] = (),
+    headers: dict[str, str] | None = None,
+) -> ProblemError:
+    """Build a :class:`ProblemError` to raise."""
+    return ProblemError(
+        Problem(
+            status=status,
+            kind=kind,
+            detail=detail,
+            errors=tuple((tuple(loc), t, m) for loc, t, m in errors),
+            headers=tuple((headers or {}).items()),
+        )
+    )
+
+
+def problem_body(p: Problem, instance: str = "") -> dict[str, Any]:
+    """The JSON document of a problem (see :class:`api.schemas.Problem`)."""
+    return {
+        "type": "about:blank" if p.kind == "http" else _TYPE_BASE + p.kind,
+        "title": HTTPStatus(p.status).phrase,
+        "status": p.status,
+        "detail": p.detail,
+        "instance": instance,
+        "request_id": request_id_var.get(),
+        "errors": [{"loc": list(loc), "type": t, "msg": m} for loc, t, m in p.errors],
+    }
+
+
+def problem_response(p: Problem, instance: str = "") -> JSONResponse:
+    """A problem as a response with the problem media type and its headers."""
+    return JSONResponse(
+        problem_body(p, instance),
+        status_code=p.status,
+        media_type=PROBLEM_MEDIA_TYPE,
+        headers=dict(p.headers),
+    )
+
+
+_PART = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
+
+
+def _field_loc(base: Loc, dotted: str | None) -> Loc:
+    """``"waypoints[3].orientation"`` -> ``[*base, "waypoints", 3, "orientation"]``."""
+    loc = list(base)
+    for name, idx in _PART.findall(dotted or ""):
+        loc.append(int(idx) if idx else (int(name) if name.isdigit() else name))
+    return loc
+
+
+#: Planner reason codes that mean the request ran out of time (answered 504).
+DEADLINE_REASONS = frozenset({"deadline", "deadline_exceeded", "timeout"})
+
+
+def from_domain(exc: Exception, *, poses_field: str = "poses") -> Problem | None:
+    """Map a domain error of hiika or planner to a problem; None for anything else (a bug).
+
+    Args:
+        exc: The exception raised by hiika or planner.
+        poses_field: The request field whose items hiika's pose indices refer to.
+
+    Returns:
+        The problem, with ``loc`` pointing into the request body.
+    """
+    body: Loc = ["body"]
+    if isinstance(exc, PlanningError):
+        if exc.reason in DEADLINE_REASONS:
+            return Problem(
+                504, "deadline", str(exc), ((("body", "deadline_s"), exc.reason, str(exc)),)
+            )
+        if exc.reason == "non_finite_output":
+            return None  # a bug of ours, not of the request
+        loc = _field_loc(body, exc.field)
+        if exc.index is not None and not any(isinstance(p, int) for p in loc):
+            if len(loc) == 1:
+                loc.append("waypoints")
+            if loc[-1] == "waypoints":
+                loc.append(exc.index)
+        kind = "invalid-request" if exc.reason == "invalid_request" else "planning-failed"
+        return Problem(422, kind, str(exc), ((tuple(loc), exc.reason, str(exc)),))
+    if isinstance(exc, UnknownRobot):
+        return Problem(
+            422, "unknown-robot", str(exc), ((("body", "robot"), "unknown_robot", str(exc)),)
+        )
+    if isinstance(exc, InvalidRobot):
+        loc = _field_loc([*body, "robot"], exc.field)
+        return Problem(422, "invalid-robot", str(exc), ((tuple(loc), "invalid_robot", str(exc)),))
+    if isinstance(exc, InvalidPose):
+        loc = [*body, poses_field] + ([] if exc.index is None else [exc.index])
+        return Problem(422, "invalid-pose", str(exc), ((tuple(loc), "invalid_pose", str(exc)),))
+    if isinstance(exc, InvalidJoints):
+        loc = [*body, "positions"] + ([] if exc.index is None else [exc.index])
+        return Problem(422, "invalid-joints", str(exc), ((tuple(loc), "invalid_joints", str(exc)),))
+    if isinstance(exc, HiikaError):
+        return Problem(422, "invalid-request", str(exc), ((tuple(body), "invalid", str(exc)),))
+    return None
+
+
+def _validation_problem(exc: RequestValidationError) -> Problem:
+    items = []
+    malformed = False
+    for err in exc.errors():
+        loc = [p if isinstance(p, int) else str(p) for p in err.get("loc", ())]
+        etype = str(err.get("type", "invalid"))
+        msg = str(err.get("msg", "invalid value"))
+        if etype == "json_invalid":
+            malformed = True
+            ctx = err.get("ctx") or {}
+            msg = f"malformed JSON: {ctx.get('error', 'decode error')} at position {loc[-1]}"
+            loc = ["body"]
+        items.append((tuple(loc), etype, msg))
+    if malformed:
+        return Problem(400, "malformed-json", "The request body is not valid JSON.", tuple(items))
+    return Problem(422, "validation", "The request does not match the schema.", tuple(items))
+
+
+def install_handlers(app: FastAPI) -> None:
+    """Register the exception handlers that turn every error into problem+json."""
+
+    @app.exception_handler(ProblemError)
+    async def _problem(request: Request, exc: ProblemError) -> JSONResponse:
+        return problem_response(exc.problem, request.url.path)
+
+    @app.exception_handler(HiikaError)
+    @app.exception_handler(PlanningError)
+    async def _domain(request: Request, exc: Exception) -> JSONResponse:
+        p = from_domain(exc, poses_field="positions" if isinstance(exc, InvalidJoints) else "poses")
+        if p is None:
+            raise exc
+        return problem_response(p, request.url.path)
+
+    @app.exception_handler(RequestValidationError)
+    async def _validation(request: Request, exc: RequestValidationError) -> JSONResponse:
+        return problem_response(_validation_problem(exc), request.url.path)
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
+        status = exc.status_code
+        detail = exc.detail if isinstance(exc.detail, str) else HTTPStatus(status).phrase
+        if status == 404 and detail == "Not Found":
+            detail = f"No resource at {request.url.path}."
+        if status == 405 and detail == "Method Not Allowed":
+            detail = f"{request.method} is not allowed here."
+        # Pass the headers through: a 405 must carry Allow (RFC 9110, 15.5.6).
+        p = Problem(status, "http", detail, ((("path",), "http_" + str(status), detail),),
+                    tuple((exc.headers or {}).items()))  # fmt: skip
+        return problem_response(p, request.url.path)
+
+    @app.exception_handler(Exception)
+    async def _bug(request: Request, exc: Exception) -> JSONResponse:
+        # A bug: log it with the request id, answer without internals.
+        log.exception("unhandled error", extra={"path": request.url.path})
+        p = Problem(500, "internal", "An internal error occurred; it has been logged.",
+                    ((("server",), "internal_error", "internal error"),))  # fmt: skip
+        return problem_response(p, request.url.path)

@@ -1,0 +1,65 @@
+"""The service's one settings object, read from ``HIIKA_*`` environment variables."""
+
+from __future__ import annotations
+
+import os
+from functools import lru_cache
+
+from pydantic import Field, SecretStr
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+def _cpu_count() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+class Settings(BaseSettings):
+    """Service configuration; every field is read from ``HIIKA_<FIELD>`` (case-insensitive).
+
+    Attributes:
+        host: Address ``python -m api`` binds to.
+        port: Port ``python -m api`` binds to.
+        workers: Planning processes in the pool (default: the CPUs this process may use).
+        queue_limit: Planning and IK jobs allowed to wait beyond the ones running; past it the
+            service answers 503 with Retry-After at once.
+        retry_after_s: The Retry-After value of a 503 [s].
+        max_body_bytes: Largest request body accepted [bytes]; larger bodies get 413.
+        max_waypoints: Most waypoints in one plan request.
+        max_poses: Most poses in one IK request.
+        max_joint_vectors: Most joint vectors in one FK request.
+        max_samples: Most trajectory samples in one plan response.
+        default_deadline_s: Deadline of a plan without ``deadline_s`` [s].
+        max_deadline_s: Cap applied to a request's ``deadline_s`` [s].
+        auth_token: When set, ``/v1/*`` requires ``Authorization: Bearer <token>``.
+        cors_origins: Origins allowed by CORS; empty (the default) turns CORS off.
+        log_level: Root log level (``debug``, ``info``, ``warning``, ...).
+        log_json: One JSON object per log line (False: plain text, for a terminal).
+    """
+
+    model_config = SettingsConfigDict(env_prefix="HIIKA_", extra="forbid", frozen=True)
+
+    host: str = "127.0.0.1"
+    port: int = Field(default=8000, ge=0, le=65535)
+    workers: int = Field(default_factory=_cpu_count, ge=1, le=256)
+    queue_limit: int = Field(default=16, ge=0)
+    retry_after_s: int = Field(default=1, ge=1)
+    max_body_bytes: int = Field(default=2_000_000, ge=1024)
+    max_waypoints: int = Field(default=2_000, ge=1)
+    max_poses: int = Field(default=1_000, ge=1)
+    max_joint_vectors: int = Field(default=10_000, ge=1)
+    max_samples: int = Field(default=100_000, ge=2)
+    default_deadline_s: float = Field(default=10.0, gt=0)
+    max_deadline_s: float = Field(default=30.0, gt=0)
+    auth_token: SecretStr | None = None
+    cors_origins: list[str] = Field(default_factory=list)
+    log_level: str = "info"
+    log_json: bool = True
+
+
+@lru_cache(maxsize=1)
+def get_settings() -> Settings:
+    """The settings read once from the environment (tests pass their own to ``create_app``)."""
+    return Settings()
