@@ -1,0 +1,420 @@
+"""Jerk limiting: a smoothed, locally slowed path time law, and Ruckig for state-to-state moves.
+
+This is the only module that imports :mod:`ruckig`. Only state-to-state calls are made:
+``intermediate_positions`` is never set (the PyPI edition computes those in a cloud service).
+
+The path time law is built in two steps, both exact piecewise polynomials in time:
+
+1. :class:`BoxSmoothedLaw`: TOPP-RA's constant-acceleration law s(t) averaged over a sliding
+   window of width tau. The averaged law's path jerk is (sdd(t) - sdd(t - tau)) / tau, so it is
+   bounded, and it keeps every property of the input: it stays on the path, is monotone, and
+   starts and ends at rest. For a single joint and tau = a_max / j_max this is exactly the
+   time-optimal jerk-limited S-curve of a trapezoidal velocity profile.
+2. :class:`TimeWarp`: a smooth local slow-down t -> t'(t) with dt'/dt = k(t) >= 1, a uniform
+   cubic B-spline. Where the smoothed law exceeds a limit by a factor r (in the time-scaling
+   sense: velocity ~ 1/k, acceleration ~ 1/k^2, jerk ~ 1/k^3), k is raised there; a few passes
+   make every limit hold on a dense check grid, and a final uniform factor makes it hold exactly
+   on that grid whatever the iteration did.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import ruckig
+from scipy.interpolate import BSpline
+from scipy.ndimage import maximum_filter1d
+
+from planner.types import FloatArray, TimingError
+
+logger = logging.getLogger(__name__)
+
+PathEvaluator = Callable[[FloatArray, int], FloatArray]
+"""``evaluate(s, order)``: the path's ``order``-th derivative at ``s``, (n,) -> (n, dof)."""
+
+
+class BoxSmoothedLaw:
+    """TOPP-RA's constant-acceleration time law averaged over a window of width tau.
+
+    Time runs from 0 to ``duration = T + tau`` where T is the input law's duration.
+    """
+
+    def __init__(self, gridpoints: FloatArray, x: FloatArray, tau: float) -> None:
+        """Builds the law.
+
+        Args:
+            gridpoints: Path parameters, shape (N + 1,), strictly increasing, from 0 to L.
+            x: Squared path speed at the gridpoints, shape (N + 1,), 0 at both ends.
+            tau: Window width [s], > 0.
+
+        Raises:
+            TimingError: stage "ruckig" (the jerk stage) if the input law stops inside the path.
+        """
+        sd = np.sqrt(np.maximum(x, 0.0))
+        ds = np.diff(gridpoints)
+        speed_sum = sd[:-1] + sd[1:]
+        if np.any(speed_sum <= 0.0):
+            raise TimingError("ruckig", "the time-optimal law stops inside the path")
+        dt = 2.0 * ds / speed_sum
+        self.breaks = np.concatenate([[0.0], np.cumsum(dt)])
+        self.accel = np.diff(sd**2) / (2.0 * ds)
+        self.s0, self.sd0 = gridpoints[:-1], sd[:-1]
+        # Integral of s(t) at the breakpoints: the averaged law is a difference of it.
+        pieces = self.s0 * dt + 0.5 * self.sd0 * dt**2 + self.accel * dt**3 / 6.0
+        self.integral = np.concatenate([[0.0], np.cumsum(pieces)])
+        self.length = float(gridpoints[-1])
+        self.tau = float(tau)
+        self.raw_duration = float(self.breaks[-1])
+        self.duration = self.raw_duration + self.tau
+
+    def _raw(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Returns s, sd, sdd and the integral of s of the input law at times t (any real)."""
+        i = np.clip(np.searchsorted(self.breaks, t, side="right") - 1, 0, self.accel.size - 1)
+        dt = t - self.breaks[i]
+        u, v0, s0 = self.accel[i], self.sd0[i], self.s0[i]
+        before, after = t <= 0.0, t >= self.raw_duration
+        outside = before | after
+        s = np.where(before, 0.0, np.where(after, self.length, s0 + v0 * dt + 0.5 * u * dt**2))
+        sd = np.where(outside, 0.0, v0 + u * dt)
+        sdd = np.where(outside, 0.0, u)
+        inside_integral = self.integral[i] + s0 * dt + 0.5 * v0 * dt**2 + u * dt**3 / 6.0
+        after_integral = self.integral[-1] + self.length * (t - self.raw_duration)
+        integral = np.where(before, 0.0, np.where(after, after_integral, inside_integral))
+        return s, sd, sdd, integral
+
+    def __call__(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Returns s, ds/dt, d2s/dt2, d3s/dt3 at times t in [0, duration], each shape (n,)."""
+        t = np.asarray(t, dtype=float)
+        end, start = self._raw(t), self._raw(t - self.tau)
+        s = np.clip((end[3] - start[3]) / self.tau, 0.0, self.length)
+        return (
+            s,
+            np.maximum((end[0] - start[0]) / self.tau, 0.0),
+            (end[1] - start[1]) / self.tau,
+            (end[2] - start[2]) / self.tau,
+        )
+
+    def kinks(self) -> FloatArray:
+        """Returns the times where the path jerk jumps, shape (k,) [s]."""
+        kinks = np.concatenate([self.breaks, self.breaks + self.tau])
+        return kinks[(kinks >= 0.0) & (kinks <= self.duration)]
+
+    def time_at(self, s_target: FloatArray) -> FloatArray:
+        """Returns the first time at which the law reaches each path parameter, shape (m,).
+
+        Args:
+            s_target: Path parameters in [0, L], shape (m,), non-decreasing.
+        """
+        s_target = np.asarray(s_target, dtype=float)
+        # The average over [t - tau, t] of the raw law lies between s(t - tau) and s(t), so
+        # the answer lies in [t_raw, t_raw + tau], t_raw the raw law's time at s_target.
+        i = np.clip(np.searchsorted(self.s0, s_target, side="right") - 1, 0, self.accel.size - 1)
+        ds = s_target - self.s0[i]
+        u, v0 = self.accel[i], self.sd0[i]
+        v1 = np.sqrt(np.maximum(v0**2 + 2.0 * u * ds, 0.0))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dt = np.where(v0 + v1 > 0.0, 2.0 * ds / (v0 + v1), 0.0)
+        lo = np.clip(self.breaks[i] + dt - 1e-9, 0.0, self.duration)
+        hi = np.clip(lo + self.tau + 2e-9, 0.0, self.duration)
+        for _ in range(14):
+            mid = 0.5 * (lo + hi)
+            below = self(mid)[0] < s_target
+            lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+        t = 0.5 * (lo + hi)
+        for _ in range(4):
+            s, sd, _, _ = self(t)
+            step = np.where(sd > 1e-9, (s - s_target) / np.maximum(sd, 1e-9), 0.0)
+            t = np.clip(t - step, lo, hi)
+        t[s_target <= 0.0] = 0.0
+        t[s_target >= self.length] = self.duration
+        return t
+
+
+class TimeWarp:
+    """A smooth time stretch: new time t'(t) = integral of k from 0 to t, k a cubic B-spline."""
+
+    def __init__(self, duration: float, spacing: float) -> None:
+        """Starts as the identity (k = 1) on [0, duration] with knots every ~spacing seconds."""
+        self.duration = float(duration)
+        n = max(4, int(np.ceil(self.duration / spacing)))
+        self.h = self.duration / n
+        inner = np.linspace(0.0, self.duration, n + 1)
+        self.knots = np.concatenate([-self.h * np.arange(3, 0, -1), inner,
+                                     self.duration + self.h * np.arange(1, 4)])
+        self.coef = np.ones(n + 3)
+        self._build()
+
+    def _build(self) -> None:
+        self._k = BSpline(self.knots, self.coef, 3, extrapolate=False)
+        self._dk, self._ddk = self._k.derivative(1), self._k.derivative(2)
+        anti = self._k.antiderivative()
+        self._offset = float(anti(0.0))
+        self._anti = anti
+        self.new_duration = float(anti(self.duration)) - self._offset
+
+    def rates(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Returns k, dk/dt, d2k/dt2 at old times t in [0, duration]."""
+        t = np.clip(t, 0.0, self.duration)
+        return self._k(t), self._dk(t), self._ddk(t)
+
+    def new_time(self, t: FloatArray) -> FloatArray:
+        """Maps old times to new times."""
+        return self._anti(np.clip(t, 0.0, self.duration)) - self._offset
+
+    def old_time(self, t_new: FloatArray) -> FloatArray:
+        """Maps new times to old times (Newton on the monotone map, from a tabulated guess)."""
+        t_new = np.clip(np.asarray(t_new, dtype=float), 0.0, self.new_duration)
+        table_old = np.linspace(0.0, self.duration, 8 * (self.coef.size - 3) + 1)
+        table_new = self.new_time(table_old)
+        t = np.interp(t_new, table_new, table_old)
+        for _ in range(4):
+            t = np.clip(t - (self.new_time(t) - t_new) / self._k(t), 0.0, self.duration)
+        return t
+
+    def raise_to(self, t: FloatArray, need: FloatArray, radius: int) -> None:
+        """Raises k so that k >= need at the given old times (up to spline smoothing).
+
+        Each coefficient becomes the largest need within ``radius`` knot cells; a cubic
+        B-spline is a convex combination of 4 neighbouring coefficients, so with radius >= 2
+        the spline is at least the need at every sample.
+        """
+        cells = np.clip((t / self.h).astype(int), 0, self.coef.size - 4)
+        per_cell = np.ones(self.coef.size - 3)
+        np.maximum.at(per_cell, cells, need)
+        # Coefficient c_m is centred on cell m - 1 (support cells m-3..m).
+        padded = np.concatenate([[1.0], per_cell, [1.0, 1.0]])
+        grown = maximum_filter1d(padded, size=2 * radius + 1, mode="nearest")
+        self.coef = np.maximum(self.coef, grown)
+        self._build()
+
+    def scale(self, factor: float) -> None:
+        """Multiplies k by a constant: every limit ratio then falls exactly as a time scaling."""
+        self.coef = self.coef * factor
+        self._build()
+
+
+def warped_path_derivatives(
+    law: BoxSmoothedLaw, warp: TimeWarp, t_old: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Returns s and its first three derivatives with respect to new time, at old times t_old."""
+    s, s1, s2, s3 = law(t_old)
+    k, dk, ddk = warp.rates(t_old)
+    v = s1 / k
+    a = s2 / k**2 - s1 * dk / k**3
+    j = s3 / k**3 - 3.0 * s2 * dk / k**4 - s1 * ddk / k**4 + 3.0 * s1 * dk**2 / k**5
+    return s, v, a, j
+
+
+def joint_derivatives(
+    evaluate: PathEvaluator, s: FloatArray, sd: FloatArray, sdd: FloatArray, sddd: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Returns q, qd, qdd, qddd, each shape (n, dof), of q(t) = p(s(t)) by the chain rule."""
+    p1, p2, p3 = evaluate(s, 1), evaluate(s, 2), evaluate(s, 3)
+    v, a, j = sd[:, None], sdd[:, None], sddd[:, None]
+    return evaluate(s, 0), p1 * v, p1 * a + p2 * v**2, p1 * j + 3.0 * p2 * v * a + p3 * v**3
+
+
+@dataclass(frozen=True)
+class LawResult:
+    """A jerk-limited time law: the smoothed law, its warp and what the check found.
+
+    Attributes:
+        law: The smoothed TOPP-RA law (old time).
+        warp: The time warp (old time -> new time).
+        utilisation: Peak |value| / limit per joint on the check grid, keys "velocity",
+            "acceleration", "jerk", each shape (dof,).
+        iterations: Number of warp passes.
+    """
+
+    law: BoxSmoothedLaw
+    warp: TimeWarp
+    utilisation: dict[str, FloatArray]
+    iterations: int
+
+
+def jerk_limited_law(
+    evaluate: PathEvaluator,
+    gridpoints: FloatArray,
+    x: FloatArray,
+    v_max: FloatArray,
+    a_max: FloatArray,
+    j_max: FloatArray,
+    *,
+    extra_check_times: Callable[[BoxSmoothedLaw], FloatArray] | None = None,
+    target: float = 0.998,
+    check_period: float = 1e-3,
+    knot_spacing: float = 0.1,
+    max_iterations: int = 12,
+    deadline_check: Callable[[], None] | None = None,
+) -> LawResult:
+    """Returns a time law along the path that respects every velocity, acceleration, jerk limit.
+
+    Args:
+        evaluate: The path, see :data:`PathEvaluator`.
+        gridpoints: TOPP-RA gridpoints, shape (N + 1,).
+        x: TOPP-RA squared path speed at the gridpoints, shape (N + 1,).
+        v_max, a_max, j_max: Joint limits, shape (dof,) [rad/s, rad/s^2, rad/s^3].
+        extra_check_times: Old times to check besides the uniform grid and the law's kinks
+            (for example the waypoints, where the path's third derivative may jump).
+        target: Fraction of each limit the law aims at on the check grid; the rest covers the
+            variation between check samples.
+        check_period: Spacing of the uniform check grid in old time [s].
+        knot_spacing: Knot spacing of the warp [s].
+        max_iterations: Warp passes before the uniform fallback factor.
+        deadline_check: Called between passes; raises when the deadline has passed.
+
+    Returns:
+        The law, its warp and its utilisation.
+    """
+    v_lim, a_lim, j_lim = (np.asarray(m, dtype=float) * target for m in (v_max, a_max, j_max))
+    tau = float(np.max(np.asarray(a_max) / np.asarray(j_max)))
+    law = BoxSmoothedLaw(gridpoints, x, tau)
+    warp = TimeWarp(law.duration, knot_spacing)
+    n = max(2, int(np.ceil(law.duration / check_period)) + 1)
+    parts = [np.linspace(0.0, law.duration, n), law.kinks()]
+    if extra_check_times is not None:
+        parts.append(extra_check_times(law))
+    t = np.unique(np.clip(np.concatenate(parts), 0.0, law.duration))
+    s, s1, s2, s3 = law(t)
+    p1, p2, p3 = evaluate(s, 1), evaluate(s, 2), evaluate(s, 3)
+    # With k = dt'/dt, the joint derivatives in new time are combinations of three fixed
+    # arrays (derivatives in old time): qd = V0 / k, qdd = A0 / k^2 - A1 dk / k^3,
+    # qddd = J0 / k^3 - (3 A0 dk + A1 ddk) / k^4 + 3 A1 dk^2 / k^5.
+    a1 = p1 * s1[:, None]
+    v0 = np.abs(a1) / v_lim
+    a0 = p1 * s2[:, None] + p2 * (s1**2)[:, None]
+    j0 = p1 * s3[:, None] + 3.0 * p2 * (s1 * s2)[:, None] + p3 * (s1**3)[:, None]
+    v0_max = v0.max(axis=1)
+
+    def ratios() -> tuple[FloatArray, FloatArray, FloatArray]:
+        k, dk, ddk = warp.rates(t)
+        inv = (1.0 / k)[:, None]
+        dkc, ddkc = dk[:, None], ddk[:, None]
+        ra = np.abs(a0 * inv**2 - a1 * dkc * inv**3) / a_lim
+        rj = np.abs(
+            j0 * inv**3 - (3.0 * a0 * dkc + a1 * ddkc) * inv**4 + 3.0 * a1 * dkc**2 * inv**5
+        ) / j_lim
+        return v0 * inv, ra, rj
+
+    iterations = 0
+    for iterations in range(1, max_iterations + 1):
+        _, ra, rj = ratios()
+        k = warp.rates(t)[0]
+        r = np.maximum(v0_max / k, np.maximum(np.sqrt(ra.max(axis=1)), np.cbrt(rj.max(axis=1))))
+        if r.max() <= 1.0:
+            break
+        if deadline_check is not None:
+            deadline_check()
+        bad = r > 1.0
+        warp.raise_to(t[bad], k[bad] * r[bad] * 1.002, radius=1)
+    rv, ra, rj = ratios()
+    r_max = max(rv.max(), np.sqrt(ra.max()), np.cbrt(rj.max()))
+    if r_max > 1.0:
+        logger.debug("jerk-limited law: uniform fallback factor %.4f", r_max)
+        warp.scale(r_max)
+        rv, ra, rj = ratios()
+    utilisation = {
+        "velocity": rv.max(axis=0) * target,
+        "acceleration": ra.max(axis=0) * target,
+        "jerk": rj.max(axis=0) * target,
+    }
+    return LawResult(law=law, warp=warp, utilisation=utilisation, iterations=iterations)
+
+
+@dataclass(frozen=True)
+class JointMove:
+    """A rest-to-rest jerk-limited joint move: per joint, piecewise constant jerk.
+
+    Attributes:
+        starts: Phase start times, shape (dof, P) [s].
+        positions, velocities, accelerations, jerks: State at each phase start and the phase's
+            jerk, each shape (dof, P) [rad, rad/s, rad/s^2, rad/s^3].
+        target: Final position, shape (dof,) [rad].
+        duration: Duration [s].
+    """
+
+    starts: FloatArray
+    positions: FloatArray
+    velocities: FloatArray
+    accelerations: FloatArray
+    jerks: FloatArray
+    target: FloatArray
+    duration: float
+
+    def evaluate(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Returns q, qd, qdd, qddd at times t, each shape (n, dof); at rest outside the move."""
+        t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
+        dof = self.starts.shape[0]
+        q = np.empty((t.size, dof))
+        qd, qdd, qddd = np.empty_like(q), np.empty_like(q), np.empty_like(q)
+        for d in range(dof):
+            i = np.clip(np.searchsorted(self.starts[d], t, side="right") - 1, 0, None)
+            dt = t - self.starts[d, i]
+            p0, v0, a0 = self.positions[d, i], self.velocities[d, i], self.accelerations[d, i]
+            jj = self.jerks[d, i]
+            q[:, d] = p0 + v0 * dt + 0.5 * a0 * dt**2 + jj * dt**3 / 6.0
+            qd[:, d] = v0 + a0 * dt + 0.5 * jj * dt**2
+            qdd[:, d] = a0 + jj * dt
+            qddd[:, d] = jj
+        end = t >= self.duration
+        q[end], qd[end], qdd[end], qddd[end] = self.target, 0.0, 0.0, 0.0
+        return q, qd, qdd, qddd
+
+
+def rest_to_rest(
+    current_position: FloatArray,
+    target_position: FloatArray,
+    max_velocity: FloatArray,
+    max_acceleration: FloatArray,
+    max_jerk: FloatArray,
+) -> JointMove:
+    """Returns Ruckig's time-optimal phase-synchronised rest-to-rest move.
+
+    ``Synchronization.Phase`` keeps the move on the straight joint-space line.
+
+    Args:
+        current_position, target_position: Joint positions, shape (dof,) [rad].
+        max_velocity, max_acceleration, max_jerk: Joint limits, shape (dof,).
+
+    Raises:
+        TimingError: stage "ruckig" on a Ruckig error or a negative result.
+    """
+    dof = len(current_position)
+    otg = ruckig.Ruckig(dof)
+    inp = ruckig.InputParameter(dof)
+    trajectory = ruckig.Trajectory(dof)
+    inp.current_position = [float(v) for v in current_position]
+    inp.current_velocity = [0.0] * dof
+    inp.current_acceleration = [0.0] * dof
+    inp.target_position = [float(v) for v in target_position]
+    inp.target_velocity = [0.0] * dof
+    inp.target_acceleration = [0.0] * dof
+    inp.max_velocity = [float(v) for v in max_velocity]
+    inp.max_acceleration = [float(v) for v in max_acceleration]
+    inp.max_jerk = [float(v) for v in max_jerk]
+    inp.synchronization = ruckig.Synchronization.Phase
+    try:
+        result = otg.calculate(inp, trajectory)
+    except (ruckig.RuckigError, RuntimeError) as err:
+        raise TimingError("ruckig", f"Ruckig rejected the move: {err}") from err
+    if result.value < 0:
+        raise TimingError("ruckig", f"Ruckig returned {result.name}")
+    profiles = trajectory.profiles[0]
+    starts, pos, vel, acc, jer = [], [], [], [], []
+    for profile in profiles:
+        # Rest to rest: no brake pre-phase; seven phases of constant jerk, then rest.
+        durations = np.asarray(profile.t, dtype=float)
+        starts.append(np.concatenate([[0.0], np.cumsum(durations)]))
+        pos.append(np.asarray(profile.p, dtype=float))
+        vel.append(np.asarray(profile.v, dtype=float))
+        acc.append(np.asarray(profile.a, dtype=float))
+        jer.append(np.concatenate([np.asarray(profile.j, dtype=float), [0.0]]))
+    return JointMove(
+        starts=np.array(starts), positions=np.array(pos), velocities=np.array(vel),
+        accelerations=np.array(acc), jerks=np.array(jer),
+        target=np.asarray(target_position, dtype=float).copy(),
+        duration=float(trajectory.duration),
+    )
