@@ -300,7 +300,7 @@ def jerk_limited_law(
         return v0 * inv, ra, rj
 
     iterations = 0
-    for iterations in range(1, max_iterations + 1):
+    for iterations in range(1, max_iterations + 1):  # noqa: B007 (reported)
         _, ra, rj = ratios()
         k = warp.rates(t)[0]
         r = np.maximum(v0_max / k, np.maximum(np.sqrt(ra.max(axis=1)), np.cbrt(rj.max(axis=1))))

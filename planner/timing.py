@@ -362,8 +362,9 @@ def concatenate(a: TimedPath, b: TimedPath) -> TimedPath:
         a, b: Trajectories; b must start where a ends (1e-9 rad), both at rest there.
 
     Returns:
-        The joined trajectory: samples of a, then b's samples after its first; waypoint times
-        of a, then b's shifted; durations, reference durations and stage times added.
+        The joined trajectory, sampled anew at a's sample period (b's if a has one sample)
+        from 0 to the exact end; waypoint times of a, then b's shifted; durations, reference
+        durations and stage times added.
 
     Raises:
         TimingError: stage "concatenate" if b does not start where a ends.
@@ -371,6 +372,10 @@ def concatenate(a: TimedPath, b: TimedPath) -> TimedPath:
     gap = float(np.max(np.abs(a.positions[-1] - b.positions[0])))
     if gap > 1e-9:
         raise TimingError("concatenate", f"b starts {gap:.3g} rad away from the end of a")
+    moving = max(np.max(np.abs(a.velocities[-1])), np.max(np.abs(b.velocities[0])),
+                 np.max(np.abs(a.accelerations[-1])), np.max(np.abs(b.accelerations[0])))
+    if moving > 1e-9:
+        raise TimingError("concatenate", "a and b must both be at rest where they meet")
     offset = a.duration
 
     def evaluator(t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -382,15 +387,15 @@ def concatenate(a: TimedPath, b: TimedPath) -> TimedPath:
                     array[part] = values
         return out[0], out[1], out[2], out[3]
 
-    keep = slice(1, None)
+    periods = [np.diff(x.times[:2]) for x in (a, b) if x.times.size > 2]
+    period = float(periods[0][0]) if periods else 0.004
+    duration = a.duration + b.duration
+    times, positions, velocities, accelerations, jerks = _sampled(evaluator, duration, period)
     return TimedPath(
-        times=np.concatenate([a.times, b.times[keep] + offset]),
-        positions=np.concatenate([a.positions, b.positions[keep]]),
-        velocities=np.concatenate([a.velocities, b.velocities[keep]]),
-        accelerations=np.concatenate([a.accelerations, b.accelerations[keep]]),
-        jerks=np.concatenate([a.jerks, b.jerks[keep]]),
+        times=times, positions=positions, velocities=velocities, accelerations=accelerations,
+        jerks=jerks,
         waypoint_times=np.concatenate([a.waypoint_times, b.waypoint_times + offset]),
-        duration=a.duration + b.duration,
+        duration=duration,
         time_optimal_duration=a.time_optimal_duration + b.time_optimal_duration,
         stage_times={
             key: a.stage_times.get(key, 0.0) + b.stage_times.get(key, 0.0)

@@ -86,4 +86,8 @@ def max_path_speed_squared(
     if sd is None or not np.all(np.isfinite(sd)):
         # toppra reports an infeasible problem (FailUncontrollable) by None and a log line only.
         raise TimingError("toppra", "the path is not controllable within the limits")
-    return np.maximum(np.asarray(sd, dtype=float), 0.0) ** 2
+    sd = np.asarray(sd, dtype=float)
+    if np.any(sd[1:-1] <= 0.0):
+        # A stop inside the path: only reachable with a zero (or non-finite) limit.
+        raise TimingError("toppra", "the time-optimal path speed vanishes inside the path")
+    return np.maximum(sd, 0.0) ** 2
