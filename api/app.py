@@ -8,7 +8,7 @@ from contextlib import asynccontextmanager
 from pathlib import Path
 from typing import Any
 
-from fastapi import FastAPI
+from fastapi import Depends, FastAPI
 from fastapi.openapi.utils import get_openapi
 from fastapi.responses import FileResponse, RedirectResponse, Response
 from starlette.middleware.cors import CORSMiddleware
@@ -20,7 +20,7 @@ from .errors import PROBLEM_MEDIA_TYPE, install_handlers
 from .metrics import Metrics
 from .middleware import RequestGuard
 from .pool import WorkerPool
-from .routes import ops, preset_list, v1
+from .routes import ops, preset_list, require_token, v1
 from .settings import Settings, get_settings
 
 log = logging.getLogger("api")
@@ -86,7 +86,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.log = log
     app.state.robots = preset_list()
     install_handlers(app)
-    app.include_router(v1)
+    auth = [Depends(require_token)] if settings.auth_token is not None else []
+    app.include_router(v1, dependencies=auth)
     app.include_router(ops)
     install_docs(app)
     # Room for the web page of a later issue: api/static/index.html at "/", assets at /static.

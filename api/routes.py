@@ -81,7 +81,9 @@ def require_token(
         )  # fmt: skip
 
 
-v1 = APIRouter(prefix="/v1", dependencies=[Depends(require_token)], responses=_COMMON)
+#: The app includes it with ``require_token`` when a token is configured (so that the schema
+#: declares the bearer scheme only when it is enforced).
+v1 = APIRouter(prefix="/v1", responses=_COMMON)
 ops = APIRouter(tags=["operations"])
 
 

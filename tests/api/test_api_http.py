@@ -76,8 +76,8 @@ def test_non_json_body_is_415(bare_client: TestClient, ctype: str | None) -> Non
 
 
 def test_json_with_charset_is_accepted(bare_client: TestClient) -> None:
-    resp = bare_client.post("/v1/fk", content=json.dumps({"positions": [Q_A]}),
-                            headers={"content-type": "application/json; charset=utf-8"})  # fmt: skip
+    headers = {"content-type": "application/json; charset=utf-8"}
+    resp = bare_client.post("/v1/fk", content=json.dumps({"positions": [Q_A]}), headers=headers)
     assert resp.status_code == 200
 
 

@@ -91,7 +91,7 @@ def test_fk_rejects_bad_joint_vectors(
 
 @pytest.mark.parametrize("literal", ["NaN", "Infinity", "-Infinity"])
 def test_non_finite_numbers_are_rejected(client: TestClient, literal: str) -> None:
-    raw = '{"positions": [[0, 0, 0, 0, 0, %s]]}' % literal
+    raw = '{"positions": [[0, 0, 0, 0, 0, ' + literal + "]]}"
     resp = client.post("/v1/fk", content=raw, headers={"content-type": JSON})
     assert_problem(resp, 422, ["body", "positions", 0, 5], "finite_number")
 
