@@ -160,6 +160,27 @@ class TimeWarp:
         t = np.clip(t, 0.0, self.duration)
         return self._k(t), self._dk(t), self._ddk(t)
 
+    def basis(self, t: FloatArray) -> tuple[np.ndarray, FloatArray, FloatArray, FloatArray]:
+        """Returns the first coefficient index (n,) and the 4 basis values and their first and
+        second derivatives at old times t, each shape (n, 4): k(t) = sum(values * coef[i:i+4])."""
+        x = np.clip(t, 0.0, self.duration) / self.h
+        i = np.clip(x.astype(int), 0, self.coef.size - 4)
+        u = (x - i)[:, None]
+        w = 1.0 - u
+        values = np.hstack([w**3, 3 * u**3 - 6 * u**2 + 4, -3 * u**3 + 3 * u**2 + 3 * u + 1,
+                            u**3]) / 6.0
+        first = np.hstack([-(w**2) / 2, 3 * u**2 / 2 - 2 * u, -3 * u**2 / 2 + u + 0.5, u**2 / 2])
+        second = np.hstack([w, 3 * u - 2, -3 * u + 1, u])
+        return i, values, first / self.h, second / self.h**2
+
+    def rates_from_basis(
+        self, basis: tuple[np.ndarray, FloatArray, FloatArray, FloatArray]
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Returns k, dk/dt, d2k/dt2 from :meth:`basis` (fast for a fixed set of times)."""
+        i, values, first, second = basis
+        c = self.coef[i[:, None] + np.arange(4)]
+        return (values * c).sum(axis=1), (first * c).sum(axis=1), (second * c).sum(axis=1)
+
     def new_time(self, t: FloatArray) -> FloatArray:
         """Maps old times to new times."""
         return self._anti(np.clip(t, 0.0, self.duration)) - self._offset
@@ -247,7 +268,7 @@ def jerk_limited_law(
     target: float = 0.998,
     check_period: float = 1e-3,
     knot_spacing: float = 0.1,
-    max_iterations: int = 12,
+    max_iterations: int = 6,
     deadline_check: Callable[[], None] | None = None,
 ) -> LawResult:
     """Returns a time law along the path that respects every velocity, acceleration, jerk limit.
@@ -287,35 +308,53 @@ def jerk_limited_law(
     v0 = np.abs(a1) / v_lim
     a0 = p1 * s2[:, None] + p2 * (s1**2)[:, None]
     j0 = p1 * s3[:, None] + 3.0 * p2 * (s1 * s2)[:, None] + p3 * (s1**3)[:, None]
-    v0_max = v0.max(axis=1)
 
-    def ratios() -> tuple[FloatArray, FloatArray, FloatArray]:
-        k, dk, ddk = warp.rates(t)
+    basis = warp.basis(t)
+    first = basis[0]
+
+    def ratios(rows: np.ndarray | slice = slice(None)) -> tuple[FloatArray, ...]:
+        i, values, d1, d2 = basis
+        c = warp.coef[i[rows, None] + np.arange(4)]
+        k = (values[rows] * c).sum(axis=1)
         inv = (1.0 / k)[:, None]
-        dkc, ddkc = dk[:, None], ddk[:, None]
-        ra = np.abs(a0 * inv**2 - a1 * dkc * inv**3) / a_lim
+        dkc = (d1[rows] * c).sum(axis=1)[:, None]
+        ddkc = (d2[rows] * c).sum(axis=1)[:, None]
+        a0r, a1r = a0[rows], a1[rows]
+        ra = np.abs(a0r * inv**2 - a1r * dkc * inv**3) / a_lim
         rj = np.abs(
-            j0 * inv**3 - (3.0 * a0 * dkc + a1 * ddkc) * inv**4 + 3.0 * a1 * dkc**2 * inv**5
+            j0[rows] * inv**3 - (3.0 * a0r * dkc + a1r * ddkc) * inv**4
+            + 3.0 * a1r * dkc**2 * inv**5
         ) / j_lim
-        return v0 * inv, ra, rj
+        return v0[rows] * inv, ra, rj, k
 
+    def combined(rows: np.ndarray | slice = slice(None)) -> tuple[FloatArray, FloatArray]:
+        rv, ra, rj, k = ratios(rows)
+        return np.maximum(rv.max(axis=1), np.maximum(np.sqrt(ra.max(axis=1)),
+                                                     np.cbrt(rj.max(axis=1)))), k
+
+    r, k_now = combined()
     iterations = 0
     for iterations in range(1, max_iterations + 1):  # noqa: B007 (reported)
-        _, ra, rj = ratios()
-        k = warp.rates(t)[0]
-        r = np.maximum(v0_max / k, np.maximum(np.sqrt(ra.max(axis=1)), np.cbrt(rj.max(axis=1))))
-        if r.max() <= 1.0:
+        # Close enough: a uniform factor below settles the last fraction of a percent.
+        if r.max() <= 1.003:
             break
         if deadline_check is not None:
             deadline_check()
         bad = r > 1.0
-        warp.raise_to(t[bad], k[bad] * r[bad] * 1.002, radius=1)
-    rv, ra, rj = ratios()
-    r_max = max(rv.max(), np.sqrt(ra.max()), np.cbrt(rj.max()))
+        before = warp.coef.copy()
+        warp.raise_to(t[bad], k_now[bad] * r[bad] * 1.002, radius=1)
+        # Only samples whose four spline coefficients changed need a new check.
+        changed = np.flatnonzero(warp.coef != before)
+        hit = np.zeros(warp.coef.size + 4, dtype=bool)
+        for offset in range(4):
+            hit[np.clip(changed - offset, 0, None)] = True
+        rows = np.flatnonzero(hit[first])
+        r[rows], k_now[rows] = combined(rows)
+    r_max = float(r.max())
     if r_max > 1.0:
-        logger.debug("jerk-limited law: uniform fallback factor %.4f", r_max)
+        logger.debug("jerk-limited law: uniform factor %.4f", r_max)
         warp.scale(r_max)
-        rv, ra, rj = ratios()
+    rv, ra, rj, _ = ratios()
     utilisation = {
         "velocity": rv.max(axis=0) * target,
         "acceleration": ra.max(axis=0) * target,
