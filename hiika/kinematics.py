@@ -113,7 +113,11 @@ def pose_errors(T_a: ArrayLike, T_b: ArrayLike) -> tuple[FloatArray, FloatArray]
     Rd = np.swapaxes(A[..., :3, :3], -1, -2) @ B[..., :3, :3]
     tr = np.trace(Rd, axis1=-2, axis2=-1)
     skew = np.stack(
-        [Rd[..., 2, 1] - Rd[..., 1, 2], Rd[..., 0, 2] - Rd[..., 2, 0], Rd[..., 1, 0] - Rd[..., 0, 1]],
+        [
+            Rd[..., 2, 1] - Rd[..., 1, 2],
+            Rd[..., 0, 2] - Rd[..., 2, 0],
+            Rd[..., 1, 0] - Rd[..., 0, 1],
+        ],
         axis=-1,
     )
     ang = np.arctan2(0.5 * np.linalg.norm(skew, axis=-1), 0.5 * (tr - 1.0))

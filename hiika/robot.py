@@ -1,6 +1,7 @@
 """The arm model: a modified-DH table, fixed frames, limits, and the geometry HIIKA relies on.
 
-Frames chain like dominoes: ``T_world_tool = T_world_base @ T_base_6(q) @ T_6_flange @ T_flange_tool``.
+Frames chain like dominoes:
+``T_world_tool = T_world_base @ T_base_6(q) @ T_6_flange @ T_flange_tool``.
 ``T_base_6(q)`` is the product of the six modified (Craig) DH transforms of eq. (1) of the paper,
 ``T_{i-1,i} = RotX(alpha_{i-1}) TransX(a_{i-1}) RotZ(theta_i) TransZ(d_i)`` with
 ``theta_i = q_i + theta_offset_i``. All lengths in metres, all angles in radians.

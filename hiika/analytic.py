@@ -1,0 +1,55 @@
+"""Closed-form IK for the HIIKA family: the elbow point from a line-sphere intersection.
+
+E lies on the sphere |E - O| = d3, on the sphere |E - W| = d5 (whose intersection with the first
+is the plane (E - O) . (W - O) = k) and on the plane (E - W) . z6 = c56 (axis 5 keeps its angle
+to axis 6). The two planes meet in a line, the line meets the sphere in 0-2 points. Each elbow point
+gives joints 1-2 by a two-axis subproblem about O (the shoulder flip), then joints 3-6 follow.
+This is the independent cross-check of HIIKA and its speed reference.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .core import Targets, assemble, complete, reach_reasons
+from .result import IKResult
+from .robot import Robot
+from .subproblems import sp2
+
+
+def solve_analytic(
+    robot: Robot, tg: Targets, *, seed: np.ndarray | None, singular_tol: float
+) -> IKResult:
+    """All IK solutions of a batch by the closed form (see the module docstring)."""
+    g = robot.geometry
+    h = g.axis_dirs
+    n = tg.w.shape[0]
+    reasons, P0, t2 = reach_reasons(robot, tg)
+    good = np.array([r == "" for r in reasons], dtype=bool)
+    t = np.sqrt(np.maximum(t2, 0.0))
+    idx = np.nonzero(good)[0]
+    E = np.concatenate([P0[idx] + t[idx, None] * tg.line_dir[idx],
+                        P0[idx] - t[idx, None] * tg.line_dir[idx]])
+    pidx = np.concatenate([idx, idx])
+    e_bit = np.repeat([0, 1], idx.size)
+    q1, q2, _, gam2 = sp2(h[0], h[1], g.elbow - g.shoulder, E)
+    reach = gam2 >= -(1e-12 * g.d3) ** 2
+    # E on axis 1 (shoulder singularity): q1 is free; take it from the seed or mid-range.
+    e_perp = np.linalg.norm(E - np.multiply.outer(E @ h[0], h[0]), axis=1)
+    free1 = e_perp <= 1e-13 * g.d3
+    if free1.any():
+        ref = (0.5 * (robot.q_min[0] + robot.q_max[0]) if seed is None
+               else seed[pidx[free1], 0])
+        q1[free1] = np.asarray(ref)[..., None] if np.ndim(ref) else ref
+    keep = np.concatenate([reach, reach])
+    cidx = np.concatenate([pidx, pidx])[keep]
+    cq1 = np.concatenate([q1[:, 0], q1[:, 1]])[keep]
+    cq2 = np.concatenate([q2[:, 0], q2[:, 1]])[keep]
+    ce = np.concatenate([e_bit, e_bit])[keep]
+    cs = np.repeat([0, 1], pidx.size)[keep]
+    cand = complete(robot, tg, cidx, cq1, cq2, seed=seed, singular_tol=singular_tol)
+    for i in np.unique(pidx[~reach]):
+        if not reach[pidx == i].any():
+            reasons[i] = "elbow point not reachable by the shoulder joints"
+    return assemble(robot, tg, cand, ce, cs, seed=seed, method="analytic", reasons=reasons,
+                    q1_estimates=np.empty((n, 0)))

@@ -1,0 +1,378 @@
+"""What every solver shares: targets in frame 0, joints 3-6 from (q1, q2), slots, the result.
+
+The geometry (see ``Geometry`` in :mod:`hiika.robot`): axes 1-3 meet at the shoulder O, axes 3-5
+at the elbow E, axes 5-6 at the wrist W. Given the target, W and the axis z6 of joint 6 are known.
+Given (q1, q2), E is known; joints 3 and 4 then move W into place (a two-axis subproblem about E:
+two branches, the elbow-axis flip) and joints 5 and 6 the orientation (one branch each).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .kinematics import forward_kinematics, pose_errors
+from .result import ELBOW, N_SLOTS, SHOULDER, WRIST, IKResult
+from .robot import Robot
+from .subproblems import rotation, sp1, sp2
+
+FloatArray = NDArray[np.float64]
+TWO_PI = 2.0 * np.pi
+
+#: Bounds every returned solution must meet (FK error), the product's accuracy promise.
+POSITION_TOL = 1e-10  # m
+ORIENTATION_TOL = 1e-9  # rad
+
+
+@dataclass(frozen=True)
+class Targets:
+    """Per-pose quantities in the DH base frame (frame 0), batch of n.
+
+    Attributes:
+        T_world_tool: The requested poses, (n, 4, 4).
+        T06: Frame 6 in frame 0, (n, 4, 4).
+        w: W - O, (n, 3) [m].
+        z: Axis of joint 6, (n, 3).
+        line_dir: Unit direction of the line of possible elbow points (w x z), (n, 3).
+    """
+
+    T_world_tool: FloatArray
+    T06: FloatArray
+    w: FloatArray
+    z: FloatArray
+    line_dir: FloatArray
+
+
+def targets(robot: Robot, T: FloatArray) -> Targets:
+    """Express the requested tool poses (n, 4, 4) as frame-6 targets in frame 0."""
+    g = robot.geometry
+    T06 = np.linalg.inv(robot.T_world_base) @ T @ np.linalg.inv(robot.T_6_tool)
+    R = T06[:, :3, :3]
+    W = R @ g.wrist_in_6 + T06[:, :3, 3]
+    z = R @ g.z6_in_6
+    w = W - g.shoulder
+    L = np.cross(w, z)
+    nL = np.linalg.norm(L, axis=1, keepdims=True)
+    return Targets(T, T06, w, z, L / np.where(nL > 0, nL, 1.0))
+
+
+def elbow_bit(tg: Targets, idx: NDArray[np.int64], E_rel: FloatArray) -> FloatArray:
+    """Signed position of the elbow point along its line, (k,) [m]; >= 0 is elbow slot 0."""
+    return np.sum(E_rel * tg.line_dir[idx], axis=1)
+
+
+def shoulder_gamma(robot: Robot, q2: FloatArray) -> FloatArray:
+    """Out-of-plane component of R2 p for the shoulder subproblem, (k,); >= 0 is shoulder slot 0."""
+    g = robot.geometry
+    h1, h2 = g.axis_dirs[0], g.axis_dirs[1]
+    p = g.elbow - g.shoulder
+    Rp = rotation(h2, q2) @ p
+    return Rp @ np.cross(h1, h2)
+
+
+@dataclass(frozen=True)
+class Candidates:
+    """Full solutions built from (q1, q2) per candidate, k candidates x 2 elbow-axis flips.
+
+    Attributes:
+        idx: Pose index of each candidate, (k,).
+        q: Joint vectors, (k, 2, 6) [rad].
+        ok: Whether the elbow-axis subproblem had a solution, (k,).
+        flags: Singularity bits per solution, (k, 2).
+    """
+
+    idx: NDArray[np.int64]
+    q: FloatArray
+    ok: NDArray[np.bool_]
+    flags: NDArray[np.int64]
+
+
+def complete(
+    robot: Robot,
+    tg: Targets,
+    idx: NDArray[np.int64],
+    q1: FloatArray,
+    q2: FloatArray,
+    *,
+    seed: FloatArray | None,
+    singular_tol: float,
+) -> Candidates:
+    """Joints 3-6 for each (q1, q2) candidate, both elbow-axis branches.
+
+    Args:
+        robot: The arm.
+        tg: Targets of the batch.
+        idx: Pose index per candidate, (k,).
+        q1, q2: Joint 1 and 2 per candidate, (k,) [rad].
+        seed: Seed joint vectors per pose (n, 6) or None: picks the free joint at a singularity.
+        singular_tol: Relative tolerance (times the link length) that flags a singularity.
+    """
+    g = robot.geometry
+    h = g.axis_dirs
+    O, E0, W0 = g.shoulder, g.elbow, g.wrist
+    k = idx.shape[0]
+    R12 = rotation(h[0], q1) @ rotation(h[1], q2)
+    # W moved back through joints 1-2, relative to E0: joints 3 and 4 must carry W0 - E0 onto it.
+    r = np.einsum("kji,kj->ki", R12, tg.w[idx]) + O - E0
+    p45 = W0 - E0
+    q3, q4, gam, gam2 = sp2(h[2], h[3], p45, r)
+    ok = gam2 >= -(1e-12 * g.d5) ** 2
+    # Arm stretched (W on axis 3): q3 is free, q5 takes up the rest; pick q3 near the seed.
+    r_perp = np.linalg.norm(r - np.multiply.outer(r @ h[2], h[2]), axis=1)
+    free3 = r_perp <= 1e-13 * g.d5
+    if seed is not None and free3.any():
+        q3[free3] = seed[idx[free3], 2][:, None]
+    flags = np.zeros((k, 2), dtype=np.int64)
+    flags[r_perp <= singular_tol * g.d5] |= ELBOW
+    E_rel = R12 @ (E0 - O)
+    e_perp = np.linalg.norm(E_rel - np.multiply.outer(E_rel @ h[0], h[0]), axis=1)
+    flags[e_perp <= singular_tol * g.d3] |= SHOULDER
+    tval = elbow_bit(tg, idx, E_rel)
+    flags[np.abs(tval) <= singular_tol * g.d3] |= WRIST
+
+    R06 = tg.T06[idx, :3, :3]
+    R0z = g.T_0_6_zero[:3, :3]
+    v = np.cross(h[5], [1.0, 0.0, 0.0])
+    if np.linalg.norm(v) < 0.5:
+        v = np.cross(h[5], [0.0, 1.0, 0.0])
+    v /= np.linalg.norm(v)
+    q = np.empty((k, 2, 6))
+    for col in range(2):
+        R1234 = R12 @ rotation(h[2], q3[:, col]) @ rotation(h[3], q4[:, col])
+        M = np.swapaxes(R1234, 1, 2) @ R06 @ R0z.T
+        q5 = sp1(h[4], h[5], M @ h[5])
+        R5 = rotation(h[4], q5)
+        q6 = sp1(h[5], v, np.einsum("kji,kj->ki", R5, M @ v))
+        q[:, col] = np.stack([q1, q2, q3[:, col], q4[:, col], q5, q6], axis=1)
+    return Candidates(idx, q, ok, flags)
+
+
+def polish_q12(
+    robot: Robot, tg: Targets, idx: NDArray[np.int64], q1: FloatArray, q2: FloatArray,
+    iters: int = 3,
+) -> tuple[FloatArray, FloatArray]:
+    """Newton steps on (q1, q2) for the two elbow conditions, kept only where they help.
+
+    The conditions: E . w = k (so |E - W| = d5) and (E - W) . z = c56. A root of the 1-D residual
+    can carry the rounding of sqrt(D) into q2 when the pose is near a branch point (the arm near
+    full stretch); these steps bring both residuals to rounding level. Shapes (k,) [rad].
+    """
+    g = robot.geometry
+    h1, h2 = g.axis_dirs[0], g.axis_dirs[1]
+    p = g.elbow - g.shoulder
+    w, z = tg.w[idx], tg.z[idx]
+    k = 0.5 * (g.d3**2 + np.sum(w * w, axis=1) - g.d5**2)
+    kz = np.sum(w * z, axis=1) + g.c56
+
+    def residual(a: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        R1 = rotation(h1, a)
+        E = np.einsum("kij,kj->ki", R1, rotation(h2, b) @ p)
+        return E, np.sum(E * w, axis=1) - k, np.sum(E * z, axis=1) - kz
+
+    E, f1, f2 = residual(q1, q2)
+    for _ in range(iters):
+        dE1 = np.cross(h1, E)
+        dE2 = np.cross(rotation(h1, q1) @ h2, E)
+        j11, j12 = np.sum(dE1 * w, axis=1), np.sum(dE2 * w, axis=1)
+        j21, j22 = np.sum(dE1 * z, axis=1), np.sum(dE2 * z, axis=1)
+        det = j11 * j22 - j12 * j21
+        ok = np.abs(det) > 1e-300
+        sd = np.where(ok, det, 1.0)
+        d1 = np.where(ok, (j22 * f1 - j12 * f2) / sd, 0.0)
+        d2 = np.where(ok, (j11 * f2 - j21 * f1) / sd, 0.0)
+        # Only small corrections: the root is already located, this is the last digits.
+        small = (np.abs(d1) < 1e-5) & (np.abs(d2) < 1e-5)
+        n1, n2 = q1 - np.where(small, d1, 0.0), q2 - np.where(small, d2, 0.0)
+        En, g1, g2 = residual(n1, n2)
+        better = np.hypot(g1, g2) < np.hypot(f1, f2)
+        q1, q2 = np.where(better, n1, q1), np.where(better, n2, q2)
+        E = np.where(better[:, None], En, E)
+        f1, f2 = np.where(better, g1, f1), np.where(better, g2, f2)
+    return q1, q2
+
+
+def wrap(q: FloatArray) -> FloatArray:
+    """Angles wrapped to [-pi, pi)."""
+    return (q + np.pi) % TWO_PI - np.pi
+
+
+def into_limits(robot: Robot, q: FloatArray, ref: FloatArray | None) -> tuple[FloatArray, NDArray]:
+    """Map each angle to its 2*pi-equivalent within the joint limits, nearest to ``ref``.
+
+    Args:
+        robot: The arm.
+        q: Joint vectors (..., 6) [rad] (NaN rows pass through).
+        ref: Reference vectors broadcastable to ``q`` (a seed), or None for mid-range.
+
+    Returns:
+        ``(q_mapped, within)``: angles inside the limits where some equivalent is, else wrapped to
+        [-pi, pi) (nearest to the range); ``within`` (...,) whether all six joints fit.
+    """
+    lo, hi = robot.q_min, robot.q_max
+    mid = 0.5 * (lo + hi) if ref is None else ref
+    tol = 1e-9
+    # Equivalent nearest to the reference, then pulled into the range by whole turns if possible.
+    near = mid + wrap(q - mid)
+    up = near + TWO_PI * np.ceil((lo - tol - near) / TWO_PI).clip(min=0)
+    down = up - TWO_PI * np.ceil((up - hi - tol) / TWO_PI).clip(min=0)
+    fits = (down >= lo - tol) & (down <= hi + tol)
+    out = np.where(fits, np.clip(down, lo, hi), wrap(q))
+    # Clipping only removes the tolerance band, never more than 1e-9 rad.
+    return out, np.all(fits, axis=-1)
+
+
+def place(
+    cand: Candidates, base: NDArray[np.int64], n: int, flip_first: NDArray[np.int64]
+) -> NDArray[np.int64]:
+    """Final slot key per candidate, or -1 to drop it.
+
+    The first candidate aimed at a slot takes it. A later one that is the same configuration is
+    dropped (a root found twice); a different one goes to the partner slot across the bit its
+    sign was least sure of (``flip_first``: 4 for the elbow point, 2 for the shoulder), then
+    across the other: where two branches nearly coincide, the sign that tells them apart is lost
+    in rounding.
+    """
+    out = np.full(base.shape, -1, dtype=np.int64)
+    taken = np.full((n, N_SLOTS), -1, dtype=np.int64)
+    for attempt in range(3):
+        todo = np.nonzero((out < 0) & (base >= 0))[0]
+        if attempt == 0:
+            target = base[todo]
+        else:
+            occ = taken[cand.idx[todo], base[todo]]
+            same = np.max(np.abs(wrap(cand.q[todo, 0] - cand.q[occ, 0])), axis=1) < 1e-11
+            base[todo[same]] = -1
+            todo = todo[~same]
+            bit = flip_first[todo] if attempt == 1 else 6 - flip_first[todo]
+            target = base[todo] ^ bit
+        free = taken[cand.idx[todo], target] < 0
+        todo, target = todo[free], target[free]
+        _, first = np.unique(cand.idx[todo] * N_SLOTS + target, return_index=True)
+        todo, target = todo[first], target[first]
+        out[todo] = target
+        taken[cand.idx[todo], target] = todo
+    return out
+
+
+def assemble(
+    robot: Robot,
+    tg: Targets,
+    cand: Candidates,
+    e_bit: NDArray[np.int64],
+    s_bit: NDArray[np.int64],
+    *,
+    seed: FloatArray | None,
+    method: str,
+    reasons: list[str],
+    q1_estimates: FloatArray,
+    accept: bool = True,
+    only_col: NDArray[np.int64] | None = None,
+    flip_first: NDArray[np.int64] | None = None,
+) -> IKResult:
+    """Scatter candidates into the 8 fixed slots, measure them by FK, build the batch result.
+
+    Args:
+        robot: The arm.
+        tg: Targets of the batch (n poses).
+        cand: Candidate solutions (k, 2, 6).
+        e_bit, s_bit: Elbow and shoulder slot bit per candidate, (k,).
+        seed: Seed (n, 6) or None.
+        method: Name for the result.
+        reasons: Per pose reason used when no slot is filled ("" otherwise filled in here).
+        q1_estimates: Level-1 estimates (n, m) [rad].
+        accept: Keep only solutions meeting the accuracy bounds (False for the paper's method,
+            which returns what its own acceptance test accepts).
+        only_col: Per candidate, the one elbow-axis column to place (None: both).
+        flip_first: Per candidate, the slot bit (4 elbow, 2 shoulder) whose sign was least
+            certain (see :func:`place`); None: the elbow bit.
+    """
+    n = tg.T06.shape[0]
+    q = np.full((n, N_SLOTS, 6), np.nan)
+    flags = np.zeros((n, N_SLOTS), dtype=np.int64)
+    filled = np.zeros((n, N_SLOTS), dtype=bool)
+    extra = 0 if only_col is None else only_col
+    if flip_first is None:
+        flip_first = np.full(cand.idx.shape, 4, dtype=np.int64)
+    base = place(cand, np.where(cand.ok, 4 * e_bit + 2 * s_bit + extra, -1), n, flip_first)
+    keep = base >= 0
+    for col in range(2):
+        sel = keep if only_col is None else keep & (only_col == col)
+        i, sl = cand.idx[sel], (base[sel] + col) if only_col is None else base[sel]
+        q[i, sl] = cand.q[sel, col]
+        flags[i, sl] = cand.flags[sel, col]
+        filled[i, sl] = True
+    # Where the two elbow points (or the two shoulder branches) coincide, the partner slot holds
+    # the same configuration: fill it rather than leave a branch empty.
+    for bit, flag in ((4, WRIST), (2, SHOULDER)):
+        for s in range(N_SLOTS):
+            partner = s ^ bit
+            copy = ~filled[:, s] & filled[:, partner] & ((flags[:, partner] & flag) > 0)
+            q[copy, s] = q[copy, partner]
+            flags[copy, s] = flags[copy, partner]
+            filled[copy, s] = True
+    ref = None if seed is None else seed[:, None, :]
+    q, within = into_limits(robot, q, ref)
+    qf = np.where(filled[..., None], q, 0.0).reshape(-1, 6)
+    T_fk = forward_kinematics(robot, qf).reshape(n, N_SLOTS, 4, 4)
+    dp, dr = pose_errors(T_fk, tg.T_world_tool[:, None])
+    exists = filled.copy()
+    if accept:
+        exists &= (dp <= POSITION_TOL) & (dr <= ORIENTATION_TOL)
+    q[~exists] = np.nan
+    dp = np.where(exists, dp, np.nan)
+    dr = np.where(exists, dr, np.nan)
+    within &= exists
+    flags[~exists] = 0
+    any_sol = exists.any(axis=1)
+    out_reasons = tuple("" if any_sol[i] else (reasons[i] or "no exact solution") for i in range(n))
+    return IKResult(
+        q=q,
+        exists=exists,
+        within_limits=within,
+        position_error=dp,
+        orientation_error=dr,
+        singular=flags,
+        reason=out_reasons,
+        method=method,
+        q1_estimates=q1_estimates,
+    )
+
+
+def reach_reasons(robot: Robot, tg: Targets) -> tuple[list[str], FloatArray, FloatArray]:
+    """Why a pose has no elbow point, and the line-sphere data (shared by the solvers' reports).
+
+    Returns:
+        ``(reasons, P0, t2)``: per pose "" or the reason; the line point closest to O (n, 3) [m];
+        the squared half chord t^2 (n,) [m^2] (negative: the line misses the sphere).
+    """
+    g = robot.geometry
+    w, z = tg.w, tg.z
+    nw = np.linalg.norm(w, axis=1)
+    kw = 0.5 * (g.d3**2 + nw**2 - g.d5**2)
+    kz = np.sum(w * z, axis=1) + g.c56
+    ww, wz, zz = nw**2, np.sum(w * z, axis=1), np.sum(z * z, axis=1)
+    det = ww * zz - wz**2
+    safe = np.where(det > 0, det, 1.0)
+    alpha = (kw * zz - kz * wz) / safe
+    beta = (kz * ww - kw * wz) / safe
+    P0 = alpha[:, None] * w + beta[:, None] * z
+    t2 = g.d3**2 - np.sum(P0 * P0, axis=1)
+    tol = 1e-9 * (g.d3 + g.d5)
+    reasons = []
+    for i in range(w.shape[0]):
+        if nw[i] > g.d3 + g.d5 + tol:
+            reasons.append(
+                f"wrist point too far: {nw[i]:.6g} m from the shoulder, reach {g.d3 + g.d5:.6g} m"
+            )
+        elif nw[i] < abs(g.d3 - g.d5) - tol:
+            reasons.append(
+                f"wrist point too near: {nw[i]:.6g} m from the shoulder, "
+                f"minimum {abs(g.d3 - g.d5):.6g} m"
+            )
+        elif det[i] <= 1e-24 * max(ww[i], 1e-300) or t2[i] < -2.0 * g.d3 * tol:
+            reasons.append("orientation not reachable at this wrist position")
+        else:
+            reasons.append("")
+    return reasons, P0, t2

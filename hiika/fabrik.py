@@ -1,0 +1,106 @@
+"""HIIKA level 1: the extended heuristic iterative method (Section IV.A of the paper).
+
+A forward-and-backward reaching estimate (FABRIK, Aristidou and Lasenby 2011) on the chain
+shoulder S = O, elbow E, wrist W, with joint constraints in the forward pass:
+
+- the wrist W' is placed on the target (it is fixed by the target pose and the constant T67);
+- the elbow E' is pulled towards the current E at distance d5 from W', on the circle that keeps
+  axis 5 at its fixed angle to axis 6 (the joint-5 geometry), step 2 of the paper;
+- the shoulder S' is pulled towards O at distance d3 from E', inside the cone of the joint-4
+  limits about the continuation of the link W' -> E' (a cone with the largest allowed |q4|,
+  Fig. 4);
+- the backward pass re-anchors S'' = O and places E'', W'' at their link lengths, without
+  constraints, as the paper prescribes.
+
+Two starts, joint 1 at its minimum and at its maximum (Fig. 5), give two estimates of q1: the angle
+about axis 1 from the elbow's zero-configuration direction to the final E (Fig. 6). Vectorised over
+the batch. The estimate is coarse (a median error of several degrees); level 2 is what makes the
+result exact, the estimate anchors its scan.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .core import Targets
+from .kinematics import link_frames
+from .robot import Robot
+from .subproblems import sp2
+
+FloatArray = NDArray[np.float64]
+
+
+def _unit(v: FloatArray) -> FloatArray:
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / np.where(n > 0, n, 1.0)
+
+
+def _cone(apex: FloatArray, axis: FloatArray, point: FloatArray, half_angle: float) -> FloatArray:
+    """Direction from ``apex`` towards ``point`` clamped into the cone about ``axis``, (n, 3)."""
+    d = _unit(point - apex)
+    c = np.sum(d * axis, axis=1)
+    inside = c >= np.cos(half_angle)
+    perp = _unit(d - c[:, None] * axis)
+    # A direction exactly on the axis' far side has no preferred perpendicular: any one will do.
+    clamped = np.cos(half_angle) * axis + np.sin(half_angle) * perp
+    return np.where(inside[:, None], d, clamped)
+
+
+def estimate_q1(robot: Robot, tg: Targets, *, delta: float, tau: int) -> FloatArray:
+    """Level-1 estimates of q1 from the two starts, shape (n, 2) [rad].
+
+    Args:
+        robot: The arm.
+        tg: Targets of n poses.
+        delta: Stop when the reached wrist is within this distance of the target [m].
+        tau: Maximum number of iterations.
+    """
+    g = robot.geometry
+    n = tg.w.shape[0]
+    O = g.shoulder
+    W_t = tg.w + O
+    z = tg.z
+    # Largest |q4| the limits allow, as the cone half-angle at the elbow (kept below 90 deg so that
+    # the cone stays a cone).
+    q4_lim = float(np.max(np.abs([robot.q_min[3], robot.q_max[3]])))
+    half = min(q4_lim, np.deg2rad(89.0))
+    radial = np.sqrt(max(g.d5**2 - g.c56**2, 0.0))
+    out = np.empty((n, 2))
+    for col, q1_start in enumerate((robot.q_min[0], robot.q_max[0])):
+        q0 = np.array(robot.home, dtype=np.float64)
+        q0[0] = q1_start
+        E = np.broadcast_to(_elbow_at(robot, q0), (n, 3)).copy()
+        for _ in range(tau):
+            # Forward reaching with constraints, from the target back to the base.
+            Wf = W_t
+            v = E - Wf
+            v_perp = _unit(v - np.sum(v * z, axis=1)[:, None] * z)
+            Ef = Wf + g.c56 * z + radial * v_perp
+            Sdir = _cone(Ef, _unit(Ef - Wf), np.broadcast_to(O, (n, 3)), half)
+            Sf = Ef + g.d3 * Sdir
+            # Backward reaching without constraints, from the base out.
+            shift = O - Sf
+            E = O + g.d3 * _unit(Ef + shift - O)
+            Wb = E + g.d5 * _unit(Wf - E)
+            if np.all(np.linalg.norm(Wb - W_t, axis=1) <= delta):
+                break
+        # q1 of the final elbow point (Fig. 6): the shoulder subproblem gives two (q1, q2); keep
+        # the one whose q2 is within its limits, else the one nearer the start.
+        q1s, q2s, _, _ = sp2(g.axis_dirs[0], g.axis_dirs[1], g.elbow - O, E - O)
+        ok2 = (q2s >= robot.q_min[1]) & (q2s <= robot.q_max[1])
+        d_start = np.abs((q1s - q1_start + np.pi) % (2 * np.pi) - np.pi)
+        pick = np.where(ok2[:, 0] != ok2[:, 1], np.where(ok2[:, 0], 0, 1),
+                        np.argmin(d_start, axis=1))
+        out[:, col] = q1s[np.arange(n), pick]
+    return out
+
+
+def _elbow_at(robot: Robot, q: FloatArray) -> FloatArray:
+    """The elbow point E for joint vector ``q`` (6,), in frame 0, shape (3,) [m]."""
+    g = robot.geometry
+    F = link_frames(robot, q[None])[0]
+    # E is fixed in link 3: carry its zero-configuration coordinates in frame 3 along.
+    T3_zero = link_frames(robot, np.zeros((1, 6)))[0, 2]
+    e_in_3 = np.linalg.solve(T3_zero, np.append(g.elbow, 1.0))
+    return (F[2] @ e_in_3)[:3]

@@ -1,0 +1,179 @@
+"""HIIKA: level 1 (constrained FABRIK estimate of joint 1) then level 2 (exact 1-D search)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .core import (
+    Targets,
+    assemble,
+    complete,
+    elbow_bit,
+    polish_q12,
+    reach_reasons,
+    shoulder_gamma,
+    wrap,
+)
+from .fabrik import estimate_q1
+from .result import IKResult
+from .robot import Robot
+from .search import Coeffs, _periodic_roots, branch, coefficients, find_roots
+from .subproblems import rotation, sp1, sp2
+
+
+def solve_hiika(
+    robot: Robot,
+    tg: Targets,
+    *,
+    seed: np.ndarray | None,
+    singular_tol: float,
+    delta: float = 1e-7,
+    tau: int = 5,
+    grid: int = 24,
+) -> IKResult:
+    """Every exact IK solution of a batch by HIIKA's two levels.
+
+    Args:
+        robot: The arm.
+        tg: Targets of n poses.
+        seed: Seeds (n, 6) or None; a seed's q1 is the first estimate (a path's previous point).
+        singular_tol: Relative tolerance that flags a singularity.
+        delta: Level-1 position tolerance [m] (Table 4).
+        tau: Level-1 iteration limit (Table 4).
+        grid: Samples per loop of the level-2 residual.
+    """
+    g = robot.geometry
+    est = estimate_q1(robot, tg, delta=delta, tau=tau)
+    if seed is not None:
+        est = np.concatenate([seed[:, :1], est], axis=1)
+    cf = coefficients(robot, tg)
+    roots = find_roots(cf, est, grid=grid)
+    idx, q1, q2 = _shoulder_singular(robot, tg, cf, roots.idx, roots.q1, roots.q2, est, grid)
+    idx, q1, q2 = _stretched(robot, tg, idx, q1, q2)
+    q1, q2 = polish_q12(robot, tg, idx, q1, q2)
+    E_rel = rotation(g.axis_dirs[0], q1) @ rotation(g.axis_dirs[1], q2) @ (g.elbow - g.shoulder)
+    t = elbow_bit(tg, idx, E_rel)
+    gam = shoulder_gamma(robot, q2)
+    e_bit = (t < 0).astype(np.int64)
+    s_bit = (gam < 0).astype(np.int64)
+    flip_first = np.where(np.abs(gam) < np.abs(t), 2, 4)
+    cand = complete(robot, tg, idx, q1, q2, seed=seed, singular_tol=singular_tol)
+    reasons, _, _ = reach_reasons(robot, tg)
+    return assemble(robot, tg, cand, e_bit, s_bit, seed=seed, method="hiika", reasons=reasons,
+                    q1_estimates=est, flip_first=flip_first)
+
+
+def _shoulder_singular(
+    robot: Robot,
+    tg: Targets,
+    cf: Coeffs,
+    idx: np.ndarray,
+    q1: np.ndarray,
+    q2: np.ndarray,
+    est: np.ndarray,
+    grid: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Roots for poses with an elbow point exactly on axis 1 (q2 = 0 or pi on the paper arm).
+
+    There every q1 solves the level-2 equation on one q2 branch: g vanishes along it up to
+    rounding, and the scan's roots there are noise. For such a pose the scan's roots are
+    replaced by (a) one representative of that elbow point at the first estimate of q1 (the
+    seed's q1 when there is one), and (b) the roots of g on the other q2 branch, found by the same
+    scan on that branch alone.
+    """
+    g = robot.geometry
+    h1, h2 = g.axis_dirs[0], g.axis_dirs[1]
+    p = g.elbow - g.shoulder
+    add_i, add_q1, add_q2 = [], [], []
+    special = np.zeros(tg.w.shape[0], dtype=bool)
+    for sgn in (1.0, -1.0):
+        Es = sgn * g.d3 * h1
+        d = Es - tg.w
+        r1 = np.abs(np.sum(d * d, axis=1) - g.d5**2) / g.d5**2
+        r2 = np.abs(np.sum(d * tg.z, axis=1) - g.c56) / g.d5
+        hit = np.nonzero((r1 <= 1e-12) & (r2 <= 1e-12) & ~special)[0]
+        if not hit.size:
+            continue
+        special[hit] = True
+        q2s = float(sp1(h2, p, Es))
+        add_i.append(hit)
+        add_q1.append(est[hit, 0] if est.shape[1] else np.zeros(hit.size))
+        add_q2.append(np.full(hit.size, q2s))
+
+        def fam(rows: np.ndarray, hit: np.ndarray = hit, q2s: float = q2s):
+            cr = cf.take(hit[rows])
+
+            def other(u: np.ndarray) -> np.ndarray:
+                out = []
+                for sg in (1.0, -1.0):
+                    c2, s2, gv = branch(cr, u, np.full(u.shape, sg))
+                    out.append((c2, s2, gv))
+                # The branch whose q2 is farther from the axis-1 elbow's q2 is the other one.
+                far = np.abs(wrap(np.arctan2(out[0][1], out[0][0]) - q2s))
+                far2 = np.abs(wrap(np.arctan2(out[1][1], out[1][0]) - q2s))
+                return np.where(far >= far2, out[0][2], out[1][2])
+
+            return other
+
+        rows, x, _ = _periodic_roots(fam, hit.size, np.zeros(hit.size), grid, 1e-13)
+        cr = cf.take(hit[rows])
+        cands = [branch(cr, x, np.full(x.shape, sg)) for sg in (1.0, -1.0)]
+        q2a = np.arctan2(cands[0][1], cands[0][0])
+        q2b = np.arctan2(cands[1][1], cands[1][0])
+        da = np.abs(wrap(q2a - q2s))
+        db = np.abs(wrap(q2b - q2s))
+        q2o = np.where(da >= db, q2a, q2b)
+        # Where the two branches meet, the other branch passes through the axis-1 elbow point:
+        # such a root is the representative's family again, not a new solution.
+        E_o = rotation(h1, x) @ rotation(h2, q2o) @ p
+        new = np.linalg.norm(E_o - Es, axis=1) > 1e-7 * g.d3
+        add_i.append(hit[rows][new])
+        add_q1.append(x[new])
+        add_q2.append(q2o[new])
+    if not add_i:
+        return idx, q1, q2
+    keep = ~special[idx]
+    return (
+        np.concatenate([idx[keep], *add_i]),
+        np.concatenate([q1[keep], *add_q1]),
+        np.concatenate([q2[keep], *add_q2]),
+    )
+
+
+def _stretched(
+    robot: Robot, tg: Targets, idx: np.ndarray, q1: np.ndarray, q2: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact (q1, q2) for poses with the wrist at full stretch or fully folded (q4 = 0 or pi).
+
+    There the elbow circle degenerates to the point E* = +-d3 w/|w| and the level-2 residual
+    only touches zero inside a domain interval of vanishing width, where q2 = f(sqrt(D)) keeps
+    only half the digits. The elbow point being known, the shoulder subproblem gives (q1, q2)
+    exactly, which also lets joint 3 follow the seed (the arm's self-motion there).
+    """
+    g = robot.geometry
+    nw = np.linalg.norm(tg.w, axis=1)
+    scale = g.d3 + g.d5
+    add_i, add_q1, add_q2 = [], [], []
+    special = np.zeros(nw.shape, dtype=bool)
+    for reach, sgn in ((g.d3 + g.d5, 1.0), (abs(g.d3 - g.d5), 1.0 if g.d3 > g.d5 else -1.0)):
+        hit = np.nonzero((np.abs(nw - reach) <= 1e-12 * scale) & ~special)[0]
+        if not hit.size:
+            continue
+        Es = sgn * g.d3 * tg.w[hit] / nw[hit, None]
+        plane = np.abs(np.sum((Es - tg.w[hit]) * tg.z[hit], axis=1) - g.c56) <= 1e-12 * scale
+        hit, Es = hit[plane], Es[plane]
+        special[hit] = True
+        a, b, _, gam2 = sp2(g.axis_dirs[0], g.axis_dirs[1], g.elbow - g.shoulder, Es)
+        ok = gam2 >= -(1e-12 * g.d3) ** 2
+        for col in range(2):
+            add_i.append(hit[ok])
+            add_q1.append(a[ok, col])
+            add_q2.append(b[ok, col])
+    if not add_i:
+        return idx, q1, q2
+    keep = ~special[idx]
+    return (
+        np.concatenate([idx[keep], *add_i]),
+        np.concatenate([q1[keep], *add_q1]),
+        np.concatenate([q2[keep], *add_q2]),
+    )

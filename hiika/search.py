@@ -1,0 +1,359 @@
+"""HIIKA level 2: the 1-D search over joint 1 in which joints 2-6 follow analytically.
+
+For a given q1 the elbow point is E = O + R1(q1) R2(q2) p (p = E0 - O). The wrist distance
+|E - W| = d5 is linear in (cos q2, sin q2):  A cos q2 + B sin q2 = k - a,  with a, A, B affine in
+(cos q1, sin q1). It has two q2 branches (sigma = +-1), real where
+D(q1) = A^2 + B^2 - (k - a)^2 >= 0.
+The remaining condition, axis 5 at its fixed angle to axis 6, is the signed residual
+
+    g(q1) = ((E - W) . z6 - c56) / d5,
+
+a root of which is an exact solution (the paper's eqs. (3)-(7) in general form). Inside a domain
+interval [l, r] the two branches meet at square-root branch points; the substitution
+q1 = l + (r - l)(1 - cos u) / 2 with sigma = sign(sin u) turns the pair into one smooth periodic
+loop in u, which is scanned on a grid anchored at the level-1 estimate, with a local-extremum
+check that splits close root pairs, and every bracket is polished by Illinois steps to machine
+precision (then a guarded Newton step on (q1, q2) in :func:`hiika.core.polish_q12`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .core import Targets
+from .robot import Robot
+
+FloatArray = NDArray[np.float64]
+TWO_PI = 2.0 * np.pi
+
+
+@dataclass(frozen=True)
+class Coeffs:
+    """Affine-in-(cos q1, sin q1) coefficients per pose: each field (n, 3) = (X0, Xc, Xs)."""
+
+    a: FloatArray
+    A: FloatArray
+    B: FloatArray
+    az: FloatArray
+    Az: FloatArray
+    Bz: FloatArray
+    k: FloatArray  # (n,)
+    K: FloatArray  # (n,): -(w . z) - c56
+    d5: float
+
+    def take(self, idx: NDArray[np.int64]) -> Coeffs:
+        """The coefficients of poses ``idx`` (gathered once, then broadcast)."""
+        return Coeffs(self.a[idx], self.A[idx], self.B[idx], self.az[idx], self.Az[idx],
+                      self.Bz[idx], self.k[idx], self.K[idx], self.d5)
+
+
+def coefficients(robot: Robot, tg: Targets) -> Coeffs:
+    """Coefficients of the level-2 functions for every pose of the batch."""
+    g = robot.geometry
+    h1, h2 = g.axis_dirs[0], g.axis_dirs[1]
+    p = g.elbow - g.shoulder
+    m_a = (p @ h2) * h2
+    ms = (m_a, p - m_a, np.cross(h2, p))
+
+    def affine(v: FloatArray, m: FloatArray) -> FloatArray:
+        x0 = (m @ h1) * (v @ h1)
+        return np.stack([x0, v @ m - x0, -(v @ np.cross(m, h1))], axis=1)
+
+    w, z = tg.w, tg.z
+    a, A, B = (affine(w, m) for m in ms)
+    az, Az, Bz = (affine(z, m) for m in ms)
+    k = 0.5 * (g.d3**2 + np.sum(w * w, axis=1) - g.d5**2)
+    K = -np.sum(w * z, axis=1) - g.c56
+    return Coeffs(a, A, B, az, Az, Bz, k, K, g.d5)
+
+
+def _ev(X: FloatArray, c: FloatArray, s: FloatArray) -> FloatArray:
+    """X0 + Xc cos q1 + Xs sin q1 for X (k, 3) and angles (k,) or (k, G)."""
+    if c.ndim == 2:
+        return X[:, 0, None] + X[:, 1, None] * c + X[:, 2, None] * s
+    return X[:, 0] + X[:, 1] * c + X[:, 2] * s
+
+
+def _col(x: FloatArray, like: FloatArray) -> FloatArray:
+    return x[:, None] if like.ndim == 2 else x
+
+
+def domain(cf: Coeffs, q1: FloatArray) -> FloatArray:
+    """D(q1) = A^2 + B^2 - (k - a)^2 for gathered coefficients (k rows) at q1 (k,) or (k, G)."""
+    c, s = np.cos(q1), np.sin(q1)
+    A, B = _ev(cf.A, c, s), _ev(cf.B, c, s)
+    km = _col(cf.k, c) - _ev(cf.a, c, s)
+    return A * A + B * B - km * km
+
+
+def domain_slope(cf: Coeffs, q1: FloatArray) -> FloatArray:
+    """dD/dq1 for gathered coefficients at q1 (k,)."""
+    c, s = np.cos(q1), np.sin(q1)
+    A, B = _ev(cf.A, c, s), _ev(cf.B, c, s)
+    km = cf.k - _ev(cf.a, c, s)
+
+    def d(X: FloatArray) -> FloatArray:
+        return -X[:, 1] * s + X[:, 2] * c
+
+    return 2.0 * (A * d(cf.A) + B * d(cf.B) + km * d(cf.a))
+
+
+def _refine_touch(cf: Coeffs, q1: FloatArray, iters: int = 8) -> FloatArray:
+    """Secant steps on dD/dq1 = 0 from a golden-section estimate of a double root of D.
+
+    Golden section locates the extremum only to ~sqrt(eps); its derivative has a simple root
+    there, which secant steps locate to rounding.
+    """
+    x0, x1 = q1 - 1e-6, q1 + 1e-6
+    f0, f1 = domain_slope(cf, x0), domain_slope(cf, x1)
+    for _ in range(iters):
+        den = f1 - f0
+        ok = den != 0
+        x2 = np.where(ok, x1 - f1 * (x1 - x0) / np.where(ok, den, 1.0), x1)
+        x2 = np.where(np.abs(x2 - q1) < 1e-4, x2, x1)  # stay at the touch point
+        x0, f0, x1 = x1, f1, x2
+        f1 = domain_slope(cf, x1)
+    return x1
+
+
+def branch(
+    cf: Coeffs, q1: FloatArray, sigma: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(cos q2, sin q2, g) on branch ``sigma`` for gathered coefficients at q1 (same shape)."""
+    c, s = np.cos(q1), np.sin(q1)
+    A, B = _ev(cf.A, c, s), _ev(cf.B, c, s)
+    km = _col(cf.k, c) - _ev(cf.a, c, s)
+    rho2 = A * A + B * B
+    root = sigma * np.sqrt(np.maximum(rho2 - km * km, 0.0))
+    inv = 1.0 / np.where(rho2 > 0, rho2, 1.0)
+    c2 = (A * km - B * root) * inv
+    s2 = (B * km + A * root) * inv
+    gval = (_ev(cf.az, c, s) + _col(cf.K, c) + _ev(cf.Az, c, s) * c2 + _ev(cf.Bz, c, s) * s2)
+    return c2, s2, gval / cf.d5
+
+
+def _illinois(fam, lo: FloatArray, hi: FloatArray, iters: int = 80) -> FloatArray:
+    """Vectorised Illinois (modified regula falsi) on sign-changing brackets [lo, hi].
+
+    Args:
+        fam: ``fam(rows)`` returns the function of those brackets' rows.
+        lo, hi: Brackets, (k,).
+
+    Superlinear on the smooth loop functions; each step stays inside its bracket, so it cannot
+    diverge. Brackets that have converged leave the active set. Returns the roots, (k,).
+    """
+    x = 0.5 * (lo + hi)
+    act = np.arange(lo.size)
+    a, b = lo.copy(), hi.copy()
+    f = fam(act)
+    fa, fb = f(a), f(b)
+    side = np.zeros(a.shape, dtype=np.int8)
+    xa = np.where(np.abs(fa) < np.abs(fb), a, b)
+    for _ in range(iters):
+        den = fb - fa
+        xn = np.where(den != 0, (a * fb - b * fa) / np.where(den != 0, den, 1.0), 0.5 * (a + b))
+        bad = ~((xn > np.minimum(a, b)) & (xn < np.maximum(a, b)))
+        xn = np.where(bad, 0.5 * (a + b), xn)
+        fx = f(xn)
+        with_a = np.signbit(fx) == np.signbit(fa)
+        fb = np.where(with_a & (side == -1), 0.5 * fb, fb)
+        fa = np.where(~with_a & (side == 1), 0.5 * fa, fa)
+        a, fa = np.where(with_a, xn, a), np.where(with_a, fx, fa)
+        b, fb = np.where(with_a, b, xn), np.where(with_a, fb, fx)
+        side = np.where(with_a, -1, 1).astype(np.int8)
+        done = (np.abs(xn - xa) <= 4e-16 * (1.0 + np.abs(xn))) | (fx == 0) | bad & (
+            np.abs(b - a) <= 4e-16 * (1.0 + np.abs(xn))
+        )
+        xa = xn
+        x[act] = xn
+        if done.all():
+            break
+        if done.any():
+            keep = ~done
+            act, a, b, fa, fb, side, xa = (v[keep] for v in (act, a, b, fa, fb, side, xa))
+            f = fam(act)
+    return x
+
+
+def _golden(f, lo: FloatArray, hi: FloatArray, iters: int = 30) -> tuple[FloatArray, FloatArray]:
+    """Vectorised golden-section minimisation of f on [lo, hi]; returns (x*, f(x*))."""
+    r = 0.5 * (np.sqrt(5.0) - 1.0)
+    a, b = lo.copy(), hi.copy()
+    x1, x2 = b - r * (b - a), a + r * (b - a)
+    f1, f2 = f(x1), f(x2)
+    for _ in range(iters):
+        left = f1 < f2  # the minimum lies in [a, x2]
+        b = np.where(left, x2, b)
+        a = np.where(left, a, x1)
+        n1 = np.where(left, b - r * (b - a), x2)
+        n2 = np.where(left, x1, a + r * (b - a))
+        fnew = f(np.where(left, n1, n2))
+        f1, f2 = np.where(left, fnew, f2), np.where(left, f1, fnew)
+        x1, x2 = n1, n2
+    x = np.where(f1 < f2, x1, x2)
+    return x, np.minimum(f1, f2)
+
+
+def _periodic_roots(
+    fam, n_rows: int, anchor: FloatArray, grid: int, double_tol: float
+) -> tuple[NDArray[np.int64], FloatArray, NDArray[np.bool_]]:
+    """All roots of n periodic functions on [anchor, anchor + 2 pi).
+
+    Args:
+        fam: ``fam(rows)`` returns a function of x, shape (len(rows),) or (len(rows), G), that
+            evaluates those rows' functions.
+        n_rows: Number of functions.
+        anchor: Where each row's grid starts, (n_rows,).
+        grid: Samples per period.
+        double_tol: |f| at a refined extremum below which it counts as a double root.
+
+    Returns:
+        ``(rows, x, double)``: flat arrays of the roots found and whether each is a double root.
+    """
+    step = TWO_PI / grid
+    x = anchor[:, None] + step * np.arange(grid)
+    F = fam(np.arange(n_rows))(x)
+    Fn = np.roll(F, -1, axis=1)
+    change = np.signbit(F) != np.signbit(Fn)
+    r_i, c_i = np.nonzero(change)
+    lo, hi = x[r_i, c_i], x[r_i, c_i] + step
+    # Local minima of |f| between same-signed neighbours: refine the extremum; if it crosses zero
+    # the cell pair holds a close pair of roots (split it), if it touches zero, a double root.
+    Fp = np.roll(F, 1, axis=1)
+    aF = np.abs(F)
+    ext = (aF <= np.abs(Fp)) & (aF <= np.abs(Fn)) & ~change & (np.signbit(Fp) == np.signbit(F))
+    # Refine only where |f| dips to less than half of its larger neighbour: any parabolic (or
+    # sharper, V-shaped) dip of f through zero inside the two cells does, while a shallow
+    # extremum far from zero does not and costs nothing.
+    ext &= aF < 0.5 * np.maximum(np.abs(Fp), np.abs(Fn))
+    e_r, e_c = np.nonzero(ext)
+    d_rows, d_x = np.empty(0, dtype=np.int64), np.empty(0)
+    if e_r.size:
+        sgn = np.where(np.signbit(F[e_r, e_c]), -1.0, 1.0)
+        a, b = x[e_r, e_c] - step, x[e_r, e_c] + step
+        fe = fam(e_r)
+        xs, fs = _golden(lambda t: sgn * fe(t), a, b)
+        split = fs < 0
+        dbl = ~split & (fs <= double_tol)
+        lo = np.concatenate([lo, a[split], xs[split]])
+        hi = np.concatenate([hi, xs[split], b[split]])
+        r_i = np.concatenate([r_i, e_r[split], e_r[split]])
+        d_rows, d_x = e_r[dbl], xs[dbl]
+    if r_i.size:
+        rr = r_i
+        roots = _illinois(lambda sub: fam(rr[sub]), lo, hi)
+    else:
+        roots = np.empty(0)
+    rows_out = np.concatenate([r_i, d_rows])
+    x_out = np.concatenate([roots, d_x])
+    double = np.concatenate([np.zeros(r_i.size, dtype=bool), np.ones(d_rows.size, dtype=bool)])
+    return rows_out, x_out, double
+
+
+@dataclass(frozen=True)
+class Roots:
+    """Roots of g: pose index, q1 [rad], (cos q2, sin q2), per root (k,)."""
+
+    idx: NDArray[np.int64]
+    q1: FloatArray
+    q2: FloatArray
+
+
+def find_roots(
+    cf: Coeffs, estimates: FloatArray, *, grid: int = 64, domain_grid: int = 48
+) -> Roots:
+    """Every root of g over the whole joint-1 circle, for each pose.
+
+    Args:
+        cf: Level-2 coefficients of n poses.
+        estimates: Level-1 (or seed) estimates of q1 per pose, (n, m) [rad]; the first one
+            anchors the scan (the root nearest it is bracketed first).
+        grid: Samples of each loop of g.
+        domain_grid: Samples of D(q1) to find the branch points.
+    """
+    n = cf.k.shape[0]
+    anchor = estimates[:, 0] if estimates.shape[1] else np.zeros(n)
+    # 1. Branch points: the roots of D (a trigonometric polynomial of degree 2, at most 4 roots).
+    d_scale = np.maximum(cf.k**2, 1e-300)
+    def dom_fam(r: NDArray[np.int64]):
+        cr, sc = cf.take(r), d_scale[r]
+        return lambda t: domain(cr, t) / (sc[:, None] if t.ndim == 2 else sc)
+
+    rows, xb, dbl = _periodic_roots(dom_fam, n, anchor, domain_grid, 1e-15)
+    # A double root of D only touches zero: no interval, but the single q1 there may itself be a
+    # solution (the wrist at full stretch makes the elbow circle a point).
+    touch_rows, touch_q1 = rows[dbl], xb[dbl]
+    keep = ~dbl
+    rows, xb = rows[keep], xb[keep]
+    order = np.lexsort((xb, rows))
+    rows, xb = rows[order], xb[order]
+    counts = np.bincount(rows, minlength=n)
+    # 2. Loops: whole circle (two loops, sigma = +-1) or the intervals where D >= 0.
+    whole = (counts == 0) & (domain(cf, anchor) > 0)
+    w_idx = np.nonzero(whole)[0]
+    L_idx = [w_idx, w_idx]
+    L_lo = [anchor[w_idx], anchor[w_idx]]
+    L_hi = [anchor[w_idx] + TWO_PI] * 2
+    L_sig = [np.ones(w_idx.size), -np.ones(w_idx.size)]
+    L_kind = [np.zeros(w_idx.size, dtype=bool)] * 2
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    for m in (2, 4):
+        sel = np.nonzero(counts == m)[0]
+        if not sel.size:
+            continue
+        b = xb[starts[sel, None] + np.arange(m)]  # (s, m) sorted roots
+        mid = 0.5 * (b[:, 0] + b[:, 1])
+        first_pos = domain(cf.take(sel), mid) > 0
+        for j in range(0, m, 2):
+            lo = np.where(first_pos, b[:, j], b[:, (j + 1) % m])
+            hi = np.where(first_pos, b[:, j + 1], b[:, (j + 2) % m])
+            hi = np.where(hi < lo, hi + TWO_PI, hi)
+            L_idx.append(sel)
+            L_lo.append(lo)
+            L_hi.append(hi)
+            L_sig.append(np.ones(sel.size))
+            L_kind.append(np.ones(sel.size, dtype=bool))
+    li = np.concatenate(L_idx).astype(np.int64)
+    llo, lhi = np.concatenate(L_lo), np.concatenate(L_hi)
+    lsig, lkind = np.concatenate(L_sig), np.concatenate(L_kind)
+    cr_t = cf.take(touch_rows)
+    touch_q1 = _refine_touch(cr_t, touch_q1)
+    c2_t, s2_t, g_t = branch(cr_t, touch_q1, np.zeros(touch_q1.shape))
+    hit = np.abs(g_t) <= 1e-8
+    touch = Roots(touch_rows[hit], touch_q1[hit], np.arctan2(s2_t, c2_t)[hit])
+    if li.size == 0:
+        return touch
+
+    def loop_fam(r: NDArray[np.int64], full: bool = False):
+        cr = cf.take(li[r])
+        lo, hi, kind, sig = llo[r], lhi[r], lkind[r], lsig[r]
+
+        def q1_sigma(u: FloatArray) -> tuple[FloatArray, FloatArray]:
+            lo_, hi_, kind_, sig_ = (
+                (v[:, None] for v in (lo, hi, kind, sig)) if u.ndim == 2 else (lo, hi, kind, sig)
+            )
+            q_int = lo_ + (hi_ - lo_) * 0.5 * (1.0 - np.cos(u))
+            q1 = np.where(kind_, q_int, lo_ + u)
+            return q1, np.where(kind_, np.where(np.sin(u) >= 0, 1.0, -1.0), sig_)
+
+        def gfun(u: FloatArray) -> FloatArray:
+            return branch(cr, *q1_sigma(u))[2]
+
+        return (gfun, q1_sigma, cr) if full else gfun
+
+    # Anchor each loop's grid at the estimate: u where q1(u) is nearest it.
+    est = anchor[li]
+    frac = np.clip((est - llo) / np.where(lhi > llo, lhi - llo, 1.0), 0.0, 1.0)
+    u_anchor = np.where(lkind, np.arccos(np.clip(1.0 - 2.0 * frac, -1.0, 1.0)), 0.0)
+    r, u, _ = _periodic_roots(loop_fam, li.size, u_anchor, grid, 1e-13)
+    _, q1_sigma, cr = loop_fam(r, full=True)
+    q1, sg = q1_sigma(u)
+    c2, s2, _ = branch(cr, q1, sg)
+    return Roots(
+        np.concatenate([li[r], touch.idx]),
+        np.concatenate([q1, touch.q1]),
+        np.concatenate([np.arctan2(s2, c2), touch.q2]),
+    )

@@ -1,0 +1,72 @@
+"""The public IK entry point: one pose or a batch, three methods, fixed branch slots."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .analytic import solve_analytic
+from .core import targets
+from .errors import InvalidJoints
+from .hiika import solve_hiika
+from .kinematics import check_joints, check_poses
+from .paper import solve_paper
+from .result import IKResult
+from .robot import Robot
+
+METHODS = ("hiika", "paper", "analytic")
+
+#: Default relative tolerance (times the link length) that flags a solution as singular.
+SINGULAR_TOL = 1e-7
+
+
+def solve_ik(
+    robot: Robot,
+    T: ArrayLike,
+    *,
+    method: str = "hiika",
+    seed: ArrayLike | None = None,
+    singular_tol: float = SINGULAR_TOL,
+    **params: Any,
+) -> IKResult:
+    """Every IK solution of one tool pose or a batch, in 8 fixed branch slots per pose.
+
+    Args:
+        robot: The arm.
+        T: Tool pose(s) ``T_world_tool``, shape (4, 4) or (n, 4, 4) [m].
+        method: ``"hiika"`` (exact and complete, the default), ``"paper"`` (Algorithm 1 as
+            printed, approximate) or ``"analytic"`` (closed form, the cross-check).
+        seed: A joint vector (6,) or one per pose (n, 6) [rad]: the first level-1 estimate, the
+            choice of 2*pi-equivalents and of the free joint at a singularity.
+        singular_tol: Distance to a singular set, relative to the link length, that is flagged.
+        **params: Method parameters: ``delta``, ``tau``, ``grid`` (hiika); ``delta``, ``tau``,
+            ``sigma``, ``epsilon``, ``gamma``, ``alpha`` (paper, SI units, Table 4 defaults).
+
+    Returns:
+        An :class:`IKResult` with arrays shaped like the input (no leading n for one pose).
+
+    Raises:
+        InvalidPose: a pose that is not a finite rigid transform (naming its index).
+        InvalidJoints: a malformed seed.
+        ValueError: an unknown method.
+    """
+    if method not in METHODS:
+        raise ValueError(f"unknown IK method {method!r}; choose one of {', '.join(METHODS)}")
+    arr = check_poses(T)
+    single = arr.ndim == 2
+    stack = arr.reshape(-1, 4, 4)
+    n = stack.shape[0]
+    seeds = None
+    if seed is not None:
+        s = check_joints(seed)
+        if s.ndim == 1:
+            s = np.broadcast_to(s, (n, 6))
+        elif s.shape[0] != n:
+            raise InvalidJoints(None, f"seed has {s.shape[0]} rows for {n} poses")
+        seeds = np.ascontiguousarray(s, dtype=np.float64)
+    tg = targets(robot, stack)
+    solver = {"hiika": solve_hiika, "paper": solve_paper, "analytic": solve_analytic}[method]
+    res = solver(robot, tg, seed=seeds, singular_tol=singular_tol, **params)
+    return res[0] if single else res

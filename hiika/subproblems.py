@@ -1,0 +1,74 @@
+"""Vectorised rotation subproblems (Paden-Kahan) shared by the solvers.
+
+Every function works on stacks: vectors (k, 3), angles (k,), rotations (k, 3, 3).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+def rotation(h: FloatArray, theta: FloatArray) -> FloatArray:
+    """Rotation matrices about the unit axis ``h`` (3,) by ``theta`` (k,) [rad], shape (k, 3, 3)."""
+    c, s = np.cos(theta), np.sin(theta)
+    K = np.array([[0.0, -h[2], h[1]], [h[2], 0.0, -h[0]], [-h[1], h[0], 0.0]])
+    K2 = K @ K
+    return np.eye(3) + s[:, None, None] * K + (1.0 - c)[:, None, None] * K2
+
+
+def sp1(h: FloatArray, p: FloatArray, q: FloatArray) -> FloatArray:
+    """Angle that rotates ``p`` onto ``q`` about the unit axis ``h`` (3,), shape (k,) [rad].
+
+    ``p`` and ``q`` are (k, 3) or (3,); only their components normal to ``h`` matter. Where both
+    are zero the angle is undefined and 0 is returned.
+    """
+    pp = p - np.multiply.outer(p @ h, h) if p.ndim == 2 else p - (p @ h) * h
+    qq = q - np.multiply.outer(q @ h, h) if q.ndim == 2 else q - (q @ h) * h
+    return np.arctan2(np.cross(pp, qq) @ h, np.sum(pp * qq, axis=-1))
+
+
+def sp2(
+    ha: FloatArray, hb: FloatArray, p: FloatArray, r: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Both solutions of ``R(ha, qa) R(hb, qb) p = r`` for axes through one point.
+
+    Args:
+        ha, hb: Unit axes (3,), not parallel.
+        p: Point to move, relative to the axes' common point, (3,).
+        r: Targets, (k, 3), with |r| = |p|.
+
+    Returns:
+        ``(qa, qb, gamma, gamma2)``: qa, qb of shape (k, 2) [rad] for the branches
+        gamma >= 0 (column 0) and gamma < 0 (column 1); ``gamma`` (k,) the non-negative root of
+        ``gamma2`` (k,), the squared out-of-plane component of the intermediate point (negative
+        when there is no solution; the caller decides with its tolerance).
+    """
+    n = np.cross(ha, hb)
+    cth = float(ha @ hb)
+    den = 1.0 - cth * cth
+    ra, pb = r @ ha, float(p @ hb)
+    alpha = (ra - cth * pb) / den
+    beta = (pb - cth * ra) / den
+    # gamma^2 |n|^2 is |c|^2 minus the in-plane part. Computed that way it cancels badly when
+    # gamma is small (a near-singular pose): use the parts normal to each axis instead, which are
+    # preserved by the rotations, |c x ha| = |r x ha| and |c x hb| = |p x hb|:
+    #   gamma^2 |n|^2 = |r x ha|^2 - beta^2 |n|^2 = |p x hb|^2 - alpha^2 |n|^2,
+    # and take the form that subtracts the smaller term.
+    nn = float(n @ n)
+    rxa = np.cross(r, ha)
+    via_a = np.sum(rxa * rxa, axis=1) / nn - beta**2
+    pxb = np.cross(p, hb)
+    via_b = float(pxb @ pxb) / nn - alpha**2
+    gamma2 = np.where(beta**2 <= alpha**2, via_a, via_b)
+    gamma = np.sqrt(np.maximum(gamma2, 0.0))
+    qa = np.empty((r.shape[0], 2))
+    qb = np.empty((r.shape[0], 2))
+    base = np.multiply.outer(alpha, ha) + np.multiply.outer(beta, hb)
+    for col, sign in enumerate((1.0, -1.0)):
+        c = base + np.multiply.outer(sign * gamma, n)
+        qb[:, col] = sp1(hb, p, c)
+        qa[:, col] = sp1(ha, c, r)
+    return qa, qb, gamma, gamma2
