@@ -125,8 +125,8 @@ def test_too_many_waypoints(client: TestClient) -> None:
 
 
 def test_too_many_samples(client: TestClient) -> None:
-    doc = {**TWO_POINTS, "sample_period": 0.001, "limits": {"velocity_scale": 0.01,
-           "acceleration_scale": 0.01, "jerk_scale": 0.01}}  # fmt: skip
+    doc = {**TWO_POINTS, "sample_period": 0.001, "limits": {"velocity_scale": 0.002,
+           "acceleration_scale": 0.002, "jerk_scale": 0.002}}  # fmt: skip
     assert_problem(client.post("/v1/plan", json=doc), 422, ["body", "sample_period"],
                    "too_many_samples")  # fmt: skip
 
