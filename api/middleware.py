@@ -98,7 +98,7 @@ class RequestGuard:
             self.metrics.latency.labels(method, route).observe(elapsed)
             log.info(
                 "%s %s %d %.1f ms", method, path, status, elapsed * 1e3,
-                extra={"method": method, "path": path, "status": status,
+                extra={"method": method, "path": path, "status": status, "request_id": rid,
                        "duration_ms": round(elapsed * 1e3, 3)},
             )  # fmt: skip
             request_id_var.reset(token)

@@ -159,8 +159,8 @@ def test_access_log_line_has_the_request_id(
         bare_client.get("/healthz", headers={"x-request-id": "log-me"})
     records = [r for r in caplog.records if r.name == "api.access"]
     assert records and records[-1].status == 200  # type: ignore[attr-defined]
-    RequestIdFilter()  # the filter reads the context var; the middleware sets it per request
     assert "/healthz" in records[-1].getMessage()
+    assert records[-1].request_id == "log-me"  # type: ignore[attr-defined]
 
 
 def test_docs_pages_use_local_assets_only(bare_client: TestClient) -> None:

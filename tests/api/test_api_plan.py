@@ -163,7 +163,6 @@ def test_health_ready_and_metrics(client: TestClient) -> None:
     assert 'hiika_http_requests_total{method="POST",route="/v1/plan",status="200"}' in text
     assert 'hiika_plan_outcomes_total{outcome="ok"}' in text
     assert "hiika_plan_stage_seconds_bucket" in text
-    assert 'route="unmatched"' in text or True  # present once a 404 was served
 
 
 def test_readyz_is_503_while_starting(bare_client: TestClient) -> None:
