@@ -47,6 +47,7 @@ class SelectionError(PlanningError):
         joint: For a jump, the joint (0-based) whose step is the largest, else None.
         jump: For a jump, the smallest achievable largest joint step at that sample [rad].
         threshold: The jump threshold of that joint [rad], or None.
+        singular: For kind "singular", the names of the singularities there, else None.
         detail: A sentence with the numbers.
     """
 
@@ -59,8 +60,10 @@ class SelectionError(PlanningError):
         joint: int | None = None,
         jump: float | None = None,
         threshold: float | None = None,
+        singular: str | None = None,
     ) -> None:
         self.sample, self.kind, self.detail = sample, kind, detail
+        self.singular = singular
         self.joint, self.jump, self.threshold = joint, jump, threshold
         super().__init__(f"sample {sample}: {detail}", reason=kind)
 
@@ -282,6 +285,7 @@ def _diagnose(
             joint=joint,
             jump=jump,
             threshold=float(thr[joint]),
+            singular=names,
         )
     return SelectionError(k, "jump", detail, joint=joint, jump=jump, threshold=float(thr[joint]))
 
