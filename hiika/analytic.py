@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .core import Targets, assemble, complete, reach_reasons
+from .core import Targets, assemble, complete, polish_q12, reach_reasons
 from .result import IKResult
 from .robot import Robot
 from .subproblems import sp2
@@ -47,6 +47,9 @@ def solve_analytic(
     cq2 = np.concatenate([q2[:, 0], q2[:, 1]])[keep]
     ce = np.concatenate([e_bit, e_bit])[keep]
     cs = np.repeat([0, 1], pidx.size)[keep]
+    # Near a tangent line (two elbow points about to merge) t = sqrt(t^2) keeps half the digits;
+    # guarded Newton steps on the two elbow conditions restore them.
+    cq1, cq2 = polish_q12(robot, tg, cidx, cq1, cq2)
     cand = complete(robot, tg, cidx, cq1, cq2, seed=seed, singular_tol=singular_tol)
     for i in np.unique(pidx[~reach]):
         if not reach[pidx == i].any():

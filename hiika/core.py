@@ -193,6 +193,43 @@ def polish_q12(
     return q1, q2
 
 
+def newton_refine(
+    robot: Robot, q: FloatArray, T: FloatArray, iters: int = 4
+) -> FloatArray:
+    """Gauss-Newton steps on the full FK residual for solutions that miss the bounds.
+
+    Used only for the few closed-form solutions that lose digits at a doubly singular pose
+    (rounding amplified by the near-singular Jacobian); the caller keeps a refined solution only
+    if FK then meets the accuracy bounds, so it never passes off a least-squares answer.
+
+    Args:
+        robot: The arm.
+        q: Joint vectors (m, 6) [rad].
+        T: Target tool poses (m, 4, 4).
+    """
+    from .kinematics import link_frames
+
+    Tb_inv = np.linalg.inv(robot.T_world_base)
+    T0 = Tb_inv @ T  # targets in frame 0
+    for _ in range(iters):
+        F = link_frames(robot, q)
+        Tt = F[:, 5] @ robot.T_6_tool
+        p = Tt[:, :3, 3]
+        z = F[:, :, :3, 2]  # (m, 6, 3) joint axes
+        o = F[:, :, :3, 3]
+        J = np.concatenate([np.cross(z, p[:, None, :] - o), z], axis=2)  # (m, 6, 6) rows=joints
+        dp = T0[:, :3, 3] - p
+        Re = T0[:, :3, :3] @ np.swapaxes(Tt[:, :3, :3], 1, 2)
+        w = 0.5 * np.stack([Re[:, 2, 1] - Re[:, 1, 2], Re[:, 0, 2] - Re[:, 2, 0],
+                            Re[:, 1, 0] - Re[:, 0, 1]], axis=1)
+        e = np.concatenate([dp, w], axis=1)
+        dq = (
+            np.einsum("kij,kj->ki", np.linalg.pinv(np.swapaxes(J, 1, 2), rcond=1e-12), e)
+        )
+        q = q + dq
+    return q
+
+
 def wrap(q: FloatArray) -> FloatArray:
     """Angles wrapped to [-pi, pi)."""
     return (q + np.pi) % TWO_PI - np.pi
@@ -319,7 +356,20 @@ def assemble(
     dp, dr = pose_errors(T_fk, tg.T_world_tool[:, None])
     exists = filled.copy()
     if accept:
-        exists &= (dp <= POSITION_TOL) & (dr <= ORIENTATION_TOL)
+        good = (dp <= POSITION_TOL) & (dr <= ORIENTATION_TOL)
+        miss = filled & ~good
+        if miss.any():
+            # Last digits lost near a doubly singular pose: refine, keep only what then meets
+            # the bounds (it is an exact solution, not a least-squares one).
+            qi = newton_refine(robot, q[miss], np.broadcast_to(tg.T_world_tool[:, None],
+                                                               (n, N_SLOTS, 4, 4))[miss])
+            qi, wi = into_limits(robot, qi, None if seed is None else
+                                 np.broadcast_to(seed[:, None], (n, N_SLOTS, 6))[miss])
+            dpi, dri = pose_errors(forward_kinematics(robot, qi), tg.T_world_tool[
+                np.nonzero(miss)[0]])
+            q[miss], within[miss], dp[miss], dr[miss] = qi, wi, dpi, dri
+            good = (dp <= POSITION_TOL) & (dr <= ORIENTATION_TOL)
+        exists &= good
     q[~exists] = np.nan
     dp = np.where(exists, dp, np.nan)
     dr = np.where(exists, dr, np.nan)

@@ -82,6 +82,33 @@ def link_frames(robot: Robot, qs: FloatArray) -> FloatArray:
     return out
 
 
+def _fk_columns(robot: Robot, qs: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Frame 6 in frame 0 as rotation columns (3, 3, n) and origin (3, n), for qs (n, 6).
+
+    The chain of eq. (1) written on columns: post-multiplying by RotX(alpha) RotZ(theta) mixes
+    columns, and each link adds R_{i-1} (a, -d sin(alpha), d cos(alpha)). Contiguous (3, n)
+    arrays make it several times faster than stacked 4x4 products.
+    """
+    n = qs.shape[0]
+    c0 = np.zeros((3, n))
+    c1 = np.zeros((3, n))
+    c2 = np.zeros((3, n))
+    c0[0], c1[1], c2[2] = 1.0, 1.0, 1.0
+    p = np.zeros((3, n))
+    th = (qs + robot.dh_theta_offset).T
+    ct, st = np.cos(th), np.sin(th)
+    for i in range(6):
+        a, al, d = robot.dh_a[i], robot.dh_alpha[i], robot.dh_d[i]
+        ca, sa = np.cos(al), np.sin(al)
+        if a:
+            p = p + a * c0
+        if d:
+            p = p + (-d * sa) * c1 + (d * ca) * c2
+        c1, c2 = ca * c1 + sa * c2, ca * c2 - sa * c1
+        c0, c1 = ct[i] * c0 + st[i] * c1, ct[i] * c1 - st[i] * c0
+    return np.stack([c0, c1, c2], axis=1), p
+
+
 def forward_kinematics(robot: Robot, q: ArrayLike) -> FloatArray:
     """Tool pose in the world frame for one or many joint vectors.
 
@@ -97,9 +124,17 @@ def forward_kinematics(robot: Robot, q: ArrayLike) -> FloatArray:
     """
     arr = check_joints(q)
     qs = arr.reshape(-1, 6)
-    T06 = link_frames(robot, qs)[:, 5]
-    T = robot.T_world_base @ T06 @ robot.T_6_tool
-    return T[0] if arr.ndim == 1 else T
+    R, p = _fk_columns(robot, qs)  # (3, 3, n): R[row, col, k]; (3, n)
+    T6t = robot.T_6_tool
+    Tb = robot.T_world_base
+    # T_world_tool = Tb @ T06 @ T6t, on (3, 3, n) arrays.
+    R_t = np.einsum("ijk,jl->ilk", R, T6t[:3, :3])
+    p_t = p + np.einsum("ijk,j->ik", R, T6t[:3, 3])
+    out = np.zeros((qs.shape[0], 4, 4))
+    out[:, :3, :3] = np.einsum("ij,jlk->kil", Tb[:3, :3], R_t)
+    out[:, :3, 3] = (Tb[:3, :3] @ p_t).T + Tb[:3, 3]
+    out[:, 3, 3] = 1.0
+    return out[0] if arr.ndim == 1 else out
 
 
 def pose_errors(T_a: ArrayLike, T_b: ArrayLike) -> tuple[FloatArray, FloatArray]:

@@ -198,7 +198,13 @@ def _golden(f, lo: FloatArray, hi: FloatArray, iters: int = 30) -> tuple[FloatAr
 
 
 def _periodic_roots(
-    fam, n_rows: int, anchor: FloatArray, grid: int, double_tol: float
+    fam,
+    n_rows: int,
+    anchor: FloatArray,
+    grid: int,
+    double_tol: float,
+    iters: int = 80,
+    refine=None,
 ) -> tuple[NDArray[np.int64], FloatArray, NDArray[np.bool_]]:
     """All roots of n periodic functions on [anchor, anchor + 2 pi).
 
@@ -209,6 +215,9 @@ def _periodic_roots(
         anchor: Where each row's grid starts, (n_rows,).
         grid: Samples per period.
         double_tol: |f| at a refined extremum below which it counts as a double root.
+        iters: Iteration limit of the bracket polish.
+        refine: Optional ``refine(rows, x) -> (x, f)`` that sharpens the golden-section
+            extremum (golden section alone locates it only to ~sqrt(eps)).
 
     Returns:
         ``(rows, x, double)``: flat arrays of the roots found and whether each is a double root.
@@ -236,6 +245,10 @@ def _periodic_roots(
         a, b = x[e_r, e_c] - step, x[e_r, e_c] + step
         fe = fam(e_r)
         xs, fs = _golden(lambda t: sgn * fe(t), a, b)
+        if refine is not None:
+            xr, fr = refine(e_r, xs)
+            better = (sgn * fr < fs) & (xr > a) & (xr < b)
+            xs, fs = np.where(better, xr, xs), np.where(better, sgn * fr, fs)
         split = fs < 0
         dbl = ~split & (fs <= double_tol)
         lo = np.concatenate([lo, a[split], xs[split]])
@@ -244,7 +257,7 @@ def _periodic_roots(
         d_rows, d_x = e_r[dbl], xs[dbl]
     if r_i.size:
         rr = r_i
-        roots = _illinois(lambda sub: fam(rr[sub]), lo, hi)
+        roots = _illinois(lambda sub: fam(rr[sub]), lo, hi, iters)
     else:
         roots = np.empty(0)
     rows_out = np.concatenate([r_i, d_rows])
@@ -263,7 +276,12 @@ class Roots:
 
 
 def find_roots(
-    cf: Coeffs, estimates: FloatArray, *, grid: int = 64, domain_grid: int = 48
+    cf: Coeffs,
+    estimates: FloatArray,
+    *,
+    grid: int = 32,
+    domain_grid: int = 24,
+    iters: int = 80,
 ) -> Roots:
     """Every root of g over the whole joint-1 circle, for each pose.
 
@@ -282,7 +300,12 @@ def find_roots(
         cr, sc = cf.take(r), d_scale[r]
         return lambda t: domain(cr, t) / (sc[:, None] if t.ndim == 2 else sc)
 
-    rows, xb, dbl = _periodic_roots(dom_fam, n, anchor, domain_grid, 1e-15)
+    def dom_refine(r: NDArray[np.int64], x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        cr = cf.take(r)
+        xr = _refine_touch(cr, x)
+        return xr, domain(cr, xr) / d_scale[r]
+
+    rows, xb, dbl = _periodic_roots(dom_fam, n, anchor, domain_grid, 1e-15, iters, dom_refine)
     # A double root of D only touches zero: no interval, but the single q1 there may itself be a
     # solution (the wrist at full stretch makes the elbow circle a point).
     touch_rows, touch_q1 = rows[dbl], xb[dbl]
@@ -322,7 +345,7 @@ def find_roots(
     cr_t = cf.take(touch_rows)
     touch_q1 = _refine_touch(cr_t, touch_q1)
     c2_t, s2_t, g_t = branch(cr_t, touch_q1, np.zeros(touch_q1.shape))
-    hit = np.abs(g_t) <= 1e-8
+    hit = np.abs(g_t) <= 1e-5  # then polished by Newton on (q1, q2) and checked by FK
     touch = Roots(touch_rows[hit], touch_q1[hit], np.arctan2(s2_t, c2_t)[hit])
     if li.size == 0:
         return touch
@@ -348,7 +371,10 @@ def find_roots(
     est = anchor[li]
     frac = np.clip((est - llo) / np.where(lhi > llo, lhi - llo, 1.0), 0.0, 1.0)
     u_anchor = np.where(lkind, np.arccos(np.clip(1.0 - 2.0 * frac, -1.0, 1.0)), 0.0)
-    r, u, _ = _periodic_roots(loop_fam, li.size, u_anchor, grid, 1e-13)
+    # Extrema of g within 1e-6 of zero are kept as candidates too: at a doubly singular pose
+    # the root sits at a branch point and rounding in D hides the sign change; the Newton polish
+    # on (q1, q2) and the FK check decide.
+    r, u, _ = _periodic_roots(loop_fam, li.size, u_anchor, grid, 1e-6, iters)
     _, q1_sigma, cr = loop_fam(r, full=True)
     q1, sg = q1_sigma(u)
     c2, s2, _ = branch(cr, q1, sg)
