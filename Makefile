@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 HOST ?= 127.0.0.1
 PORT ?= 8000
 
-.PHONY: install test lint demo serve bench clean
+.PHONY: install test lint demo serve bench bench-ik bench-plan bench-api clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -29,8 +29,20 @@ test: lint
 demo: $(STAMP)
 	$(BIN)/python -m hiika
 
-bench: $(STAMP)
+serve: $(STAMP)
+	$(BIN)/python -m api --host $(HOST) --port $(PORT)
+
+bench: bench-ik bench-plan bench-api
+
+bench-ik: $(STAMP)
 	$(BIN)/python benchmarks/bench_ik.py
+
+bench-plan: $(STAMP)
+	$(BIN)/python benchmarks/bench_timing.py
+	$(BIN)/python benchmarks/bench_plan.py
+
+bench-api: $(STAMP)
+	$(BIN)/python benchmarks/bench_api.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .mypy_cache
