@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.interpolate import CubicSpline, make_interp_spline
 from scipy.spatial.transform import Rotation
 
 from hiika.kinematics import forward_kinematics, pose_errors
@@ -221,8 +222,30 @@ def insert_midpoints(path: SampledPath, steps: ArrayLike) -> tuple[SampledPath, 
     return SampledPath(poses, old_to_new[path.waypoint_samples]), old_to_new
 
 
+def joint_spline_midpoints(qs: ArrayLike) -> FloatArray:
+    """Midpoints of each step on the interpolating joint path the timing stage builds.
+
+    :mod:`planner.timing` passes a quintic spline (a cubic one below 6 points) through the joint
+    samples, parameterised by cumulative joint-space chord length; near a corner of the
+    Cartesian path it swings wide of the straight joint steps.
+
+    Args:
+        qs: Joint path, shape (n, 6) [rad], n >= 2, no consecutive duplicates.
+
+    Returns:
+        The spline at the middle of each step's chord, shape (n - 1, 6) [rad].
+    """
+    q = np.asarray(qs, dtype=np.float64)
+    chord = np.linalg.norm(np.diff(q, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(chord)])
+    if np.any(chord <= 0.0):
+        return 0.5 * (q[:-1] + q[1:])
+    spline = make_interp_spline(s, q, k=5) if q.shape[0] >= 6 else CubicSpline(s, q)
+    return spline(0.5 * (s[:-1] + s[1:]))
+
+
 def midpoint_deviation(
-    robot: Robot, qs: ArrayLike, poses: ArrayLike
+    robot: Robot, qs: ArrayLike, poses: ArrayLike, *, spline: bool = True
 ) -> tuple[FloatArray, FloatArray]:
     """How far the joint-space midpoint of each step strays from the Cartesian path.
 
@@ -230,18 +253,23 @@ def midpoint_deviation(
         robot: The arm.
         qs: Joint path, shape (n, 6) [rad], the IK solution of each sample.
         poses: The Cartesian samples, shape (n, 4, 4) [m].
+        spline: Also check the midpoint on the timing stage's joint spline (see
+            :func:`joint_spline_midpoints`) and report the worse of the two.
 
     Returns:
-        Position [m] and orientation [rad] distance between FK of ``(q_k + q_{k+1}) / 2`` and the
-        Cartesian midpoint of samples k and k + 1, each shape (n - 1,).
+        Position [m] and orientation [rad] distance between FK of ``(q_k + q_{k+1}) / 2``
+        (MoveIt's check) and the Cartesian midpoint of samples k and k + 1, each shape (n - 1,).
     """
     q = np.asarray(qs, dtype=np.float64)
     T = np.asarray(poses, dtype=np.float64)
     if q.shape[0] < 2:
         return np.zeros(0), np.zeros(0)
-    fk = forward_kinematics(robot, 0.5 * (q[:-1] + q[1:]))
     mid = interpolate_poses(T[:-1], T[1:], np.full(q.shape[0] - 1, 0.5))
-    return pose_errors(fk, mid)
+    dp, dr = pose_errors(forward_kinematics(robot, 0.5 * (q[:-1] + q[1:])), mid)
+    if spline:
+        sp, sr = pose_errors(forward_kinematics(robot, joint_spline_midpoints(q)), mid)
+        dp, dr = np.maximum(dp, sp), np.maximum(dr, sr)
+    return dp, dr
 
 
 def deviation_from_path(

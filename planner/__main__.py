@@ -1,0 +1,110 @@
+"""Command line: ``python -m planner plan FILE.json [-o OUT.json] [--plot OUT.png]``.
+
+Plans the request in FILE.json, prints a short summary (duration, waypoints, stage times,
+utilisation) and writes the trajectory as JSON (``-o``) and a plot of the joint positions,
+velocities, accelerations and jerks (``--plot``, matplotlib).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .plan import plan
+from .request import parse_request, trajectory_to_dict
+from .types import InvalidRequest, PlanningError, Trajectory
+
+
+def summary(traj: Trajectory, name: str) -> str:
+    """A few lines for a person: duration, waypoints, stage times, utilisation, warnings."""
+    d = traj.diagnostics
+    lines = [
+        f"{name}: {traj.waypoint_times.size} waypoints, {d.path_samples} path samples, "
+        f"{traj.times.size} output samples",
+        f"duration {d.duration:.3f} s (time-optimal path {d.time_optimal_duration:.3f} s, "
+        f"ratio {d.duration_ratio:.3f})",
+        "stage times [ms]: "
+        + ", ".join(f"{k} {1e3 * v:.1f}" for k, v in d.stage_times.items())
+        + f"; total {1e3 * sum(d.stage_times.values()):.1f}",
+        f"deviation from the path: {1e3 * d.max_deviation_position:.3f} mm, "
+        f"{d.max_deviation_rotation:.2e} rad",
+    ]
+    for key, u in d.utilisation.items():
+        lines.append(f"peak {key:<12} / limit: " + " ".join(f"{x:5.3f}" for x in u))
+    lines.append("branches at the waypoints: " + " ".join(str(int(b)) for b in
+                                                          np.unique(traj.branches)))  # fmt: skip
+    lines += [f"warning: {w}" for w in d.warnings]
+    return "\n".join(lines)
+
+
+def plot(traj: Trajectory, path: Path) -> None:
+    """Write a PNG of positions, velocities, accelerations and jerks against time."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    jerks = np.asarray(traj.extras.get("jerks", np.zeros_like(traj.positions)))
+    fig, axes = plt.subplots(4, 1, figsize=(9, 10), sharex=True)
+    series = [
+        (traj.positions, "position [rad]"),
+        (traj.velocities, "velocity [rad/s]"),
+        (traj.accelerations, "acceleration [rad/s^2]"),
+        (jerks, "jerk [rad/s^3]"),
+    ]
+    for ax, (y, label) in zip(axes, series, strict=True):
+        for j in range(y.shape[1]):
+            ax.plot(traj.times, y[:, j], label=traj.joint_names[j], lw=1)
+        for t in traj.waypoint_times:
+            ax.axvline(t, color="0.85", lw=0.5, zorder=0)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(ncol=6, fontsize=8, loc="upper center", bbox_to_anchor=(0.5, 1.25))
+    axes[-1].set_xlabel("time [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit status (0 ok, 1 planning error, 2 bad input)."""
+    parser = argparse.ArgumentParser(prog="python -m planner", description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("plan", help="plan a request file")
+    p.add_argument("file", type=Path, help="request JSON")
+    p.add_argument("-o", "--output", type=Path, help="write the trajectory JSON here")
+    p.add_argument("--layout", choices=("columns", "points"), default="columns")
+    p.add_argument("--plot", type=Path, help="write a PNG plot here")
+    p.add_argument("-v", "--verbose", action="store_true")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING)
+    try:
+        data = json.loads(args.file.read_text())
+    except (OSError, json.JSONDecodeError) as err:
+        print(f"error: cannot read {args.file}: {err}", file=sys.stderr)
+        return 2
+    try:
+        req = parse_request(data)
+        traj = plan(req.robot, req.waypoints, start=req.start, options=req.options,
+                    limits=req.limits)  # fmt: skip
+    except PlanningError as err:
+        where = f" [{err.field}]" if err.field else ""
+        print(f"error ({err.reason}){where}: {err}", file=sys.stderr)
+        return 2 if isinstance(err, InvalidRequest) else 1
+    print(summary(traj, args.file.name))
+    if args.output:
+        args.output.write_text(json.dumps(trajectory_to_dict(traj, args.layout), allow_nan=False))
+        print(f"wrote {args.output}")
+    if args.plot:
+        plot(traj, args.plot)
+        print(f"wrote {args.plot}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
