@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from .kinematics import forward_kinematics, pose_errors
 from .result import ELBOW, N_SLOTS, SHOULDER, WRIST, IKResult
 from .robot import Robot
-from .subproblems import rotation, sp1, sp2
+from .subproblems import rot_vec, rotation, sp1, sp2
 
 FloatArray = NDArray[np.float64]
 TWO_PI = 2.0 * np.pi
@@ -113,38 +113,45 @@ def complete(
     h = g.axis_dirs
     O, E0, W0 = g.shoulder, g.elbow, g.wrist
     k = idx.shape[0]
-    R12 = rotation(h[0], q1) @ rotation(h[1], q2)
+    c1, s1, c2, s2 = np.cos(q1), np.sin(q1), np.cos(q2), np.sin(q2)
     # W moved back through joints 1-2, relative to E0: joints 3 and 4 must carry W0 - E0 onto it.
-    r = np.einsum("kji,kj->ki", R12, tg.w[idx]) + O - E0
+    r = rot_vec(h[1], c2, -s2, rot_vec(h[0], c1, -s1, tg.w[idx])) + (O - E0)
     p45 = W0 - E0
     q3, q4, gam, gam2 = sp2(h[2], h[3], p45, r)
     ok = gam2 >= -(1e-12 * g.d5) ** 2
     # Arm stretched (W on axis 3): q3 is free, q5 takes up the rest; pick q3 near the seed.
-    r_perp = np.linalg.norm(r - np.multiply.outer(r @ h[2], h[2]), axis=1)
+    r_perp = np.linalg.norm(np.cross(r, h[2]), axis=1)
     free3 = r_perp <= 1e-13 * g.d5
     if seed is not None and free3.any():
         q3[free3] = seed[idx[free3], 2][:, None]
     flags = np.zeros((k, 2), dtype=np.int64)
     flags[r_perp <= singular_tol * g.d5] |= ELBOW
-    E_rel = R12 @ (E0 - O)
-    e_perp = np.linalg.norm(E_rel - np.multiply.outer(E_rel @ h[0], h[0]), axis=1)
+    E_rel = rot_vec(h[0], c1, s1, rot_vec(h[1], c2, s2, np.broadcast_to(E0 - O, (k, 3))))
+    e_perp = np.linalg.norm(np.cross(E_rel, h[0]), axis=1)
     flags[e_perp <= singular_tol * g.d3] |= SHOULDER
     tval = elbow_bit(tg, idx, E_rel)
     flags[np.abs(tval) <= singular_tol * g.d3] |= WRIST
 
+    # Joints 5 and 6 take (R1 R2 R3 R4)^T R06 R0z^T; only its action on two vectors is needed:
+    # on axis 6 (which joint 5 must turn into place) and on a vector normal to it (joint 6).
     R06 = tg.T06[idx, :3, :3]
     R0z = g.T_0_6_zero[:3, :3]
     v = np.cross(h[5], [1.0, 0.0, 0.0])
     if np.linalg.norm(v) < 0.5:
         v = np.cross(h[5], [0.0, 1.0, 0.0])
     v /= np.linalg.norm(v)
+    a6 = R06 @ (R0z.T @ h[5])
+    av = R06 @ (R0z.T @ v)
+    a6 = rot_vec(h[1], c2, -s2, rot_vec(h[0], c1, -s1, a6))
+    av = rot_vec(h[1], c2, -s2, rot_vec(h[0], c1, -s1, av))
     q = np.empty((k, 2, 6))
     for col in range(2):
-        R1234 = R12 @ rotation(h[2], q3[:, col]) @ rotation(h[3], q4[:, col])
-        M = np.swapaxes(R1234, 1, 2) @ R06 @ R0z.T
-        q5 = sp1(h[4], h[5], M @ h[5])
-        R5 = rotation(h[4], q5)
-        q6 = sp1(h[5], v, np.einsum("kji,kj->ki", R5, M @ v))
+        c3, s3 = np.cos(q3[:, col]), np.sin(q3[:, col])
+        c4, s4 = np.cos(q4[:, col]), np.sin(q4[:, col])
+        m6 = rot_vec(h[3], c4, -s4, rot_vec(h[2], c3, -s3, a6))
+        mv = rot_vec(h[3], c4, -s4, rot_vec(h[2], c3, -s3, av))
+        q5 = sp1(h[4], h[5], m6)
+        q6 = sp1(h[5], v, rot_vec(h[4], np.cos(q5), -np.sin(q5), mv))
         q[:, col] = np.stack([q1, q2, q3[:, col], q4[:, col], q5, q6], axis=1)
     return Candidates(idx, q, ok, flags)
 
@@ -172,24 +179,37 @@ def polish_q12(
         return E, np.sum(E * w, axis=1) - k, np.sum(E * z, axis=1) - kz
 
     E, f1, f2 = residual(q1, q2)
+    q1, q2 = q1.copy(), q2.copy()
+    tol = 1e-15 * (g.d3 + g.d5) ** 2
+    act = np.nonzero(np.hypot(f1, f2) > tol)[0]  # most roots are already at rounding level
     for _ in range(iters):
-        dE1 = np.cross(h1, E)
-        dE2 = np.cross(rotation(h1, q1) @ h2, E)
-        j11, j12 = np.sum(dE1 * w, axis=1), np.sum(dE2 * w, axis=1)
-        j21, j22 = np.sum(dE1 * z, axis=1), np.sum(dE2 * z, axis=1)
+        if act.size == 0:
+            break
+        a1, a2, Ea, fa1, fa2 = q1[act], q2[act], E[act], f1[act], f2[act]
+        wa, za = w[act], z[act]
+        dE1 = np.cross(h1, Ea)
+        dE2 = np.cross(rotation(h1, a1) @ h2, Ea)
+        j11, j12 = np.sum(dE1 * wa, axis=1), np.sum(dE2 * wa, axis=1)
+        j21, j22 = np.sum(dE1 * za, axis=1), np.sum(dE2 * za, axis=1)
         det = j11 * j22 - j12 * j21
         ok = np.abs(det) > 1e-300
         sd = np.where(ok, det, 1.0)
-        d1 = np.where(ok, (j22 * f1 - j12 * f2) / sd, 0.0)
-        d2 = np.where(ok, (j11 * f2 - j21 * f1) / sd, 0.0)
+        d1 = np.where(ok, (j22 * fa1 - j12 * fa2) / sd, 0.0)
+        d2 = np.where(ok, (j11 * fa2 - j21 * fa1) / sd, 0.0)
         # Only small corrections: the root is already located, this is the last digits.
         small = (np.abs(d1) < 1e-5) & (np.abs(d2) < 1e-5)
-        n1, n2 = q1 - np.where(small, d1, 0.0), q2 - np.where(small, d2, 0.0)
-        En, g1, g2 = residual(n1, n2)
-        better = np.hypot(g1, g2) < np.hypot(f1, f2)
-        q1, q2 = np.where(better, n1, q1), np.where(better, n2, q2)
-        E = np.where(better[:, None], En, E)
-        f1, f2 = np.where(better, g1, f1), np.where(better, g2, f2)
+        n1, n2 = a1 - np.where(small, d1, 0.0), a2 - np.where(small, d2, 0.0)
+        R1 = rotation(h1, n1)
+        En = np.einsum("kij,kj->ki", R1, rotation(h2, n2) @ p)
+        g1 = np.sum(En * wa, axis=1) - k[act]
+        g2 = np.sum(En * za, axis=1) - kz[act]
+        better = np.hypot(g1, g2) < np.hypot(fa1, fa2)
+        q1[act] = np.where(better, n1, a1)
+        q2[act] = np.where(better, n2, a2)
+        E[act] = np.where(better[:, None], En, Ea)
+        f1[act] = np.where(better, g1, fa1)
+        f2[act] = np.where(better, g2, fa2)
+        act = act[better & (np.hypot(g1, g2) > tol)]
     return q1, q2
 
 

@@ -54,6 +54,7 @@ def solve_hiika(
     E_rel = rotation(g.axis_dirs[0], q1) @ rotation(g.axis_dirs[1], q2) @ (g.elbow - g.shoulder)
     t = elbow_bit(tg, idx, E_rel)
     gam = shoulder_gamma(robot, q2)
+    idx, q1, q2, E_rel, t, gam = _shoulder_partners(robot, tg, idx, q1, q2, E_rel, t, gam)
     e_bit = (t < 0).astype(np.int64)
     s_bit = (gam < 0).astype(np.int64)
     flip_first = np.where(np.abs(gam) < np.abs(t), 2, 4)
@@ -155,14 +156,22 @@ def _stretched(
     scale = g.d3 + g.d5
     add_i, add_q1, add_q2 = [], [], []
     special = np.zeros(nw.shape, dtype=bool)
+    found = np.bincount(idx, minlength=nw.size)
     for reach, sgn in ((g.d3 + g.d5, 1.0), (abs(g.d3 - g.d5), 1.0 if g.d3 > g.d5 else -1.0)):
-        hit = np.nonzero((np.abs(nw - reach) <= 1e-12 * scale) & ~special)[0]
-        if not hit.size:
+        near = np.abs(nw - reach) <= 1e-9 * scale
+        if not near.any():
             continue
+        hit = np.nonzero(near & ~special)[0]
         Es = sgn * g.d3 * tg.w[hit] / nw[hit, None]
-        plane = np.abs(np.sum((Es - tg.w[hit]) * tg.z[hit], axis=1) - g.c56) <= 1e-12 * scale
-        hit, Es = hit[plane], Es[plane]
-        special[hit] = True
+        exact = (np.abs(nw[hit] - reach) <= 1e-12 * scale) & (
+            np.abs(np.sum((Es - tg.w[hit]) * tg.z[hit], axis=1) - g.c56) <= 1e-12 * scale
+        )
+        # Exactly stretched: E* is the elbow point and replaces the scan's roots. Nearly
+        # stretched with roots lost to rounding in D: E* is a start for the Newton polish.
+        lost = ~exact & (found[hit] < 4)
+        special[hit[exact]] = True
+        use = exact | lost
+        hit, Es = hit[use], Es[use]
         a, b, _, gam2 = sp2(g.axis_dirs[0], g.axis_dirs[1], g.elbow - g.shoulder, Es)
         ok = gam2 >= -(1e-12 * g.d3) ** 2
         for col in range(2):
@@ -176,4 +185,39 @@ def _stretched(
         np.concatenate([idx[keep], *add_i]),
         np.concatenate([q1[keep], *add_q1]),
         np.concatenate([q2[keep], *add_q2]),
+    )
+
+
+def _shoulder_partners(robot, tg, idx, q1, q2, E_rel, t, gam):
+    """Add the other shoulder solution of an elbow point whose partner the scan did not find.
+
+    Both shoulder branches of one elbow point E are the two solutions of the shoulder
+    subproblem R1 R2 p = E (the paper's two solutions of joint 1). Where the scan found only one
+    of them (its root lost in rounding near full stretch), the other follows exactly from E.
+    """
+    g = robot.geometry
+    n = tg.w.shape[0]
+    e_bit = (t < 0).astype(np.int64)
+    s_bit = (gam < 0).astype(np.int64)
+    have = np.zeros((n, 2, 2), dtype=bool)
+    have[idx, e_bit, s_bit] = True
+    lonely = ~have[idx, e_bit, 1 - s_bit]
+    if not lonely.any():
+        return idx, q1, q2, E_rel, t, gam
+    sel = np.nonzero(lonely)[0]
+    a, b, _, gam2 = sp2(g.axis_dirs[0], g.axis_dirs[1], g.elbow - g.shoulder, E_rel[sel])
+    col = np.where(s_bit[sel] == 0, 1, 0)  # the other branch's column
+    ok = gam2 >= -(1e-12 * g.d3) ** 2
+    sel, col = sel[ok], col[ok]
+    rows = np.arange(sel.size)
+    nq1, nq2 = a[ok][rows, col], b[ok][rows, col]
+    nq1, nq2 = polish_q12(robot, tg, idx[sel], nq1, nq2)
+    nE = rotation(g.axis_dirs[0], nq1) @ rotation(g.axis_dirs[1], nq2) @ (g.elbow - g.shoulder)
+    return (
+        np.concatenate([idx, idx[sel]]),
+        np.concatenate([q1, nq1]),
+        np.concatenate([q2, nq2]),
+        np.concatenate([E_rel, nE]),
+        np.concatenate([t, elbow_bit(tg, idx[sel], nE)]),
+        np.concatenate([gam, shoulder_gamma(robot, nq2)]),
     )

@@ -135,15 +135,16 @@ def branch(
     return c2, s2, gval / cf.d5
 
 
-def _illinois(fam, lo: FloatArray, hi: FloatArray, iters: int = 80) -> FloatArray:
+def _illinois(fam, lo: FloatArray, hi: FloatArray, iters: int = 12) -> FloatArray:
     """Vectorised Illinois (modified regula falsi) on sign-changing brackets [lo, hi].
 
     Args:
         fam: ``fam(rows)`` returns the function of those brackets' rows.
         lo, hi: Brackets, (k,).
+        iters: Illinois steps; brackets still open after them are finished by bisection.
 
-    Superlinear on the smooth loop functions; each step stays inside its bracket, so it cannot
-    diverge. Brackets that have converged leave the active set. Returns the roots, (k,).
+    Superlinear on the smooth loop functions, and each step stays inside its bracket. Brackets
+    that have converged (a step below 1e-15 rad) leave the active set. Returns the roots, (k,).
     """
     x = 0.5 * (lo + hi)
     act = np.arange(lo.size)
@@ -164,17 +165,27 @@ def _illinois(fam, lo: FloatArray, hi: FloatArray, iters: int = 80) -> FloatArra
         a, fa = np.where(with_a, xn, a), np.where(with_a, fx, fa)
         b, fb = np.where(with_a, b, xn), np.where(with_a, fb, fx)
         side = np.where(with_a, -1, 1).astype(np.int8)
-        done = (np.abs(xn - xa) <= 4e-16 * (1.0 + np.abs(xn))) | (fx == 0) | bad & (
-            np.abs(b - a) <= 4e-16 * (1.0 + np.abs(xn))
+        done = (np.abs(xn - xa) <= 1e-15 * (1.0 + np.abs(xn))) | (fx == 0) | (
+            np.abs(b - a) <= 1e-15 * (1.0 + np.abs(xn))
         )
         xa = xn
         x[act] = xn
         if done.all():
-            break
+            return x
         if done.any():
             keep = ~done
             act, a, b, fa, fb, side, xa = (v[keep] for v in (act, a, b, fa, fb, side, xa))
             f = fam(act)
+    # The few slow brackets: bisection, which halves them every step whatever the shape.
+    for _ in range(60):
+        mid = 0.5 * (a + b)
+        fm = f(mid)
+        left = np.signbit(fm) == np.signbit(fa)
+        a, fa = np.where(left, mid, a), np.where(left, fm, fa)
+        b = np.where(left, b, mid)
+        if np.all(np.abs(b - a) <= 1e-15 * (1.0 + np.abs(a))):
+            break
+    x[act] = 0.5 * (a + b)
     return x
 
 
@@ -203,7 +214,7 @@ def _periodic_roots(
     anchor: FloatArray,
     grid: int,
     double_tol: float,
-    iters: int = 80,
+    iters: int = 12,
     refine=None,
 ) -> tuple[NDArray[np.int64], FloatArray, NDArray[np.bool_]]:
     """All roots of n periodic functions on [anchor, anchor + 2 pi).
@@ -281,7 +292,7 @@ def find_roots(
     *,
     grid: int = 32,
     domain_grid: int = 24,
-    iters: int = 80,
+    iters: int = 12,
 ) -> Roots:
     """Every root of g over the whole joint-1 circle, for each pose.
 

@@ -19,6 +19,15 @@ def rotation(h: FloatArray, theta: FloatArray) -> FloatArray:
     return np.eye(3) + s[:, None, None] * K + (1.0 - c)[:, None, None] * K2
 
 
+def rot_vec(h: FloatArray, c: FloatArray, s: FloatArray, v: FloatArray) -> FloatArray:
+    """Rotate vectors v (k, 3) about the unit axis h (3,) by angles with cosine c, sine s (k,).
+
+    Rodrigues' formula without building matrices: pass -s for the inverse rotation.
+    """
+    hv = v @ h
+    return c[:, None] * v + s[:, None] * np.cross(h, v) + ((1.0 - c) * hv)[:, None] * h
+
+
 def sp1(h: FloatArray, p: FloatArray, q: FloatArray) -> FloatArray:
     """Angle that rotates ``p`` onto ``q`` about the unit axis ``h`` (3,), shape (k,) [rad].
 
