@@ -1,0 +1,176 @@
+"""plan(): bad input named by field and request index, start handling, limits, the pipeline."""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hiika.kinematics import forward_kinematics, pose_errors
+from planner import (
+    Discontinuity,
+    InvalidRequest,
+    Limits,
+    PlanningError,
+    PlanOptions,
+    UnreachableWaypoint,
+    parse_request,
+    plan,
+)
+
+SQUARE = Path(__file__).resolve().parents[2] / "examples" / "square.json"
+
+
+@pytest.fixture(scope="module")
+def square():
+    return parse_request(json.loads(SQUARE.read_text()))
+
+
+@pytest.fixture(scope="module")
+def line(square):
+    """The first side of the square: 6 reachable waypoints 8 mm apart, densified."""
+    return square.waypoints[:6].copy()
+
+
+def test_too_few_waypoints(robot, line):
+    with pytest.raises(InvalidRequest) as err:
+        plan(robot, line[:1])
+    assert err.value.field == "waypoints"
+    with pytest.raises(InvalidRequest):
+        plan(robot, line[:0], start=robot.home)
+
+
+def test_one_waypoint_with_a_start(robot, line):
+    traj = plan(robot, line[:1], start=robot.home)
+    np.testing.assert_array_equal(traj.positions[0], robot.home)
+    q, *_ = traj.extras["evaluate"](traj.waypoint_times)
+    dp, dr = pose_errors(forward_kinematics(robot, q[0]), line[0])
+    assert dp <= 1e-6 and dr <= 1e-6
+
+
+@pytest.mark.parametrize(
+    "spoil, reason",
+    [
+        (lambda T: T.__setitem__((1, 3), np.inf), "finite"),
+        (lambda T: T.__setitem__((0, 1), 0.3), "orthonormal"),
+    ],
+)
+def test_bad_waypoint_is_named(robot, line, spoil, reason):
+    W = line.copy()
+    spoil(W[4])
+    with pytest.raises(InvalidRequest, match=reason) as err:
+        plan(robot, W)
+    assert err.value.field == "waypoints[4]" and err.value.index == 4
+
+
+def test_unreachable_waypoint_names_the_request_index(robot, line):
+    W = line.copy()
+    W[4, :3, 3] += [2.0, 0.0, 0.0]  # 2 m out of reach
+    with pytest.raises(UnreachableWaypoint) as err:
+        plan(robot, W)
+    # The path from waypoint 3 leaves the workspace on the way to 4: sample index >> 4.
+    assert err.value.index == 4 and err.value.field == "waypoints"
+    assert "between waypoints 3 and 4" in str(err.value)
+    with pytest.raises(UnreachableWaypoint) as err:
+        plan(robot, W, options=PlanOptions(densify=False))
+    assert err.value.index == 4 and "at waypoint 4" in str(err.value)
+
+
+def test_discontinuity_names_the_request_index(robot, line):
+    with pytest.raises(Discontinuity) as err:
+        plan(robot, line, options=PlanOptions(jump_threshold=1e-4, densify=False))
+    assert err.value.index == 1 and err.value.jump > 1e-4
+    assert err.value.joint is not None and f"joint {err.value.joint + 1}" in str(err.value)
+
+
+def test_limits_must_be_positive(robot, line):
+    lim = Limits(robot.q_min, robot.q_max, robot.v_max.copy(), robot.a_max, robot.j_max)
+    lim.v_max[1] = 0.0
+    with pytest.raises(InvalidRequest) as err:
+        plan(robot, line, limits=lim)
+    assert err.value.field == "limits.velocity[1]"
+    with pytest.raises(InvalidRequest) as err:
+        plan(robot, line, options=PlanOptions(jerk_scale=1.5))
+    assert err.value.field == "limits.jerk_scale"
+
+
+def test_start_outside_the_limits(robot, line):
+    start = robot.home.copy()
+    start[2] = robot.q_max[2] + 0.01
+    with pytest.raises(InvalidRequest) as err:
+        plan(robot, line, start=start)
+    assert err.value.field == "start.positions[2]"
+    with pytest.raises(InvalidRequest):
+        plan(robot, line, start=np.full(6, np.nan))
+
+
+def test_deadline(robot, line):
+    with pytest.raises(PlanningError) as err:
+        plan(robot, line, options=PlanOptions(deadline=time.monotonic() - 1.0))
+    assert err.value.reason == "deadline"
+
+
+def test_start_on_the_path_needs_no_approach(robot, line):
+    first = plan(robot, line)
+    traj = plan(robot, line, start=first.waypoint_positions[0])
+    assert traj.extras["approach_duration"] == 0.0
+    assert traj.waypoint_times[0] == 0.0
+    np.testing.assert_array_equal(traj.positions[0], first.waypoint_positions[0])
+
+
+def test_start_elsewhere_adds_an_approach_and_anchors_the_branch(robot, line):
+    traj = plan(robot, line, start=robot.home)
+    assert traj.extras["approach_duration"] > 0
+    np.testing.assert_array_equal(traj.positions[0], robot.home)
+    assert traj.waypoint_times[0] == pytest.approx(traj.extras["approach_duration"])
+    assert np.all(np.abs(traj.velocities[0]) == 0)
+
+
+def test_scaling_slows_the_trajectory_and_holds_the_scaled_limits(robot, line):
+    full = plan(robot, line)
+    slow = plan(robot, line, options=PlanOptions(velocity_scale=0.5, acceleration_scale=0.5,
+                                                 jerk_scale=0.5))  # fmt: skip
+    assert slow.diagnostics.duration > full.diagnostics.duration
+    lim = slow.extras["limits"]
+    np.testing.assert_allclose(lim.v_max, 0.5 * robot.v_max)
+    assert np.max(np.abs(slow.velocities) / lim.v_max) <= 1 + 1e-6
+
+
+def test_duplicates_and_rotation_in_place(robot, line):
+    W = np.concatenate([line[:3], line[2:3], line[3:]])  # waypoint 2 repeated
+    traj = plan(robot, W)
+    assert traj.waypoint_times[2] == traj.waypoint_times[3]
+    assert traj.waypoint_times.shape == (W.shape[0],)
+    R = line[0].copy()
+    c, s = np.cos(-0.2), np.sin(-0.2)  # 0.2 rad about the tool's x-axis
+    R[:3, :3] = R[:3, :3] @ np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+    spin = plan(robot, np.stack([line[0], R]))
+    q, *_ = spin.extras["evaluate"](spin.waypoint_times)
+    dp, dr = pose_errors(forward_kinematics(robot, q), np.stack([line[0], R]))
+    assert dp.max() <= 1e-6 and dr.max() <= 1e-6
+    assert spin.diagnostics.max_deviation_position < 1e-3
+
+
+def test_precision_bisection_tightens_the_corner(robot, square):
+    o = square.options
+    tight = plan(robot, square.waypoints, options=o)
+    loose = plan(robot, square.waypoints, options=replace(o, precision=1.0, precision_rotation=1.0))
+    assert tight.diagnostics.path_samples > loose.diagnostics.path_samples == 100
+    assert tight.diagnostics.max_deviation_position < loose.diagnostics.max_deviation_position
+
+
+def test_diagnostics(robot, square):
+    traj = plan(robot, square.waypoints, options=square.options)
+    d = traj.diagnostics
+    assert set(d.stage_times) == {"sampling", "ik", "selection", "toppra", "ruckig", "output"}
+    assert all(v >= 0 for v in d.stage_times.values())
+    assert d.duration == pytest.approx(traj.times[-1])
+    assert d.duration_ratio == pytest.approx(d.duration / d.time_optimal_duration)
+    assert d.duration_ratio >= 1.0
+    # The reported deviation is the FK of the output samples against the Cartesian path.
+    assert 0 < d.max_deviation_position < 0.01 and d.max_deviation_rotation < 0.05
+    assert traj.branches.shape == (100,) and np.all((traj.branches >= 0) & (traj.branches < 8))
