@@ -15,7 +15,7 @@ LIMITS = {
     "workers": 2,
     "queue_limit": 2,
     "max_body_bytes": 200_000,
-    "max_waypoints": 20,
+    "max_waypoints": 120,
     "max_poses": 50,
     "max_joint_vectors": 100,
     "max_samples": 20_000,

@@ -120,7 +120,7 @@ def test_quaternion_norm_in_plan(client: TestClient) -> None:
 
 
 def test_too_many_waypoints(client: TestClient) -> None:
-    doc = {**TWO_POINTS, "waypoints": [POSE_A] * 21}
+    doc = {**TWO_POINTS, "waypoints": [POSE_A] * 121}
     assert_problem(client.post("/v1/plan", json=doc), 422, ["body", "waypoints"], "too_long")
 
 
