@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from .kinematics import forward_kinematics, pose_errors
 from .result import ELBOW, N_SLOTS, SHOULDER, WRIST, IKResult
 from .robot import Robot
-from .subproblems import rot_vec, rotation, sp1, sp2
+from .subproblems import cross, rot_vec, rotation, sp1, sp2
 
 FloatArray = NDArray[np.float64]
 TWO_PI = 2.0 * np.pi
@@ -53,7 +53,7 @@ def targets(robot: Robot, T: FloatArray) -> Targets:
     W = R @ g.wrist_in_6 + T06[:, :3, 3]
     z = R @ g.z6_in_6
     w = W - g.shoulder
-    L = np.cross(w, z)
+    L = cross(w, z)
     nL = np.linalg.norm(L, axis=1, keepdims=True)
     return Targets(T, T06, w, z, L / np.where(nL > 0, nL, 1.0))
 
@@ -69,7 +69,7 @@ def shoulder_gamma(robot: Robot, q2: FloatArray) -> FloatArray:
     h1, h2 = g.axis_dirs[0], g.axis_dirs[1]
     p = g.elbow - g.shoulder
     Rp = rotation(h2, q2) @ p
-    return Rp @ np.cross(h1, h2)
+    return Rp @ cross(h1, h2)
 
 
 @dataclass(frozen=True)
@@ -120,14 +120,14 @@ def complete(
     q3, q4, gam, gam2 = sp2(h[2], h[3], p45, r)
     ok = gam2 >= -(1e-12 * g.d5) ** 2
     # Arm stretched (W on axis 3): q3 is free, q5 takes up the rest; pick q3 near the seed.
-    r_perp = np.linalg.norm(np.cross(r, h[2]), axis=1)
+    r_perp = np.linalg.norm(cross(r, h[2]), axis=1)
     free3 = r_perp <= 1e-13 * g.d5
     if seed is not None and free3.any():
         q3[free3] = seed[idx[free3], 2][:, None]
     flags = np.zeros((k, 2), dtype=np.int64)
     flags[r_perp <= singular_tol * g.d5] |= ELBOW
     E_rel = rot_vec(h[0], c1, s1, rot_vec(h[1], c2, s2, np.broadcast_to(E0 - O, (k, 3))))
-    e_perp = np.linalg.norm(np.cross(E_rel, h[0]), axis=1)
+    e_perp = np.linalg.norm(cross(E_rel, h[0]), axis=1)
     flags[e_perp <= singular_tol * g.d3] |= SHOULDER
     tval = elbow_bit(tg, idx, E_rel)
     flags[np.abs(tval) <= singular_tol * g.d3] |= WRIST
@@ -136,9 +136,9 @@ def complete(
     # on axis 6 (which joint 5 must turn into place) and on a vector normal to it (joint 6).
     R06 = tg.T06[idx, :3, :3]
     R0z = g.T_0_6_zero[:3, :3]
-    v = np.cross(h[5], [1.0, 0.0, 0.0])
+    v = cross(h[5], [1.0, 0.0, 0.0])
     if np.linalg.norm(v) < 0.5:
-        v = np.cross(h[5], [0.0, 1.0, 0.0])
+        v = cross(h[5], [0.0, 1.0, 0.0])
     v /= np.linalg.norm(v)
     a6 = R06 @ (R0z.T @ h[5])
     av = R06 @ (R0z.T @ v)
@@ -187,8 +187,8 @@ def polish_q12(
             break
         a1, a2, Ea, fa1, fa2 = q1[act], q2[act], E[act], f1[act], f2[act]
         wa, za = w[act], z[act]
-        dE1 = np.cross(h1, Ea)
-        dE2 = np.cross(rotation(h1, a1) @ h2, Ea)
+        dE1 = cross(h1, Ea)
+        dE2 = cross(rotation(h1, a1) @ h2, Ea)
         j11, j12 = np.sum(dE1 * wa, axis=1), np.sum(dE2 * wa, axis=1)
         j21, j22 = np.sum(dE1 * za, axis=1), np.sum(dE2 * za, axis=1)
         det = j11 * j22 - j12 * j21
@@ -237,7 +237,7 @@ def newton_refine(
         p = Tt[:, :3, 3]
         z = F[:, :, :3, 2]  # (m, 6, 3) joint axes
         o = F[:, :, :3, 3]
-        J = np.concatenate([np.cross(z, p[:, None, :] - o), z], axis=2)  # (m, 6, 6) rows=joints
+        J = np.concatenate([cross(z, p[:, None, :] - o), z], axis=2)  # (m, 6, 6) rows=joints
         dp = T0[:, :3, 3] - p
         Re = T0[:, :3, :3] @ np.swapaxes(Tt[:, :3, :3], 1, 2)
         w = 0.5 * np.stack([Re[:, 2, 1] - Re[:, 1, 2], Re[:, 0, 2] - Re[:, 2, 0],

@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 
 from .core import Targets
 from .robot import Robot
+from .subproblems import cross
 
 FloatArray = NDArray[np.float64]
 TWO_PI = 2.0 * np.pi
@@ -56,11 +57,11 @@ def coefficients(robot: Robot, tg: Targets) -> Coeffs:
     h1, h2 = g.axis_dirs[0], g.axis_dirs[1]
     p = g.elbow - g.shoulder
     m_a = (p @ h2) * h2
-    ms = (m_a, p - m_a, np.cross(h2, p))
+    ms = (m_a, p - m_a, cross(h2, p))
 
     def affine(v: FloatArray, m: FloatArray) -> FloatArray:
         x0 = (m @ h1) * (v @ h1)
-        return np.stack([x0, v @ m - x0, -(v @ np.cross(m, h1))], axis=1)
+        return np.stack([x0, v @ m - x0, -(v @ cross(m, h1))], axis=1)
 
     w, z = tg.w, tg.z
     a, A, B = (affine(w, m) for m in ms)

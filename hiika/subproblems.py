@@ -19,13 +19,25 @@ def rotation(h: FloatArray, theta: FloatArray) -> FloatArray:
     return np.eye(3) + s[:, None, None] * K + (1.0 - c)[:, None, None] * K2
 
 
+def cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Cross product of 3-vectors along the last axis (broadcasting), without np.cross overhead."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out
+
+
 def rot_vec(h: FloatArray, c: FloatArray, s: FloatArray, v: FloatArray) -> FloatArray:
     """Rotate vectors v (k, 3) about the unit axis h (3,) by angles with cosine c, sine s (k,).
 
     Rodrigues' formula without building matrices: pass -s for the inverse rotation.
     """
     hv = v @ h
-    return c[:, None] * v + s[:, None] * np.cross(h, v) + ((1.0 - c) * hv)[:, None] * h
+    return c[:, None] * v + s[:, None] * cross(h, v) + ((1.0 - c) * hv)[:, None] * h
 
 
 def sp1(h: FloatArray, p: FloatArray, q: FloatArray) -> FloatArray:
@@ -36,7 +48,7 @@ def sp1(h: FloatArray, p: FloatArray, q: FloatArray) -> FloatArray:
     """
     pp = p - np.multiply.outer(p @ h, h) if p.ndim == 2 else p - (p @ h) * h
     qq = q - np.multiply.outer(q @ h, h) if q.ndim == 2 else q - (q @ h) * h
-    return np.arctan2(np.cross(pp, qq) @ h, np.sum(pp * qq, axis=-1))
+    return np.arctan2(cross(pp, qq) @ h, np.sum(pp * qq, axis=-1))
 
 
 def sp2(
@@ -55,7 +67,7 @@ def sp2(
         ``gamma2`` (k,), the squared out-of-plane component of the intermediate point (negative
         when there is no solution; the caller decides with its tolerance).
     """
-    n = np.cross(ha, hb)
+    n = cross(ha, hb)
     cth = float(ha @ hb)
     den = 1.0 - cth * cth
     ra, pb = r @ ha, float(p @ hb)
@@ -67,9 +79,9 @@ def sp2(
     #   gamma^2 |n|^2 = |r x ha|^2 - beta^2 |n|^2 = |p x hb|^2 - alpha^2 |n|^2,
     # and take the form that subtracts the smaller term.
     nn = float(n @ n)
-    rxa = np.cross(r, ha)
+    rxa = cross(r, ha)
     via_a = np.sum(rxa * rxa, axis=1) / nn - beta**2
-    pxb = np.cross(p, hb)
+    pxb = cross(p, hb)
     via_b = float(pxb @ pxb) / nn - alpha**2
     gamma2 = np.where(beta**2 <= alpha**2, via_a, via_b)
     gamma = np.sqrt(np.maximum(gamma2, 0.0))
