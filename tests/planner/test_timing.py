@@ -42,7 +42,9 @@ def make_limits(q_min: float | np.ndarray = -10.0, q_max: float | np.ndarray = 1
     return Limits(
         q_min=np.broadcast_to(np.asarray(q_min, dtype=float), (6,)).copy(),
         q_max=np.broadcast_to(np.asarray(q_max, dtype=float), (6,)).copy(),
-        v_max=V_MAX.copy(), a_max=A_MAX.copy(), j_max=J_MAX.copy(),
+        v_max=V_MAX.copy(),
+        a_max=A_MAX.copy(),
+        j_max=J_MAX.copy(),
     )
 
 
@@ -62,13 +64,17 @@ def check_trajectory(tp: TimedPath, qs: np.ndarray, limits: Limits, *, sample_pe
     assert np.diff(tp.times)[-1] <= sample_period + 1e-12
     # The samples are the exact state.
     for sampled, exact in zip(
-        (tp.positions, tp.velocities, tp.accelerations, tp.jerks), tp.evaluate(tp.times),
+        (tp.positions, tp.velocities, tp.accelerations, tp.jerks),
+        tp.evaluate(tp.times),
         strict=True,
     ):
         np.testing.assert_allclose(sampled, exact, rtol=0, atol=1e-12)
     # Dense samples, the waypoint times (segment ends) and the output samples.
-    t = np.unique(np.concatenate([np.arange(0.0, tp.duration, DENSE), [tp.duration],
-                                  tp.waypoint_times, tp.times]))
+    t = np.unique(
+        np.concatenate(
+            [np.arange(0.0, tp.duration, DENSE), [tp.duration], tp.waypoint_times, tp.times]
+        )
+    )
     q, qd, qdd, qddd = tp.evaluate(t)
     assert np.all(np.isfinite(q)) and np.all(np.isfinite(qddd))
     assert np.max(np.abs(qd) / limits.v_max) <= 1.0 + TOL
@@ -96,8 +102,11 @@ def check_trajectory(tp: TimedPath, qs: np.ndarray, limits: Limits, *, sample_pe
 def utilisation(tp: TimedPath, limits: Limits) -> float:
     """Returns the peak |value| / limit over velocity, acceleration and jerk, at 1 kHz."""
     _, qd, qdd, qddd = tp.evaluate(np.arange(0.0, tp.duration, 1e-3))
-    return max(np.max(np.abs(qd) / limits.v_max), np.max(np.abs(qdd) / limits.a_max),
-               np.max(np.abs(qddd) / limits.j_max))
+    return max(
+        np.max(np.abs(qd) / limits.v_max),
+        np.max(np.abs(qdd) / limits.a_max),
+        np.max(np.abs(qddd) / limits.j_max),
+    )
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -188,8 +197,13 @@ def test_waypoint_outside_the_position_limits_is_named():
 def test_infeasible_limits_become_a_timing_error():
     qs = smooth_path(20, 6)
     limits = make_limits()
-    broken = Limits(q_min=limits.q_min, q_max=limits.q_max, v_max=limits.v_max,
-                    a_max=np.zeros(6), j_max=limits.j_max)
+    broken = Limits(
+        q_min=limits.q_min,
+        q_max=limits.q_max,
+        v_max=limits.v_max,
+        a_max=np.zeros(6),
+        j_max=limits.j_max,
+    )
     with pytest.raises(TimingError) as info:
         time_parameterize(qs, broken)
     assert info.value.stage == "toppra"
@@ -247,8 +261,9 @@ def test_concatenate(limits):
     b = time_parameterize(qs, limits)
     joined = concatenate(a, b)
     assert joined.duration == pytest.approx(a.duration + b.duration, rel=1e-15)
-    np.testing.assert_allclose(joined.waypoint_times,
-                               np.concatenate([a.waypoint_times, b.waypoint_times + a.duration]))
+    np.testing.assert_allclose(
+        joined.waypoint_times, np.concatenate([a.waypoint_times, b.waypoint_times + a.duration])
+    )
     check_trajectory(joined, np.vstack([start, qs[0], qs]), limits)
     t = np.linspace(0.0, b.duration, 7)
     for joined_value, b_value in zip(joined.evaluate(t + a.duration), b.evaluate(t), strict=True):
