@@ -31,6 +31,16 @@ def solve_analytic(
     E = np.concatenate([P0[idx] + t[idx, None] * tg.line_dir[idx],
                         P0[idx] - t[idx, None] * tg.line_dir[idx]])
     pidx = np.concatenate([idx, idx])
+    # At full stretch (or fully folded) the line touches the sphere at E* = +-d3 w / |w|: use it
+    # exactly, so that W lies on axis 3 and joint 3 can follow the seed.
+    nw = np.linalg.norm(tg.w[pidx], axis=1)
+    scale = g.d3 + g.d5
+    for reach, sgn in ((g.d3 + g.d5, 1.0), (abs(g.d3 - g.d5), 1.0 if g.d3 > g.d5 else -1.0)):
+        at = np.nonzero(np.abs(nw - reach) <= 1e-12 * scale)[0]
+        Es = sgn * g.d3 * tg.w[pidx[at]] / nw[at, None]
+        plane = np.abs(np.sum((Es - tg.w[pidx[at]]) * tg.z[pidx[at]], axis=1) - g.c56)
+        exact = plane <= 1e-12 * scale
+        E[at[exact]] = Es[exact]
     e_bit = np.repeat([0, 1], idx.size)
     q1, q2, _, gam2 = sp2(h[0], h[1], g.elbow - g.shoulder, E)
     reach = gam2 >= -(1e-12 * g.d3) ** 2
@@ -49,7 +59,7 @@ def solve_analytic(
     cs = np.repeat([0, 1], pidx.size)[keep]
     # Near a tangent line (two elbow points about to merge) t = sqrt(t^2) keeps half the digits;
     # guarded Newton steps on the two elbow conditions restore them.
-    cq1, cq2 = polish_q12(robot, tg, cidx, cq1, cq2)
+    cq1, cq2, _ = polish_q12(robot, tg, cidx, cq1, cq2)
     cand = complete(robot, tg, cidx, cq1, cq2, seed=seed, singular_tol=singular_tol)
     for i in np.unique(pidx[~reach]):
         if not reach[pidx == i].any():

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .kinematics import forward_kinematics, pose_errors
+from .kinematics import fk_errors, forward_kinematics, pose_errors
 from .result import ELBOW, N_SLOTS, SHOULDER, WRIST, IKResult
 from .robot import Robot
 from .subproblems import cross, rot_vec, rotation, sp1, sp2
@@ -159,12 +159,15 @@ def complete(
 def polish_q12(
     robot: Robot, tg: Targets, idx: NDArray[np.int64], q1: FloatArray, q2: FloatArray,
     iters: int = 3,
-) -> tuple[FloatArray, FloatArray]:
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Newton steps on (q1, q2) for the two elbow conditions, kept only where they help.
 
     The conditions: E . w = k (so |E - W| = d5) and (E - W) . z = c56. A root of the 1-D residual
     can carry the rounding of sqrt(D) into q2 when the pose is near a branch point (the arm near
     full stretch); these steps bring both residuals to rounding level. Shapes (k,) [rad].
+
+    Returns:
+        ``(q1, q2, residual)``, the last a relative size of the two conditions' residual (k,).
     """
     g = robot.geometry
     h1, h2 = g.axis_dirs[0], g.axis_dirs[1]
@@ -210,7 +213,7 @@ def polish_q12(
         f1[act] = np.where(better, g1, fa1)
         f2[act] = np.where(better, g2, fa2)
         act = act[better & (np.hypot(g1, g2) > tol)]
-    return q1, q2
+    return q1, q2, np.hypot(f1, f2) / (g.d3 + g.d5) ** 2
 
 
 def newton_refine(
@@ -251,8 +254,8 @@ def newton_refine(
 
 
 def wrap(q: FloatArray) -> FloatArray:
-    """Angles wrapped to [-pi, pi)."""
-    return (q + np.pi) % TWO_PI - np.pi
+    """Angles wrapped to [-pi, pi] (the nearest whole-turn equivalent of 0)."""
+    return q - TWO_PI * np.round(q / TWO_PI)
 
 
 def into_limits(robot: Robot, q: FloatArray, ref: FloatArray | None) -> tuple[FloatArray, NDArray]:
@@ -372,8 +375,8 @@ def assemble(
     ref = None if seed is None else seed[:, None, :]
     q, within = into_limits(robot, q, ref)
     qf = np.where(filled[..., None], q, 0.0).reshape(-1, 6)
-    T_fk = forward_kinematics(robot, qf).reshape(n, N_SLOTS, 4, 4)
-    dp, dr = pose_errors(T_fk, tg.T_world_tool[:, None])
+    dp, dr = fk_errors(robot, qf, np.repeat(tg.T_world_tool, N_SLOTS, axis=0))
+    dp, dr = dp.reshape(n, N_SLOTS), dr.reshape(n, N_SLOTS)
     exists = filled.copy()
     if accept:
         good = (dp <= POSITION_TOL) & (dr <= ORIENTATION_TOL)
@@ -430,19 +433,20 @@ def reach_reasons(robot: Robot, tg: Targets) -> tuple[list[str], FloatArray, Flo
     P0 = alpha[:, None] * w + beta[:, None] * z
     t2 = g.d3**2 - np.sum(P0 * P0, axis=1)
     tol = 1e-9 * (g.d3 + g.d5)
-    reasons = []
-    for i in range(w.shape[0]):
-        if nw[i] > g.d3 + g.d5 + tol:
-            reasons.append(
-                f"wrist point too far: {nw[i]:.6g} m from the shoulder, reach {g.d3 + g.d5:.6g} m"
-            )
-        elif nw[i] < abs(g.d3 - g.d5) - tol:
-            reasons.append(
-                f"wrist point too near: {nw[i]:.6g} m from the shoulder, "
-                f"minimum {abs(g.d3 - g.d5):.6g} m"
-            )
-        elif det[i] <= 1e-24 * max(ww[i], 1e-300) or t2[i] < -2.0 * g.d3 * tol:
-            reasons.append("orientation not reachable at this wrist position")
-        else:
-            reasons.append("")
+    far = nw > g.d3 + g.d5 + tol
+    close = ~far & (nw < abs(g.d3 - g.d5) - tol)
+    plane = ~far & ~close & ((det <= 1e-24 * np.maximum(ww, 1e-300)) | (t2 < -2.0 * g.d3 * tol))
+    reasons = [""] * w.shape[0]
+    # Strings only for the (few) poses out of reach.
+    for i in np.nonzero(far)[0]:
+        reasons[i] = (
+            f"wrist point too far: {nw[i]:.6g} m from the shoulder, reach {g.d3 + g.d5:.6g} m"
+        )
+    for i in np.nonzero(close)[0]:
+        reasons[i] = (
+            f"wrist point too near: {nw[i]:.6g} m from the shoulder, "
+            f"minimum {abs(g.d3 - g.d5):.6g} m"
+        )
+    for i in np.nonzero(plane)[0]:
+        reasons[i] = "orientation not reachable at this wrist position"
     return reasons, P0, t2

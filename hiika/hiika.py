@@ -50,11 +50,16 @@ def solve_hiika(
     roots = find_roots(cf, est, grid=grid)
     idx, q1, q2 = _shoulder_singular(robot, tg, cf, roots.idx, roots.q1, roots.q2, est, grid)
     idx, q1, q2 = _stretched(robot, tg, idx, q1, q2)
-    q1, q2 = polish_q12(robot, tg, idx, q1, q2)
+    q1, q2, res = polish_q12(robot, tg, idx, q1, q2)
+    # Best first: where candidates compete for a slot, the exact one must win it.
+    order = np.argsort(res, kind="stable")
+    idx, q1, q2, res = idx[order], q1[order], q2[order], res[order]
     E_rel = rotation(g.axis_dirs[0], q1) @ rotation(g.axis_dirs[1], q2) @ (g.elbow - g.shoulder)
     t = elbow_bit(tg, idx, E_rel)
     gam = shoulder_gamma(robot, q2)
-    idx, q1, q2, E_rel, t, gam = _shoulder_partners(robot, tg, idx, q1, q2, E_rel, t, gam)
+    idx, q1, q2, E_rel, t, gam = _shoulder_partners(
+        robot, tg, idx, q1, q2, E_rel, t, gam, res <= 1e-13
+    )
     e_bit = (t < 0).astype(np.int64)
     s_bit = (gam < 0).astype(np.int64)
     flip_first = np.where(np.abs(gam) < np.abs(t), 2, 4)
@@ -188,7 +193,7 @@ def _stretched(
     )
 
 
-def _shoulder_partners(robot, tg, idx, q1, q2, E_rel, t, gam):
+def _shoulder_partners(robot, tg, idx, q1, q2, E_rel, t, gam, exact):
     """Add the other shoulder solution of an elbow point whose partner the scan did not find.
 
     Both shoulder branches of one elbow point E are the two solutions of the shoulder
@@ -200,8 +205,8 @@ def _shoulder_partners(robot, tg, idx, q1, q2, E_rel, t, gam):
     e_bit = (t < 0).astype(np.int64)
     s_bit = (gam < 0).astype(np.int64)
     have = np.zeros((n, 2, 2), dtype=bool)
-    have[idx, e_bit, s_bit] = True
-    lonely = ~have[idx, e_bit, 1 - s_bit]
+    have[idx[exact], e_bit[exact], s_bit[exact]] = True
+    lonely = exact & ~have[idx, e_bit, 1 - s_bit]
     if not lonely.any():
         return idx, q1, q2, E_rel, t, gam
     sel = np.nonzero(lonely)[0]
@@ -211,13 +216,14 @@ def _shoulder_partners(robot, tg, idx, q1, q2, E_rel, t, gam):
     sel, col = sel[ok], col[ok]
     rows = np.arange(sel.size)
     nq1, nq2 = a[ok][rows, col], b[ok][rows, col]
-    nq1, nq2 = polish_q12(robot, tg, idx[sel], nq1, nq2)
+    nq1, nq2, _ = polish_q12(robot, tg, idx[sel], nq1, nq2)
     nE = rotation(g.axis_dirs[0], nq1) @ rotation(g.axis_dirs[1], nq2) @ (g.elbow - g.shoulder)
-    return (
-        np.concatenate([idx, idx[sel]]),
-        np.concatenate([q1, nq1]),
-        np.concatenate([q2, nq2]),
-        np.concatenate([E_rel, nE]),
-        np.concatenate([t, elbow_bit(tg, idx[sel], nE)]),
-        np.concatenate([gam, shoulder_gamma(robot, nq2)]),
+    # The partners are exact: they go before the inexact candidates, after the exact ones.
+    k = int(exact.sum())
+    return tuple(
+        np.concatenate([a[:k], b, a[k:]])
+        for a, b in (
+            (idx, idx[sel]), (q1, nq1), (q2, nq2), (E_rel, nE),
+            (t, elbow_bit(tg, idx[sel], nE)), (gam, shoulder_gamma(robot, nq2)),
+        )
     )

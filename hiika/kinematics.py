@@ -104,9 +104,59 @@ def _fk_columns(robot: Robot, qs: FloatArray) -> tuple[FloatArray, FloatArray]:
             p = p + a * c0
         if d:
             p = p + (-d * sa) * c1 + (d * ca) * c2
-        c1, c2 = ca * c1 + sa * c2, ca * c2 - sa * c1
+        # RotX(alpha): a column mix; for alpha = 0 or +-90 deg (most arms) just a swap.
+        if abs(sa) < 1e-15:
+            if ca < 0:
+                c1, c2 = -c1, -c2
+        elif abs(ca) < 1e-15:
+            c1, c2 = (c2, -c1) if sa > 0 else (-c2, c1)
+        else:
+            c1, c2 = ca * c1 + sa * c2, ca * c2 - sa * c1
         c0, c1 = ct[i] * c0 + st[i] * c1, ct[i] * c1 - st[i] * c0
-    return np.stack([c0, c1, c2], axis=1), p
+    return (c0, c1, c2), p
+
+
+def tool_columns(robot: Robot, qs: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Tool pose in the world frame as rotation (3, 3, n) [row, col, k] and origin (3, n)."""
+    cols, p = _fk_columns(robot, qs)
+    T6t, Tb = robot.T_6_tool, robot.T_world_base
+    B, t = T6t[:3, :3], T6t[:3, 3]
+    # Frame 6 -> tool: p += R t, columns mixed by B (often a signed permutation).
+    for lcol, tl in zip(cols, t, strict=True):
+        if tl:
+            p = p + tl * lcol
+    out_cols = []
+    for m in range(3):
+        acc = None
+        for lcol, b in zip(cols, B[:, m], strict=True):
+            if abs(b) < 1e-15:
+                continue
+            term = lcol if b == 1.0 else (-lcol if b == -1.0 else b * lcol)
+            acc = term if acc is None else acc + term
+        out_cols.append(np.zeros_like(p) if acc is None else acc)
+    if not np.array_equal(Tb, np.eye(4)):
+        A = Tb[:3, :3]
+        out_cols = [A @ c for c in out_cols]
+        p = A @ p + Tb[:3, 3, None]
+    return np.stack(out_cols, axis=1), p
+
+
+def fk_errors(robot: Robot, qs: FloatArray, T: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Position [m] and orientation [rad] error of FK(qs) (n, 6) against poses T (n, 4, 4).
+
+    The same measure as :func:`pose_errors`, computed on columns without building 4x4 stacks.
+    """
+    R, p = tool_columns(robot, qs)
+    Rt = np.moveaxis(T[:, :3, :3], 0, -1)  # (3, 3, n)
+    dp = np.sqrt(np.sum((p - T[:, :3, 3].T) ** 2, axis=0))
+
+    def d(a: int, b: int) -> FloatArray:  # (Rt^T R)_ab
+        return Rt[0, a] * R[0, b] + Rt[1, a] * R[1, b] + Rt[2, a] * R[2, b]
+
+    tr = d(0, 0) + d(1, 1) + d(2, 2)
+    sx, sy, sz = d(2, 1) - d(1, 2), d(0, 2) - d(2, 0), d(1, 0) - d(0, 1)
+    ang = np.arctan2(0.5 * np.sqrt(sx * sx + sy * sy + sz * sz), 0.5 * (tr - 1.0))
+    return dp, ang
 
 
 def forward_kinematics(robot: Robot, q: ArrayLike) -> FloatArray:
@@ -124,15 +174,10 @@ def forward_kinematics(robot: Robot, q: ArrayLike) -> FloatArray:
     """
     arr = check_joints(q)
     qs = arr.reshape(-1, 6)
-    R, p = _fk_columns(robot, qs)  # (3, 3, n): R[row, col, k]; (3, n)
-    T6t = robot.T_6_tool
-    Tb = robot.T_world_base
-    # T_world_tool = Tb @ T06 @ T6t, on (3, 3, n) arrays.
-    R_t = np.einsum("ijk,jl->ilk", R, T6t[:3, :3])
-    p_t = p + np.einsum("ijk,j->ik", R, T6t[:3, 3])
+    R, p = tool_columns(robot, qs)
     out = np.zeros((qs.shape[0], 4, 4))
-    out[:, :3, :3] = np.einsum("ij,jlk->kil", Tb[:3, :3], R_t)
-    out[:, :3, 3] = (Tb[:3, :3] @ p_t).T + Tb[:3, 3]
+    out[:, :3, :3] = np.moveaxis(R, -1, 0)
+    out[:, :3, 3] = p.T
     out[:, 3, 3] = 1.0
     return out[0] if arr.ndim == 1 else out
 
