@@ -15,7 +15,8 @@ Request layout (SI units; optional keys in brackets)::
      ["branch": {"jump_threshold", "cost": "time" | "l2", "weights": [6]}],
      ["limits": {"velocity": [6], "acceleration": [6], "jerk": [6],
                  "velocity_scale", "acceleration_scale", "jerk_scale"}],
-     ["sample_period": 0.004], ["ik_method": "hiika"]}
+     ["sample_period": 0.004], ["ik_method": "hiika"],
+     ["layout": "columns" | "points"], ["deadline_s": 10.0]}   (the last two: for the service)
 
 An inline model: ``{"name", "dh": {"a", "alpha", "d", "theta_offset"},
 "flange": {"a", "alpha", "d", "theta"}, "limits": {"position": [[lo, hi] x 6], "velocity",
@@ -49,8 +50,11 @@ SAMPLE_PERIOD_RANGE = (1e-4, 1.0)
 
 _TOP_KEYS = {
     "robot", "start", "waypoints", "interpolation", "branch", "limits", "sample_period",
-    "ik_method",
+    "ik_method", "layout", "deadline_s",
 }  # fmt: skip
+#: Keys for the HTTP service (output layout, deadline): checked here so that one request file
+#: serves both the CLI and the service, otherwise ignored by plan().
+LAYOUTS = ("columns", "points")
 _ROBOT_KEYS = {
     "name", "dh", "flange", "limits", "T_world_base", "T_flange_tool", "joint_names",
     "description",
@@ -253,6 +257,10 @@ def parse_request(data: Any) -> PlanRequest:
             factors outside (0, 1].
     """
     req = _object(data, "", _TOP_KEYS, ("robot", "waypoints"))
+    if "layout" in req:
+        _string(req["layout"], "layout", LAYOUTS)
+    if "deadline_s" in req:
+        _positive(req["deadline_s"], "deadline_s")
     robot = _robot(req["robot"])
     wps = req["waypoints"]
     if not isinstance(wps, list):
