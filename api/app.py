@@ -5,12 +5,10 @@ from __future__ import annotations
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
-from pathlib import Path
 from typing import Any
 
 from fastapi import Depends, FastAPI
 from fastapi.openapi.utils import get_openapi
-from fastapi.responses import FileResponse, RedirectResponse, Response
 from starlette.middleware.cors import CORSMiddleware
 from starlette.staticfiles import StaticFiles
 
@@ -22,10 +20,9 @@ from .middleware import RequestGuard
 from .pool import WorkerPool
 from .routes import ops, preset_list, require_token, v1
 from .settings import Settings, get_settings
+from .web import STATIC_DIR, install_web
 
 log = logging.getLogger("api")
-
-STATIC_DIR = Path(__file__).parent / "static"
 
 DESCRIPTION = """\
 Exact, complete inverse kinematics (HIIKA) and jerk-limited Cartesian trajectory planning for
@@ -90,15 +87,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(v1, dependencies=auth)
     app.include_router(ops)
     install_docs(app)
-    # Room for the web page of a later issue: api/static/index.html at "/", assets at /static.
+    # The web page: api/static/index.html at "/", its script and styles at /static.
+    install_web(app)
     app.mount("/static", StaticFiles(directory=STATIC_DIR, check_dir=False), name="static")
-
-    @app.get("/", include_in_schema=False)
-    async def index() -> Response:
-        page = STATIC_DIR / "index.html"
-        if page.is_file():
-            return FileResponse(page)
-        return RedirectResponse("/docs")
 
     app.openapi = lambda: _problem_openapi(app)  # type: ignore[method-assign]
     if settings.cors_origins:

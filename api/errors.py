@@ -47,6 +47,17 @@ class Problem:
     headers: tuple[tuple[str, str], ...] = field(default=())
 
 
+#: The answer to a job whose worker process died under it (a SIGKILL, the OOM killer): the
+#: pool has been replaced, so the same request may be sent again. Retry-After is added by the
+#: pool.
+WORKER_DIED = Problem(
+    503, "worker-died",
+    "The worker process running this request died before it answered; the service has "
+    "restarted its workers, retry shortly.",
+    ((("server",), "worker_died", "the worker process ended abruptly (killed or out of memory)"),),
+)  # fmt: skip
+
+
 class ProblemError(Exception):
     """Raised by routes and middleware to answer a :class:`Problem`."""
 

@@ -1,18 +1,36 @@
-"""Request examples shown on the docs page; each one runs as it is.
+"""Request examples shown on the docs page and the web page; each one runs as it is.
 
 The two-waypoint path is the forward kinematics of two in-limit, non-singular joint vectors of
 ``paper-arm`` (degrees (60, 120, 90, 30, -60, -90) and (75, 115, 95, 35, -55, -95)), rounded
-to 6 decimals. The paper's square is read from ``examples/square.json`` when the repository
-holds it.
+to 6 decimals.
+
+The request files of the repository's ``examples/`` (the paper's square, a circle, a helix, a
+line near the wrist singularity) are shipped inside the package as one file,
+``api/static/examples.json``, so that an installed (non-editable) service, in a container for
+instance, still has them: ``examples/`` lies outside the package. ``python -m
+api.examples_bundle`` rewrites that file from ``examples/*.json``; a test checks that they
+agree.
 """
 
 from __future__ import annotations
 
 import json
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-_SQUARE = Path(__file__).resolve().parents[1] / "examples" / "square.json"
+#: The bundle of example requests shipped as package data.
+BUNDLE = Path(__file__).resolve().parent / "static" / "examples.json"
+#: Where the repository keeps the request files the bundle is made from.
+SOURCE_DIR = Path(__file__).resolve().parents[1] / "examples"
+
+#: One line per example file, for the web page and the docs.
+SUMMARIES = {
+    "square": "The paper's experiment: a 0.2 m square of 100 points, constant orientation",
+    "circle": "A closed circle of radius 0.1 m",
+    "helix": "A helix: two turns of radius 0.06 m over 0.08 m",
+    "near_singular": "A line passing 0.03 rad from the wrist singularity q5 = -pi/2",
+}
 
 Q_A = [1.047198, 2.094395, 1.570796, 0.523599, -1.047198, -1.570796]
 Q_B = [1.308997, 2.007129, 1.658063, 0.610865, -0.959931, -1.658063]
@@ -34,13 +52,39 @@ TWO_POINTS: dict[str, Any] = {
 }
 
 
-def square() -> dict[str, Any] | None:
-    """The paper's square request, or None when ``examples/square.json`` is absent."""
+def make_bundle(source_dir: Path = SOURCE_DIR) -> dict[str, dict[str, Any]]:
+    """The bundle document of ``source_dir/*.json``: name -> ``{"summary", "request"}``."""
+    out: dict[str, dict[str, Any]] = {}
+    for path in sorted(source_dir.glob("*.json")):
+        request = json.loads(path.read_text())
+        n = len(request.get("waypoints", []))
+        summary = SUMMARIES.get(path.stem, path.stem.replace("_", " "))
+        out[path.stem] = {"summary": f"{summary} ({n} waypoints)", "request": request}
+    return out
+
+
+@lru_cache(maxsize=1)
+def examples() -> dict[str, dict[str, Any]]:
+    """The shipped example requests: name -> ``{"summary": str, "request": dict}``.
+
+    Empty when the bundle is missing or unreadable (the service still starts).
+    """
     try:
-        doc = json.loads(_SQUARE.read_text())
+        doc = json.loads(BUNDLE.read_text())
     except (OSError, ValueError):
-        return None
-    return doc if isinstance(doc, dict) else None
+        return {}
+    return doc if isinstance(doc, dict) else {}
+
+
+def example(name: str) -> dict[str, Any] | None:
+    """The request of one shipped example, or None when there is no such example."""
+    entry = examples().get(name)
+    return None if entry is None else entry["request"]
+
+
+def square() -> dict[str, Any] | None:
+    """The paper's square request, or None when it is not shipped."""
+    return example("square")
 
 
 def plan_examples() -> dict[str, dict[str, Any]]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import secrets
 import time
 from typing import Annotated, Any
@@ -15,9 +16,11 @@ from hiika import forward_kinematics, load_robot, robot_names
 from . import worker
 from .convert import matrices_to_pose_dicts, poses_to_matrices
 from .errors import ProblemError, problem
-from .examples import FK_EXAMPLES, IK_EXAMPLES, plan_examples
+from .examples import FK_EXAMPLES, IK_EXAMPLES, examples, plan_examples
 from .pool import WorkerPool
 from .schemas import (
+    ExampleInfo,
+    ExampleList,
     FKRequest,
     FKResponse,
     Health,
@@ -129,6 +132,31 @@ def get_robot(name: str, request: Request) -> Any:
                   [(("path", "name"), "unknown_robot", f"known presets: {known}")])  # fmt: skip
 
 
+@v1.get("/examples", response_model=ExampleList, tags=["examples"])
+def list_examples() -> Any:
+    """The example plan requests shipped with the service (the paper's square, ...)."""
+    return ExampleList(examples=[
+        ExampleInfo(name=name, summary=entry["summary"],
+                    waypoints=len(entry["request"].get("waypoints", [])))
+        for name, entry in examples().items()
+    ])  # fmt: skip
+
+
+@v1.get(
+    "/examples/{name}", response_model=PlanRequest, tags=["examples"],
+    responses={404: {"model": Problem, "description": "No example of that name."}},
+)  # fmt: skip
+def get_example(name: str) -> Any:
+    """One example plan request, as it is sent to ``POST /v1/plan``."""
+    entry = examples().get(name)
+    if entry is None:
+        known = ", ".join(examples()) or "none"
+        msg = f"known examples: {known}"
+        raise problem(404, "unknown-example", f"No example {name!r}; known: {known}.",
+                      [(("path", "name"), "unknown_example", msg)])  # fmt: skip
+    return Response(json.dumps(entry["request"]), media_type=JSON)
+
+
 @v1.post("/fk", response_model=FKResponse, tags=["kinematics"])
 def fk(request: Request, req: Annotated[FKRequest, Body(openapi_examples=FK_EXAMPLES)]) -> Any:
     """Tool poses (world frame) of joint vectors [rad], in request order."""
@@ -203,6 +231,7 @@ async def healthz() -> Any:
 async def readyz(request: Request) -> Any:
     """Ready: every worker is warm and the service is not draining."""
     pool = _pool(request)
+    pool.check()
     state = "ready" if pool.ready else ("draining" if pool.draining else "starting")
     if state != "ready":
         raise problem(503, "not-ready", f"The service is {state}.",

@@ -366,6 +366,21 @@ PlanResponse = Annotated[PlanColumns | PlanPoints, Field(discriminator="layout")
 """A planned, time-parameterised joint trajectory in the requested layout."""
 
 
+# ---------------------------------------------------------------------------------------- examples
+class ExampleInfo(ApiModel):
+    """One shipped example request (``GET /v1/examples/{name}`` returns it)."""
+
+    name: str
+    summary: str
+    waypoints: int
+
+
+class ExampleList(ApiModel):
+    """The shipped example requests, by name."""
+
+    examples: list[ExampleInfo]
+
+
 # ---------------------------------------------------------------------------------------- ops
 class ErrorItem(ApiModel):
     """One thing wrong with a request, located like FastAPI's validation errors."""

@@ -1,0 +1,143 @@
+"""Worker faults on the real server: a pool process killed with SIGKILL.
+
+A dead worker breaks the whole ``ProcessPoolExecutor``. The request it was serving gets a 503
+problem document at once (not a hang, not a traceback), the pool is replaced and warmed again, and
+the next requests are served. The kill lands during a plan made slow on purpose (a helix sampled
+every 0.25 mm, about 0.75 s of planning), after ``/readyz`` shows it in flight.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+import time
+from collections.abc import Iterator
+from typing import Any
+
+import httpx
+import pytest
+from live_server import LiveServer, is_running, live_server, pool_workers
+
+from api.examples import TWO_POINTS, example
+
+pytestmark = pytest.mark.system
+
+PROBLEM = "application/problem+json"
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
+    """A server with 2 workers."""
+    log = tmp_path_factory.mktemp("faults") / "server.log"
+    with live_server(log, HIIKA_WORKERS="2", HIIKA_QUEUE_LIMIT="4") as s:
+        yield s
+
+
+def _slow_plan() -> dict[str, Any]:
+    doc = example("helix") or TWO_POINTS
+    return {**doc, "interpolation": {"densify": True, "max_step_translation": 0.00025,
+                                     "max_step_rotation": 0.01},
+            "sample_period": 0.002}  # fmt: skip
+
+
+def _quick_plan() -> dict[str, Any]:
+    return example("square") or TWO_POINTS
+
+
+def _in_flight(base: str) -> int:
+    r = httpx.get(f"{base}/readyz", timeout=5)
+    return r.json().get("in_flight", 0) if r.status_code == 200 else 0
+
+
+def _wait_workers(server: LiveServer, n: int, timeout: float = 60.0) -> list[int]:
+    end = time.monotonic() + timeout
+    while True:
+        pids = pool_workers(server.proc.pid)
+        if len(pids) == n:
+            return pids
+        assert time.monotonic() < end, f"expected {n} workers, found {pids}"
+        time.sleep(0.1)
+
+
+def _assert_worker_died(resp: httpx.Response) -> dict[str, Any]:
+    assert resp.status_code == 503, resp.text
+    assert resp.headers["content-type"].startswith(PROBLEM)
+    assert int(resp.headers["retry-after"]) >= 1
+    body = resp.json()
+    assert body["status"] == 503
+    assert body["type"].endswith("/worker-died")
+    assert [e["loc"] for e in body["errors"]] == [["server"]]
+    assert body["errors"][0]["type"] == "worker_died"
+    assert "Traceback" not in resp.text
+    return body
+
+
+def test_a_worker_killed_during_a_plan_fails_that_request_with_a_problem(
+    server: LiveServer,
+) -> None:
+    old = _wait_workers(server, 2)
+    result: dict[str, Any] = {}
+
+    def send() -> None:
+        t0 = time.monotonic()
+        result["resp"] = httpx.post(f"{server.base}/v1/plan", json=_slow_plan(), timeout=60,
+                                    headers={"x-request-id": "fault-during-plan"})  # fmt: skip
+        result["elapsed"] = time.monotonic() - t0
+
+    thread = threading.Thread(target=send)
+    thread.start()
+    end = time.monotonic() + 30
+    while _in_flight(server.base) < 1:
+        assert thread.is_alive(), "the plan finished before it could be interrupted"
+        assert time.monotonic() < end, "the plan never showed as in flight"
+        time.sleep(0.01)
+    os.kill(old[0], signal.SIGKILL)
+    thread.join(timeout=30)
+    assert not thread.is_alive(), "the request hangs after its worker died"
+
+    body = _assert_worker_died(result["resp"])
+    assert body["request_id"] == "fault-during-plan"
+    assert result["resp"].headers["x-request-id"] == "fault-during-plan"
+
+    # The pool is rebuilt: ready again, with new processes; the old ones are gone.
+    server.wait_ready(timeout=60)
+    new = _wait_workers(server, 2)
+    assert not set(new) & set(old)
+    assert not any(is_running(p) for p in old), "a process of the broken pool survived"
+    with httpx.Client(base_url=server.base, timeout=60) as c:
+        statuses = [c.post("/v1/plan", json=_quick_plan()).status_code for _ in range(4)]
+    assert statuses == [200] * 4
+
+    lines = [json.loads(x) for x in server.log.read_text().splitlines() if x.startswith("{")]
+    assert any("worker process died" in x["msg"] for x in lines)
+
+
+def test_a_worker_killed_while_idle_costs_no_request(server: LiveServer) -> None:
+    server.wait_ready(timeout=60)
+    old = _wait_workers(server, 2)
+    os.kill(old[1], signal.SIGKILL)
+    while is_running(old[1]):
+        time.sleep(0.01)
+    # No plan is sent: /readyz notices the broken pool by itself and replaces it.
+    server.wait_ready(timeout=60)
+    new = _wait_workers(server, 2)
+    assert not set(new) & set(old)
+    resp = httpx.post(f"{server.base}/v1/plan", json=_quick_plan(), timeout=60)
+    assert resp.status_code == 200, resp.text
+
+
+def test_a_request_sent_right_after_an_idle_kill_is_served(server: LiveServer) -> None:
+    server.wait_ready(timeout=60)
+    old = _wait_workers(server, 2)
+    os.kill(old[0], signal.SIGKILL)
+    # The pool marks itself broken, then terminates its other process: once both are gone,
+    # the pool knows (a request sent in the instant before that gets the 503 of the first test).
+    while any(is_running(p) for p in old):
+        time.sleep(0.01)
+    # No /readyz in between: the submit finds the pool broken, replaces it and sends this job on.
+    resp = httpx.post(f"{server.base}/v1/plan", json=_quick_plan(), timeout=60)
+    assert resp.status_code == 200, resp.text
+    server.wait_ready(timeout=60)
+    assert not set(_wait_workers(server, 2)) & set(old)
