@@ -398,8 +398,16 @@ def assemble(
     dr = np.where(exists, dr, np.nan)
     within &= exists
     flags[~exists] = 0
-    any_sol = exists.any(axis=1)
-    out_reasons = tuple("" if any_sol[i] else (reasons[i] or "no exact solution") for i in range(n))
+    count = exists.sum(axis=1)
+    out_reasons = tuple(
+        (reasons[i] or "no exact solution") if count[i] == 0
+        else (
+            f"{N_SLOTS - count[i]} of {N_SLOTS} branches not resolved to {POSITION_TOL:g} m and "
+            f"{ORIENTATION_TOL:g} rad (a pose at two singular sets at once)"
+            if accept and count[i] < N_SLOTS else ""
+        )
+        for i in range(n)
+    )
     return IKResult(
         q=q,
         exists=exists,

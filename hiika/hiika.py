@@ -57,9 +57,7 @@ def solve_hiika(
     E_rel = rotation(g.axis_dirs[0], q1) @ rotation(g.axis_dirs[1], q2) @ (g.elbow - g.shoulder)
     t = elbow_bit(tg, idx, E_rel)
     gam = shoulder_gamma(robot, q2)
-    idx, q1, q2, E_rel, t, gam = _shoulder_partners(
-        robot, tg, idx, q1, q2, E_rel, t, gam, res <= 1e-13
-    )
+    idx, q1, q2, E_rel, t, gam = _partners(robot, tg, idx, q1, q2, E_rel, t, gam, res <= 1e-10)
     e_bit = (t < 0).astype(np.int64)
     s_bit = (gam < 0).astype(np.int64)
     flip_first = np.where(np.abs(gam) < np.abs(t), 2, 4)
@@ -193,37 +191,51 @@ def _stretched(
     )
 
 
-def _shoulder_partners(robot, tg, idx, q1, q2, E_rel, t, gam, exact):
-    """Add the other shoulder solution of an elbow point whose partner the scan did not find.
+def _partners(robot, tg, idx, q1, q2, E_rel, t, gam, exact):
+    """Add the missing partners of exact roots: the other shoulder branch, the other elbow point.
 
     Both shoulder branches of one elbow point E are the two solutions of the shoulder
-    subproblem R1 R2 p = E (the paper's two solutions of joint 1). Where the scan found only one
-    of them (its root lost in rounding near full stretch), the other follows exactly from E.
+    subproblem R1 R2 p = E (the paper's two solutions of joint 1), and the two elbow points are
+    mirror images along their line, E' = E - 2 t L. Where the scan found a root but not its
+    partner (two roots closer than rounding lets the residual tell apart, near full stretch or
+    where the elbow points merge), the partner follows exactly from E. Candidates are ordered
+    exact first; the partners are inserted after the exact ones.
     """
     g = robot.geometry
     n = tg.w.shape[0]
-    e_bit = (t < 0).astype(np.int64)
-    s_bit = (gam < 0).astype(np.int64)
-    have = np.zeros((n, 2, 2), dtype=bool)
-    have[idx[exact], e_bit[exact], s_bit[exact]] = True
-    lonely = exact & ~have[idx, e_bit, 1 - s_bit]
-    if not lonely.any():
-        return idx, q1, q2, E_rel, t, gam
-    sel = np.nonzero(lonely)[0]
-    a, b, _, gam2 = sp2(g.axis_dirs[0], g.axis_dirs[1], g.elbow - g.shoulder, E_rel[sel])
-    col = np.where(s_bit[sel] == 0, 1, 0)  # the other branch's column
-    ok = gam2 >= -(1e-12 * g.d3) ** 2
-    sel, col = sel[ok], col[ok]
-    rows = np.arange(sel.size)
-    nq1, nq2 = a[ok][rows, col], b[ok][rows, col]
-    nq1, nq2, _ = polish_q12(robot, tg, idx[sel], nq1, nq2)
-    nE = rotation(g.axis_dirs[0], nq1) @ rotation(g.axis_dirs[1], nq2) @ (g.elbow - g.shoulder)
-    # The partners are exact: they go before the inexact candidates, after the exact ones.
-    k = int(exact.sum())
-    return tuple(
-        np.concatenate([a[:k], b, a[k:]])
-        for a, b in (
-            (idx, idx[sel]), (q1, nq1), (q2, nq2), (E_rel, nE),
-            (t, elbow_bit(tg, idx[sel], nE)), (gam, shoulder_gamma(robot, nq2)),
+    p = g.elbow - g.shoulder
+    for kind in ("shoulder", "elbow"):
+        e_bit = (t < 0).astype(np.int64)
+        s_bit = (gam < 0).astype(np.int64)
+        have = np.zeros((n, 2, 2), dtype=bool)
+        have[idx[exact], e_bit[exact], s_bit[exact]] = True
+        if kind == "shoulder":
+            lonely = exact & ~have[idx, e_bit, 1 - s_bit]
+        else:
+            lonely = exact & ~have[idx, 1 - e_bit, s_bit]
+        sel = np.nonzero(lonely)[0]
+        if not sel.size:
+            continue
+        E_new = E_rel[sel]
+        if kind == "elbow":
+            E_new = E_new - 2.0 * t[sel, None] * tg.line_dir[idx[sel]]
+        a, b, _, gam2 = sp2(g.axis_dirs[0], g.axis_dirs[1], p, E_new)
+        # The shoulder partner takes the other column; the elbow partner the same shoulder bit.
+        col = (1 - s_bit[sel]) if kind == "shoulder" else s_bit[sel]
+        ok = gam2 >= -(1e-12 * g.d3) ** 2
+        sel, col = sel[ok], col[ok]
+        rows = np.arange(sel.size)
+        nq1, nq2, res = polish_q12(robot, tg, idx[sel], a[ok][rows, col], b[ok][rows, col])
+        good = res <= 1e-10
+        sel, nq1, nq2 = sel[good], nq1[good], nq2[good]
+        nE = rotation(g.axis_dirs[0], nq1) @ rotation(g.axis_dirs[1], nq2) @ p
+        k = int(exact.sum())
+        idx, q1, q2, E_rel, t, gam, exact = (
+            np.concatenate([x[:k], y, x[k:]])
+            for x, y in (
+                (idx, idx[sel]), (q1, nq1), (q2, nq2), (E_rel, nE),
+                (t, elbow_bit(tg, idx[sel], nE)), (gam, shoulder_gamma(robot, nq2)),
+                (exact, np.ones(sel.size, dtype=bool)),
+            )
         )
-    )
+    return idx, q1, q2, E_rel, t, gam

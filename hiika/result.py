@@ -41,7 +41,9 @@ class IKResult:
         position_error: FK position error of each solution, shape ([n,] 8) [m]; NaN if empty.
         orientation_error: FK orientation error, shape ([n,] 8) [rad]; NaN if empty.
         singular: Bit set of SHOULDER, ELBOW, WRIST per slot, shape ([n,] 8) (int).
-        reason: Per pose, why there is no solution ("" when there is one): a str or a tuple of n.
+        reason: Per pose, why there is no solution, or why a branch is missing ("" when all
+            are there, or for the paper's method, which fills what it accepts): a str or a tuple
+            of n.
         method: The solver that produced it.
         q1_estimates: HIIKA's level-1 estimates of joint 1 per pose, shape ([n,] k) [rad]
             (empty for other methods).

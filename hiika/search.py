@@ -246,10 +246,9 @@ def _periodic_roots(
     Fp = np.roll(F, 1, axis=1)
     aF = np.abs(F)
     ext = (aF <= np.abs(Fp)) & (aF <= np.abs(Fn)) & ~change & (np.signbit(Fp) == np.signbit(F))
-    # Refine only where |f| dips to less than half of its larger neighbour: any parabolic (or
-    # sharper, V-shaped) dip of f through zero inside the two cells does, while a shallow
-    # extremum far from zero does not and costs nothing.
-    ext &= aF < 0.5 * np.maximum(np.abs(Fp), np.abs(Fn))
+    # Every sampled local minimum of |f| is refined: near a branch point or a shoulder
+    # singularity a dip through zero can be much narrower than the grid and hide below a plateau,
+    # so no shape assumption (parabola, V) is safe.
     e_r, e_c = np.nonzero(ext)
     d_rows, d_x = np.empty(0, dtype=np.int64), np.empty(0)
     if e_r.size:

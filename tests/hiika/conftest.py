@@ -40,10 +40,20 @@ def near_singular(robot: hiika.Robot, n: int, seed: int) -> dict[str, np.ndarray
     """Joint vectors drawn close to each singular set, (n, 6) per set [rad]."""
     rng = np.random.default_rng(seed)
     out = {}
-    for name, joint, value in (("q4=0", 3, 0.0), ("q2=pi", 1, np.pi), ("q5=-pi/2", 4, -np.pi / 2)):
+    sets = {
+        "q4=0": ((3, 0.0),),
+        "q2=pi": ((1, np.pi),),
+        "q5=-pi/2": ((4, -np.pi / 2),),
+        # Two singular sets at once: the hardest poses for any 1-D search.
+        "q4=0,q5=-pi/2": ((3, 0.0), (4, -np.pi / 2)),
+        "q2=pi,q5=-pi/2": ((1, np.pi), (4, -np.pi / 2)),
+        "q2=pi,q4=0": ((1, np.pi), (3, 0.0)),
+    }
+    for name, pins in sets.items():
         q = rng.uniform(robot.q_min, robot.q_max, size=(n, 6))
-        offsets = 10.0 ** rng.uniform(-7, -2, size=n) * rng.choice([-1, 1], size=n)
-        q[:, joint] = np.clip(value + offsets, robot.q_min[joint], robot.q_max[joint])
+        for joint, value in pins:
+            offsets = 10.0 ** rng.uniform(-8, -1, size=n) * rng.choice([-1, 1], size=n)
+            q[:, joint] = np.clip(value + offsets, robot.q_min[joint], robot.q_max[joint])
         out[name] = q
     return out
 

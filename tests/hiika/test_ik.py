@@ -13,12 +13,30 @@ from .conftest import near_singular, recovery_tol, wrapped
 EXACT = ("hiika", "analytic")
 
 
+SINGLE = ("q4=0", "q2=pi", "q5=-pi/2")
+
+
 @pytest.fixture(scope="module")
 def poses(robot, random_q):
     """Random configurations plus 300 near each singular set, and their poses."""
     sets = near_singular(robot, 300, seed=7)
-    q = np.concatenate([random_q, *sets.values()])
+    q = np.concatenate([random_q, *(sets[k] for k in SINGLE)])
     return q, hiika.forward_kinematics(robot, q)
+
+
+@pytest.mark.parametrize("method", EXACT)
+def test_near_two_singular_sets_at_once_almost_all_branches_and_a_reason(robot, method):
+    # Within 1e-8..1e-1 rad of two singular sets at once. Every returned solution is exact; a
+    # missing branch is rare and the result says so.
+    sets = near_singular(robot, 300, seed=8)
+    q = np.concatenate([v for k, v in sets.items() if k not in SINGLE])
+    res = hiika.solve_ik(robot, hiika.forward_kinematics(robot, q), method=method)
+    assert np.nanmax(res.position_error) <= POSITION_TOL
+    assert np.nanmax(res.orientation_error) <= ORIENTATION_TOL
+    assert res.exists.mean() >= (0.9995 if method == "hiika" else 0.99)
+    partial = np.nonzero(~res.exists.all(axis=1))[0]
+    assert all("not resolved" in res.reason[i] for i in partial)
+    assert res.exists.any(axis=1).all()
 
 
 @pytest.fixture(scope="module", params=EXACT)
