@@ -35,6 +35,10 @@ logger = logging.getLogger(__name__)
 PathEvaluator = Callable[[FloatArray, int], FloatArray]
 """``evaluate(s, order)``: the path's ``order``-th derivative at ``s``, (n,) -> (n, dof)."""
 
+REFINE_MARGIN = 2e-4
+"""Headroom kept below every limit on the refined final check, for the variation between its
+samples (cells of at most check_period / refine)."""
+
 
 class BoxSmoothedLaw:
     """TOPP-RA's constant-acceleration time law averaged over a window of width tau.
@@ -270,6 +274,8 @@ def jerk_limited_law(
     knot_spacing: float = 0.1,
     max_iterations: int = 6,
     deadline_check: Callable[[], None] | None = None,
+    refine: int = 16,
+    refine_above: float = 0.9,
 ) -> LawResult:
     """Returns a time law along the path that respects every velocity, acceleration, jerk limit.
 
@@ -286,6 +292,8 @@ def jerk_limited_law(
         knot_spacing: Knot spacing of the warp [s].
         max_iterations: Warp passes before the uniform fallback factor.
         deadline_check: Called between passes; raises when the deadline has passed.
+        refine: Samples per check cell in the final check of cells near a limit.
+        refine_above: A cell is refined when a limit ratio at either end exceeds this.
 
     Returns:
         The law, its warp and its utilisation.
@@ -354,7 +362,26 @@ def jerk_limited_law(
     if r_max > 1.0:
         logger.debug("jerk-limited law: uniform factor %.4f", r_max)
         warp.scale(r_max)
+    # Between check samples: every cell that comes near a limit is sampled again at
+    # ``refine`` points inside; a uniform time scaling (k times a constant divides velocity,
+    # acceleration and jerk by c, c^2, c^3 exactly) then makes the largest ratio found there
+    # at most 1 - REFINE_MARGIN of the true limits.
     rv, ra, rj, _ = ratios()
+    near = np.maximum(rv.max(axis=1), np.maximum(ra.max(axis=1), rj.max(axis=1))) * target
+    cells = np.flatnonzero(np.maximum(near[:-1], near[1:]) > refine_above)
+    if cells.size:
+        frac = np.arange(1, refine) / refine
+        inside = (t[cells, None] + np.diff(t)[cells, None] * frac).ravel()
+        _, qd, qdd, qddd = joint_derivatives(
+            evaluate, *warped_path_derivatives(law, warp, inside)
+        )
+        worst = max(np.max(np.abs(qd) / v_max), np.sqrt(np.max(np.abs(qdd) / a_max)),
+                    np.cbrt(np.max(np.abs(qddd) / j_max)),
+                    float(np.max(near)) ** (1.0 / 3.0))
+        if worst > 1.0 - REFINE_MARGIN:
+            logger.debug("jerk-limited law: refined check, uniform factor %.6f", worst)
+            warp.scale(worst / (1.0 - REFINE_MARGIN))
+            rv, ra, rj, _ = ratios()
     utilisation = {
         "velocity": rv.max(axis=0) * target,
         "acceleration": ra.max(axis=0) * target,

@@ -270,3 +270,47 @@ def test_concatenate(limits):
         np.testing.assert_allclose(joined_value, b_value, atol=1e-12)
     with pytest.raises(TimingError):
         concatenate(b, a)
+
+
+def random_case(seed: int) -> tuple[np.ndarray, Limits]:
+    """Returns a seeded random joint path (m, 6) and limits: smooth, cornered or dense."""
+    rng = np.random.default_rng(1000 + seed)
+    kind = seed % 3
+    if kind == 0:
+        qs = smooth_path(int(rng.integers(8, 60)), seed, amplitude=float(rng.uniform(0.2, 1.5)))
+    elif kind == 1:
+        # A polyline with sharp corners, densely sampled (like IK samples of a Cartesian path).
+        corners = rng.normal(0.0, 0.6, (int(rng.integers(3, 6)), 6))
+        legs = [
+            np.linspace(a, b, int(rng.integers(5, 25)), endpoint=False)
+            for a, b in zip(corners[:-1], corners[1:], strict=True)
+        ]
+        qs = np.vstack([*legs, corners[-1:]])
+    else:
+        qs = smooth_path(int(rng.integers(150, 400)), seed, amplitude=float(rng.uniform(0.1, 0.8)))
+        qs += rng.normal(0.0, 1e-5, qs.shape)  # IK-like noise on dense samples
+    scale = rng.uniform(0.5, 2.0, 6)
+    jerk_per_acc = rng.choice([5.0, 20.0, 50.0])  # a/j from 0.2 s (test limits) to 20 ms
+    limits = Limits(
+        q_min=np.full(6, -10.0),
+        q_max=np.full(6, 10.0),
+        v_max=V_MAX * scale,
+        a_max=A_MAX * scale,
+        j_max=A_MAX * scale * jerk_per_acc * rng.uniform(0.8, 1.25, 6),
+    )
+    return qs, limits
+
+
+@pytest.mark.parametrize("seed", range(24))
+def test_no_limit_violation_on_random_paths_at_10_khz(seed):
+    # The guarantee holds between any check samples, not only on the ones the planner used:
+    # hunt for violations on a 10 kHz grid (offset from the planner's own) and at every
+    # waypoint time.
+    qs, limits = random_case(seed)
+    tp = time_parameterize(qs, limits)
+    t = np.concatenate([np.arange(0.37e-4, tp.duration, 1e-4), tp.waypoint_times, tp.times])
+    q, qd, qdd, qddd = tp.evaluate(t)
+    assert np.max(np.abs(qd) / limits.v_max) <= 1.0 + TOL
+    assert np.max(np.abs(qdd) / limits.a_max) <= 1.0 + TOL
+    assert np.max(np.abs(qddd) / limits.j_max) <= 1.0 + TOL
+    np.testing.assert_allclose(tp.evaluate(tp.waypoint_times)[0], qs, rtol=0, atol=1e-9)
