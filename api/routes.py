@@ -38,14 +38,14 @@ from .settings import Settings
 JSON = "application/json"
 
 #: Error responses every /v1 operation may give (documented with the problem media type).
-_COMMON = {
+_COMMON: dict[int | str, dict[str, Any]] = {
     400: {"model": Problem, "description": "Malformed JSON."},
     401: {"model": Problem, "description": "Missing or wrong bearer token (when one is set)."},
     413: {"model": Problem, "description": "Body larger than the configured limit."},
     415: {"model": Problem, "description": "Body is not application/json."},
     422: {"model": Problem, "description": "Invalid request, or the work failed on it."},
 }
-_POOLED = {
+_POOLED: dict[int | str, dict[str, Any]] = {
     **_COMMON,
     503: {"model": Problem, "description": "Saturated or starting; see Retry-After."},
     504: {"model": Problem, "description": "The request's deadline passed."},

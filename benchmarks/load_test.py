@@ -223,7 +223,7 @@ def main() -> None:
         f"p99 {np.percentile(probes, 99):.1f} ms, max {probes.max():.1f} ms"
     )
     print()
-    print("| memory (RSS, MiB) | server process | pool workers (sum) | processes |")
+    print("| memory (RSS, MiB) | server process | children (sum) | processes |")
     print("|---|---:|---:|---:|")
     for label, (s, w, n) in (
         ("after start", mem_start),
