@@ -8,7 +8,8 @@ STAMP := $(VENV)/.installed
 HOST ?= 127.0.0.1
 PORT ?= 8000
 
-.PHONY: install test lint demo serve bench bench-ik bench-plan bench-api clean
+.PHONY: install test lint demo serve bench bench-ik bench-plan bench-api load-test examples examples-bundle lint-deploy clean
+DURATION ?= 60
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -43,6 +44,20 @@ bench-plan: $(STAMP)
 
 bench-api: $(STAMP)
 	$(BIN)/python benchmarks/bench_api.py
+
+load-test: $(STAMP)
+	$(BIN)/python benchmarks/load_test.py --duration $(DURATION)
+
+examples: $(STAMP)
+	$(BIN)/python examples/make_examples.py
+	$(BIN)/python -m api.examples_bundle
+
+examples-bundle: $(STAMP)
+	$(BIN)/python -m api.examples_bundle
+
+lint-deploy: $(STAMP)
+	$(BIN)/hadolint docker/Dockerfile
+	docker-compose -f docker/compose.yaml config -q
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .mypy_cache
