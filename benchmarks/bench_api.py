@@ -19,7 +19,6 @@ import subprocess
 import sys
 import threading
 import time
-from importlib import metadata
 from pathlib import Path
 
 import httpx
@@ -27,6 +26,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+
+from machine import cpu_name as _cpu  # noqa: E402
+from machine import versions  # noqa: E402
 
 from api.examples import TWO_POINTS, square  # noqa: E402
 
@@ -39,25 +41,11 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+
 def _versions() -> str:
-    names = ("fastapi", "pydantic", "uvicorn", "httpx", "numpy", "toppra", "ruckig")
-    out = []
-    for n in names:
-        try:
-            out.append(f"{n} {metadata.version(n)}")
-        except metadata.PackageNotFoundError:
-            out.append(f"{n} -")
-    return ", ".join(out)
+    return versions(("fastapi", "pydantic", "uvicorn", "httpx", "numpy", "toppra", "ruckig"))
 
 
-def _cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def in_process_ms(doc: dict, repeats: int) -> list[float]:

@@ -16,13 +16,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import sys
 import time
 from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
+from machine import cpu_name  # noqa: E402
 
 import hiika
 from hiika.kinematics import forward_kinematics, pose_errors
@@ -33,15 +33,6 @@ from planner.selection import SelectionError, expand_candidates, select_dp, sele
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def cpu_name() -> str:
-    """The CPU model from /proc/cpuinfo, or platform.processor()."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def stats(xs: list[float]) -> str:

@@ -16,6 +16,7 @@ import time
 from importlib.metadata import version
 
 import numpy as np
+from machine import cpu_name  # noqa: E402
 
 from planner.timing import time_parameterize
 from planner.types import Limits
@@ -41,16 +42,6 @@ def smooth_path(n: int, seed: int) -> np.ndarray:
     return q
 
 
-def cpu_name() -> str:
-    """Returns the CPU model name, or the platform's processor string."""
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def main() -> None:

@@ -21,7 +21,6 @@ import subprocess
 import sys
 import threading
 import time
-from importlib import metadata
 from pathlib import Path
 
 import httpx
@@ -29,6 +28,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+
+from machine import cpu_name as _cpu  # noqa: E402
+from machine import versions  # noqa: E402
 
 from api.examples import TWO_POINTS, example  # noqa: E402
 
@@ -71,24 +73,11 @@ def memory(pid: int) -> tuple[float, float, int]:
     return _rss_kib(pid) / 1024, sum(_rss_kib(k) for k in kids) / 1024, len(kids)
 
 
+
 def _versions() -> str:
-    out = []
-    for n in ("fastapi", "uvicorn", "pydantic", "httpx", "numpy", "toppra", "ruckig"):
-        try:
-            out.append(f"{n} {metadata.version(n)}")
-        except metadata.PackageNotFoundError:
-            out.append(f"{n} -")
-    return ", ".join(out)
+    return versions(("fastapi", "uvicorn", "pydantic", "httpx", "numpy", "toppra", "ruckig"))
 
 
-def _cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def load(base: str, doc: dict, clients: int, duration: float, server_pid: int) -> dict:
