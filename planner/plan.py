@@ -238,6 +238,7 @@ def _raise_for(err: SelectionError, path: SampledPath) -> None:
         raise UnreachableWaypoint(r, f"{err.detail} {where}", reason="unreachable") from err
     if err.kind == "outside_limits":
         raise UnreachableWaypoint(r, f"{err.detail} {where}", reason="outside_limits") from err
+    assert err.joint is not None  # a jump names its joint
     jump = f"joint {err.joint + 1} would jump by {err.jump:.3f} rad (threshold {err.threshold:.3f})"
     prefix = f"only through a {err.singular} singularity: " if err.kind == "singular" else ""
     d = Discontinuity(r, f"{prefix}{jump} {where}", joint=err.joint, jump=err.jump)
@@ -444,8 +445,8 @@ def plan(
         raise InvalidRequest(
             "waypoints", "the start is the only waypoint's configuration: nothing to plan"
         )
-    for k, v in full.stage_times.items():
-        times[k] = times.get(k, 0.0) + float(v)
+    for stage, seconds in full.stage_times.items():
+        times[stage] = times.get(stage, 0.0) + float(seconds)
     t4 = time.perf_counter()
 
     _check_deadline(o.deadline, "output")
