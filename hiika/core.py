@@ -255,7 +255,7 @@ def newton_refine(
 
 def wrap(q: FloatArray) -> FloatArray:
     """Angles wrapped to [-pi, pi] (the nearest whole-turn equivalent of 0)."""
-    return q - TWO_PI * np.round(q / TWO_PI)
+    return q - TWO_PI * np.round(q * (1.0 / TWO_PI))
 
 
 def into_limits(robot: Robot, q: FloatArray, ref: FloatArray | None) -> tuple[FloatArray, NDArray]:
@@ -271,8 +271,24 @@ def into_limits(robot: Robot, q: FloatArray, ref: FloatArray | None) -> tuple[Fl
         [-pi, pi) (nearest to the range); ``within`` (...,) whether all six joints fit.
     """
     lo, hi = robot.q_min, robot.q_max
-    mid = 0.5 * (lo + hi) if ref is None else ref
     tol = 1e-9
+    if ref is None:
+        # The equivalent nearest to mid-range is mid + x with x = wrap(q - mid) in [-pi, pi]; a
+        # range narrower than 2 pi holds an equivalent only if that one is inside (any other is
+        # at least pi from mid), a wider range always holds it. Same result as the general
+        # branch below, in a third of the operations.
+        mid = 0.5 * (lo + hi)
+        half = 0.5 * (hi - lo) + tol
+        x = q - mid
+        x -= TWO_PI * np.round(x * (1.0 / TWO_PI))
+        fits = np.abs(x) <= np.where(half >= np.pi, np.inf, half)
+        x += mid
+        np.clip(x, lo, hi, out=x)
+        if not fits.all():
+            bad = ~fits
+            x[bad] = wrap(q[bad])
+        return x, np.all(fits, axis=-1)
+    mid = ref
     # Equivalent nearest to the reference, then pulled into the range by whole turns if possible.
     near = mid + wrap(q - mid)
     up = near + TWO_PI * np.ceil((lo - tol - near) / TWO_PI).clip(min=0)
@@ -374,9 +390,7 @@ def assemble(
             filled[copy, s] = True
     ref = None if seed is None else seed[:, None, :]
     q, within = into_limits(robot, q, ref)
-    qf = np.where(filled[..., None], q, 0.0).reshape(-1, 6)
-    dp, dr = fk_errors(robot, qf, np.repeat(tg.T_world_tool, N_SLOTS, axis=0))
-    dp, dr = dp.reshape(n, N_SLOTS), dr.reshape(n, N_SLOTS)
+    dp, dr = _slot_errors(robot, q, filled, tg.T_world_tool)
     exists = filled.copy()
     if accept:
         good = (dp <= POSITION_TOL) & (dr <= ORIENTATION_TOL)
@@ -419,6 +433,21 @@ def assemble(
         method=method,
         q1_estimates=q1_estimates,
     )
+
+
+def _slot_errors(
+    robot: Robot, q: FloatArray, filled: NDArray[np.bool_], T: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """FK position [m] and orientation [rad] errors of the slots q (n, 8, 6) against T (n, 4, 4).
+
+    Empty slots are measured at q = 0 and must be ignored.
+    """
+    n = q.shape[0]
+    qf = q.reshape(-1, 6)
+    if not filled.all():
+        qf = np.where(filled.reshape(-1, 1), qf, 0.0)
+    dp, dr = fk_errors(robot, qf, T, per=N_SLOTS)
+    return dp.reshape(n, N_SLOTS), dr.reshape(n, N_SLOTS)
 
 
 def reach_reasons(robot: Robot, tg: Targets) -> tuple[list[str], FloatArray, FloatArray]:

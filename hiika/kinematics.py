@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+from typing import Any
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -82,81 +85,221 @@ def link_frames(robot: Robot, qs: FloatArray) -> FloatArray:
     return out
 
 
-def _fk_columns(robot: Robot, qs: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Frame 6 in frame 0 as rotation columns (3, 3, n) and origin (3, n), for qs (n, 6).
+Entry = Any  # a matrix entry: a Python float (a constant of the arm) or an array (n,)
+
+
+def _is_const(x: Entry) -> bool:
+    return type(x) is float
+
+
+def _mul(a: Entry, x: Entry) -> Entry:
+    """a * x, skipping the work where either factor is a constant 0 or +-1."""
+    if _is_const(a):
+        a, x = x, a
+    if _is_const(x):
+        if _is_const(a):
+            return a * x
+        if x == 0.0:
+            return 0.0
+        if x == 1.0:
+            return a
+        if x == -1.0:
+            return -a
+    return a * x
+
+
+def _add(x: Entry, y: Entry) -> Entry:
+    """x + y, skipping a constant 0."""
+    if _is_const(x) and x == 0.0:
+        return y
+    if _is_const(y) and y == 0.0:
+        return x
+    return x + y
+
+
+def _sub(x: Entry, y: Entry) -> Entry:
+    """x - y, skipping a constant 0."""
+    if _is_const(y) and y == 0.0:
+        return x
+    if _is_const(x) and x == 0.0:
+        return -y
+    return x - y
+
+
+def _neg(x: Entry) -> Entry:
+    return -x
+
+
+def _links(
+    robot: Robot, ct: FloatArray, st: FloatArray, first: int, last: int,
+    cols: list[list[Entry]], p: list[Entry],
+) -> tuple[list[list[Entry]], list[Entry]]:
+    """Carry rotation columns ``cols[col][row]`` and origin ``p[row]`` through links first..last-1.
 
     The chain of eq. (1) written on columns: post-multiplying by RotX(alpha) RotZ(theta) mixes
-    columns, and each link adds R_{i-1} (a, -d sin(alpha), d cos(alpha)). Contiguous (3, n)
-    arrays make it several times faster than stacked 4x4 products.
+    columns, and each link adds R_{i-1} (a, -d sin(alpha), d cos(alpha)). Entries that are
+    constants of the arm (the zeros and ones of the first links) stay Python floats, so the
+    first links cost next to nothing; ``ct``, ``st`` hold cos and sin of theta, row j for link
+    first + j.
     """
-    n = qs.shape[0]
-    c0 = np.zeros((3, n))
-    c1 = np.zeros((3, n))
-    c2 = np.zeros((3, n))
-    c0[0], c1[1], c2[2] = 1.0, 1.0, 1.0
-    p = np.zeros((3, n))
-    th = (qs + robot.dh_theta_offset).T
-    ct, st = np.cos(th), np.sin(th)
-    for i in range(6):
-        a, al, d = robot.dh_a[i], robot.dh_alpha[i], robot.dh_d[i]
-        ca, sa = np.cos(al), np.sin(al)
-        if a:
-            p = p + a * c0
-        if d:
-            p = p + (-d * sa) * c1 + (d * ca) * c2
-        # RotX(alpha): a column mix; for alpha = 0 or +-90 deg (most arms) just a swap.
+    c0, c1, c2 = cols
+    for i in range(first, last):
+        a, al, d = float(robot.dh_a[i]), float(robot.dh_alpha[i]), float(robot.dh_d[i])
+        ca, sa = math.cos(al), math.sin(al)
+        for r in range(3):
+            if a:
+                p[r] = _add(p[r], _mul(a, c0[r]))
+            if d:
+                # cos(alpha) as rounded (6e-17 at 90 deg), in this order: poses made by FK stay
+                # bit for bit those of earlier versions (the sweeps' near-singular inputs).
+                p[r] = _add(_add(p[r], _mul(-d * sa, c1[r])), _mul(d * ca, c2[r]))
         if abs(sa) < 1e-15:
-            if ca < 0:
-                c1, c2 = -c1, -c2
+            sa, ca = 0.0, (1.0 if ca > 0 else -1.0)
         elif abs(ca) < 1e-15:
-            c1, c2 = (c2, -c1) if sa > 0 else (-c2, c1)
+            ca, sa = 0.0, (1.0 if sa > 0 else -1.0)
+        # RotX(alpha): a column mix; for alpha = 0 or +-90 deg (most arms) a signed swap.
+        if sa == 0.0:
+            if ca < 0:
+                c1, c2 = [_neg(x) for x in c1], [_neg(x) for x in c2]
+        elif ca == 0.0:
+            c1, c2 = (c2, [_neg(x) for x in c1]) if sa > 0 else ([_neg(x) for x in c2], c1)
         else:
-            c1, c2 = ca * c1 + sa * c2, ca * c2 - sa * c1
-        c0, c1 = ct[i] * c0 + st[i] * c1, ct[i] * c1 - st[i] * c0
-    return (c0, c1, c2), p
+            c1, c2 = (
+                [_add(_mul(ca, x), _mul(sa, y)) for x, y in zip(c1, c2, strict=True)],
+                [_sub(_mul(ca, y), _mul(sa, x)) for x, y in zip(c1, c2, strict=True)],
+            )
+        c, s = ct[i - first], st[i - first]
+        c0, c1 = (
+            [_add(_mul(c, x), _mul(s, y)) for x, y in zip(c0, c1, strict=True)],
+            [_sub(_mul(c, y), _mul(s, x)) for x, y in zip(c0, c1, strict=True)],
+        )
+    return [c0, c1, c2], p
+
+
+def cos_sin(x: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """cos x and sin x from t = tan(x / 2), any shape [rad].
+
+    numpy's float64 sin and cos are scalar loops (about 8 ns per value here) while tan is
+    vectorised (1.5 ns): cos = (1 - t^2) / (1 + t^2), sin = 2 t / (1 + t^2) costs less than either
+    alone. Each is within a few units of rounding of 1 in absolute terms, the accuracy of cos x
+    and sin x for an x known to rounding; at x = +-pi, t is about 1e16 and the forms stay exact
+    to rounding. For verification and for the closed-form joints; forward_kinematics keeps
+    np.cos and np.sin so that the poses it makes do not change.
+    """
+    t = np.tan(0.5 * x)
+    t2 = t * t
+    inv = 1.0 / (1.0 + t2)
+    c = (1.0 - t2) * inv
+    t *= 2.0
+    t *= inv
+    return c, t
+
+
+def _frame6(
+    robot: Robot, qs: FloatArray, fast: bool = False
+) -> tuple[list[list[Entry]], list[Entry]]:
+    """Frame 6 in frame 0 as entries ``cols[col][row]`` and ``p[row]``, for qs (n, 6) [rad].
+
+    ``fast`` takes the cosines and sines from :func:`cos_sin`. (Sharing joints 1-2 between the
+    two elbow-axis flips of a candidate was measured slower: the gathers cost more than they
+    save.)
+    """
+    th = np.ascontiguousarray((qs + robot.dh_theta_offset).T)
+    eye: list[list[Entry]] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+    p0: list[Entry] = [0.0, 0.0, 0.0]
+    ct, st = cos_sin(th) if fast else (np.cos(th), np.sin(th))
+    return _links(robot, ct, st, 0, 6, eye, p0)
+
+
+def _tool_entries(
+    robot: Robot, qs: FloatArray, fast: bool = False
+) -> tuple[list[list[Entry]], list[Entry]]:
+    """Tool pose in the world frame as entries ``R[row][col]`` and ``p[row]``."""
+    cols, p = _frame6(robot, qs, fast)
+    T6t, Tb = robot.T_6_tool, robot.T_world_base
+    # Frame 6 -> tool: p += R t, columns mixed by B (often a signed permutation).
+    for j in range(3):
+        tj = float(T6t[j, 3])
+        if tj:
+            p = [_add(p[r], _mul(tj, cols[j][r])) for r in range(3)]
+    R = [[0.0, 0.0, 0.0] for _ in range(3)]
+    for m in range(3):
+        for r in range(3):
+            acc: Entry = 0.0
+            for j in range(3):
+                b = float(T6t[j, m])
+                if abs(b) >= 1e-15:  # the rounding of a signed permutation is no mixing
+                    acc = _add(acc, _mul(b, cols[j][r]))
+            R[r][m] = acc
+    if not np.array_equal(Tb, np.eye(4)):
+        A = Tb[:3, :3]
+
+        def mix(v: list[Entry], off: float) -> list[Entry]:
+            out = []
+            for r in range(3):
+                acc: Entry = float(Tb[r, 3]) * off
+                for j in range(3):
+                    acc = _add(acc, _mul(float(A[r, j]), v[j]))
+                out.append(acc)
+            return out
+
+        R = [list(col) for col in zip(*[mix([R[j][m] for j in range(3)], 0.0)
+                                        for m in range(3)], strict=True)]
+        p = mix(p, 1.0)
+    return R, p
 
 
 def tool_columns(robot: Robot, qs: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Tool pose in the world frame as rotation (3, 3, n) [row, col, k] and origin (3, n)."""
-    cols, p = _fk_columns(robot, qs)
-    T6t, Tb = robot.T_6_tool, robot.T_world_base
-    B, t = T6t[:3, :3], T6t[:3, 3]
-    # Frame 6 -> tool: p += R t, columns mixed by B (often a signed permutation).
-    for lcol, tl in zip(cols, t, strict=True):
-        if tl:
-            p = p + tl * lcol
-    out_cols = []
-    for m in range(3):
-        acc = None
-        for lcol, b in zip(cols, B[:, m], strict=True):
-            if abs(b) < 1e-15:
-                continue
-            term = lcol if b == 1.0 else (-lcol if b == -1.0 else b * lcol)
-            acc = term if acc is None else acc + term
-        out_cols.append(np.zeros_like(p) if acc is None else acc)
-    if not np.array_equal(Tb, np.eye(4)):
-        A = Tb[:3, :3]
-        out_cols = [A @ c for c in out_cols]
-        p = A @ p + Tb[:3, 3, None]
-    return np.stack(out_cols, axis=1), p
+    n = qs.shape[0]
+    R, p = _tool_entries(robot, qs)
+    Rd = np.empty((3, 3, n))
+    pd = np.empty((3, n))
+    for r in range(3):
+        pd[r] = p[r]
+        for c in range(3):
+            Rd[r, c] = R[r][c]
+    return Rd, pd
 
 
-def fk_errors(robot: Robot, qs: FloatArray, T: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Position [m] and orientation [rad] error of FK(qs) (n, 6) against poses T (n, 4, 4).
+def fk_errors(
+    robot: Robot, qs: FloatArray, T: FloatArray, *, per: int = 1
+) -> tuple[FloatArray, FloatArray]:
+    """Position [m] and orientation [rad] error of FK(qs) against poses T, each (n * per,).
 
-    The same measure as :func:`pose_errors`, computed on columns without building 4x4 stacks.
+    Args:
+        robot: The arm.
+        qs: Joint vectors, (n * per, 6) [rad], ``per`` consecutive rows for each pose.
+        T: Target tool poses, (n, 4, 4).
+        per: Joint vectors per pose.
+
+    The orientation error is the angle of R_a^T R_b, as in :func:`pose_errors`, taken from the
+    Frobenius distance |R_a - R_b| = 2 sqrt(2) sin(angle / 2): accurate near zero, and it needs
+    no matrix product.
     """
-    R, p = tool_columns(robot, qs)
-    Rt = np.moveaxis(T[:, :3, :3], 0, -1)  # (3, 3, n)
-    dp = np.sqrt(np.sum((p - T[:, :3, 3].T) ** 2, axis=0))
+    n = T.shape[0]
+    R, p = _tool_entries(robot, qs, fast=True)
+    Tc = np.ascontiguousarray(np.moveaxis(T[:, :3, :], 0, -1))[..., None]  # (3, 4, n, 1)
 
-    def d(a: int, b: int) -> FloatArray:  # (Rt^T R)_ab
-        return Rt[0, a] * R[0, b] + Rt[1, a] * R[1, b] + Rt[2, a] * R[2, b]
+    def sq_diff(x: Entry, t: FloatArray) -> FloatArray:
+        d = (x.reshape(n, per) if not _is_const(x) else x) - t
+        return d * d
 
-    tr = d(0, 0) + d(1, 1) + d(2, 2)
-    sx, sy, sz = d(2, 1) - d(1, 2), d(0, 2) - d(2, 0), d(1, 0) - d(0, 1)
-    ang = np.arctan2(0.5 * np.sqrt(sx * sx + sy * sy + sz * sz), 0.5 * (tr - 1.0))
-    return dp, ang
+    e2 = sq_diff(p[0], Tc[0, 3])
+    e2 += sq_diff(p[1], Tc[1, 3])
+    e2 += sq_diff(p[2], Tc[2, 3])
+    f2 = sq_diff(R[0][0], Tc[0, 0])
+    for r in range(3):
+        for c in range(3):
+            if r or c:
+                f2 += sq_diff(R[r][c], Tc[r, c])
+    dp = np.sqrt(e2)
+    s = np.sqrt(f2)
+    s *= 1.0 / (2.0 * math.sqrt(2.0))
+    np.minimum(s, 1.0, out=s)
+    ang = np.arcsin(s)
+    ang *= 2.0
+    return dp.reshape(-1), ang.reshape(-1)
 
 
 def forward_kinematics(robot: Robot, q: ArrayLike) -> FloatArray:
@@ -174,11 +317,14 @@ def forward_kinematics(robot: Robot, q: ArrayLike) -> FloatArray:
     """
     arr = check_joints(q)
     qs = arr.reshape(-1, 6)
-    R, p = tool_columns(robot, qs)
-    out = np.zeros((qs.shape[0], 4, 4))
-    out[:, :3, :3] = np.moveaxis(R, -1, 0)
-    out[:, :3, 3] = p.T
-    out[:, 3, 3] = 1.0
+    R, p = _tool_entries(robot, qs)
+    out = np.zeros((4, 4, qs.shape[0]))
+    for r in range(3):
+        out[r, 3] = p[r]
+        for c in range(3):
+            out[r, c] = R[r][c]
+    out[3, 3] = 1.0
+    out = np.ascontiguousarray(np.moveaxis(out, -1, 0))
     return out[0] if arr.ndim == 1 else out
 
 

@@ -21,6 +21,9 @@ METHODS = ("hiika", "paper", "analytic")
 #: Default relative tolerance (times the link length) that flags a solution as singular.
 SINGULAR_TOL = 1e-7
 
+#: Poses per block of a batch (see :func:`solve_ik`).
+_BLOCK = 1024
+
 
 def solve_ik(
     robot: Robot,
@@ -66,7 +69,30 @@ def solve_ik(
         elif s.shape[0] != n:
             raise InvalidJoints(None, f"seed has {s.shape[0]} rows for {n} poses")
         seeds = np.ascontiguousarray(s, dtype=np.float64)
-    tg = targets(robot, stack)
     solver = {"hiika": solve_hiika, "paper": solve_paper, "analytic": solve_analytic}[method]
-    res = solver(robot, tg, seed=seeds, singular_tol=singular_tol, **params)
+    # Blocks of poses small enough that the solver's working arrays stay in the CPU caches: the
+    # solvers are many passes of simple element-wise operations, bound by memory traffic on
+    # large arrays. Poses are independent, so the result does not depend on the blocking
+    # (except HIIKA's level-1 estimates, whose early stop is per block as it was per call).
+    parts = []
+    for i in range(0, n, _BLOCK):
+        tg = targets(robot, stack[i : i + _BLOCK])
+        blk = None if seeds is None else seeds[i : i + _BLOCK]
+        parts.append(solver(robot, tg, seed=blk, singular_tol=singular_tol, **params))
+    res = parts[0] if len(parts) == 1 else _concat(parts)
     return res[0] if single else res
+
+
+def _concat(parts: list[IKResult]) -> IKResult:
+    """One batch result from the results of consecutive blocks."""
+    return IKResult(
+        q=np.concatenate([r.q for r in parts]),
+        exists=np.concatenate([r.exists for r in parts]),
+        within_limits=np.concatenate([r.within_limits for r in parts]),
+        position_error=np.concatenate([r.position_error for r in parts]),
+        orientation_error=np.concatenate([r.orientation_error for r in parts]),
+        singular=np.concatenate([r.singular for r in parts]),
+        reason=tuple(x for r in parts for x in r.reason),
+        method=parts[0].method,
+        q1_estimates=np.concatenate([r.q1_estimates for r in parts]),
+    )
