@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .core import Targets
+from .kinematics import cos_sin
 from .robot import Robot
 from .subproblems import cross
 
@@ -33,22 +34,30 @@ TWO_PI = 2.0 * np.pi
 
 @dataclass(frozen=True)
 class Coeffs:
-    """Affine-in-(cos q1, sin q1) coefficients per pose: each field (n, 3) = (X0, Xc, Xs)."""
+    """Affine-in-(cos q1, sin q1) coefficients of n poses, stored as one array.
 
-    a: FloatArray
-    A: FloatArray
-    B: FloatArray
-    az: FloatArray
-    Az: FloatArray
-    Bz: FloatArray
-    k: FloatArray  # (n,)
-    K: FloatArray  # (n,): -(w . z) - c56
+    Attributes:
+        M: Rows (X0, Xc, Xs) of a, A, B, az, Az, Bz, then k and K = -(w . z) - c56: shape
+            (20, n), so that gathering the poses of a bracket set is a single ``take`` and every
+            row stays contiguous.
+        d5: The wrist link length [m].
+    """
+
+    M: FloatArray
     d5: float
+
+    a = property(lambda self: self.M[0:3])
+    A = property(lambda self: self.M[3:6])
+    B = property(lambda self: self.M[6:9])
+    az = property(lambda self: self.M[9:12])
+    Az = property(lambda self: self.M[12:15])
+    Bz = property(lambda self: self.M[15:18])
+    k = property(lambda self: self.M[18])
+    K = property(lambda self: self.M[19])
 
     def take(self, idx: NDArray[np.int64]) -> Coeffs:
         """The coefficients of poses ``idx`` (gathered once, then broadcast)."""
-        return Coeffs(self.a[idx], self.A[idx], self.B[idx], self.az[idx], self.Az[idx],
-                      self.Bz[idx], self.k[idx], self.K[idx], self.d5)
+        return Coeffs(np.take(self.M, idx, axis=1), self.d5)
 
 
 def coefficients(robot: Robot, tg: Targets) -> Coeffs:
@@ -58,24 +67,35 @@ def coefficients(robot: Robot, tg: Targets) -> Coeffs:
     p = g.elbow - g.shoulder
     m_a = (p @ h2) * h2
     ms = (m_a, p - m_a, cross(h2, p))
-
-    def affine(v: FloatArray, m: FloatArray) -> FloatArray:
-        x0 = (m @ h1) * (v @ h1)
-        return np.stack([x0, v @ m - x0, -(v @ cross(m, h1))], axis=1)
-
     w, z = tg.w, tg.z
-    a, A, B = (affine(w, m) for m in ms)
-    az, Az, Bz = (affine(z, m) for m in ms)
-    k = 0.5 * (g.d3**2 + np.sum(w * w, axis=1) - g.d5**2)
-    K = -np.sum(w * z, axis=1) - g.c56
-    return Coeffs(a, A, B, az, Az, Bz, k, K, g.d5)
+    M = np.empty((20, w.shape[0]))
+
+    def affine(row: int, v: FloatArray, m: FloatArray) -> None:
+        x0 = (m @ h1) * (v @ h1)
+        M[row] = x0
+        M[row + 1] = v @ m - x0
+        M[row + 2] = -(v @ cross(m, h1))
+
+    for j, m in enumerate(ms):
+        affine(3 * j, w, m)
+        affine(9 + 3 * j, z, m)
+    M[18] = 0.5 * (g.d3**2 + np.sum(w * w, axis=1) - g.d5**2)
+    M[19] = -np.sum(w * z, axis=1) - g.c56
+    return Coeffs(M, g.d5)
+
+
+def _trig(x: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """cos x, sin x: on a scan grid (2-D) the fast :func:`cos_sin`, which only places brackets;
+    for roots and brackets np.cos and np.sin, whose exact rounding the results were tuned on
+    (near two singular sets at once a root moves with the last bit of q1)."""
+    return cos_sin(x) if x.ndim == 2 else (np.cos(x), np.sin(x))
 
 
 def _ev(X: FloatArray, c: FloatArray, s: FloatArray) -> FloatArray:
-    """X0 + Xc cos q1 + Xs sin q1 for X (k, 3) and angles (k,) or (k, G)."""
+    """X0 + Xc cos q1 + Xs sin q1 for rows X (3, k) and angles (k,) or (k, G)."""
     if c.ndim == 2:
-        return X[:, 0, None] + X[:, 1, None] * c + X[:, 2, None] * s
-    return X[:, 0] + X[:, 1] * c + X[:, 2] * s
+        return X[0, :, None] + X[1, :, None] * c + X[2, :, None] * s
+    return X[0] + X[1] * c + X[2] * s
 
 
 def _col(x: FloatArray, like: FloatArray) -> FloatArray:
@@ -84,7 +104,7 @@ def _col(x: FloatArray, like: FloatArray) -> FloatArray:
 
 def domain(cf: Coeffs, q1: FloatArray) -> FloatArray:
     """D(q1) = A^2 + B^2 - (k - a)^2 for gathered coefficients (k rows) at q1 (k,) or (k, G)."""
-    c, s = np.cos(q1), np.sin(q1)
+    c, s = _trig(q1)
     A, B = _ev(cf.A, c, s), _ev(cf.B, c, s)
     km = _col(cf.k, c) - _ev(cf.a, c, s)
     return A * A + B * B - km * km
@@ -97,7 +117,7 @@ def domain_slope(cf: Coeffs, q1: FloatArray) -> FloatArray:
     km = cf.k - _ev(cf.a, c, s)
 
     def d(X: FloatArray) -> FloatArray:
-        return -X[:, 1] * s + X[:, 2] * c
+        return -X[1] * s + X[2] * c
 
     return 2.0 * (A * d(cf.A) + B * d(cf.B) + km * d(cf.a))
 
@@ -124,7 +144,7 @@ def branch(
     cf: Coeffs, q1: FloatArray, sigma: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """(cos q2, sin q2, g) on branch ``sigma`` for gathered coefficients at q1 (same shape)."""
-    c, s = np.cos(q1), np.sin(q1)
+    c, s = _trig(q1)
     A, B = _ev(cf.A, c, s), _ev(cf.B, c, s)
     km = _col(cf.k, c) - _ev(cf.a, c, s)
     rho2 = A * A + B * B
@@ -145,7 +165,9 @@ def _illinois(fam, lo: FloatArray, hi: FloatArray, iters: int = 12) -> FloatArra
         iters: Illinois steps; brackets still open after them are finished by bisection.
 
     Superlinear on the smooth loop functions, and each step stays inside its bracket. Brackets
-    that have converged (a step below 1e-15 rad) leave the active set. Returns the roots, (k,).
+    that have converged (a step below 1e-15 rad) are frozen; the active set is compacted (its
+    functions gathered again) only once a quarter of it has converged, which saves most of the
+    gathers and changes no bracket's iterates. Returns the roots, (k,).
     """
     x = 0.5 * (lo + hi)
     act = np.arange(lo.size)
@@ -154,6 +176,7 @@ def _illinois(fam, lo: FloatArray, hi: FloatArray, iters: int = 12) -> FloatArra
     fa, fb = f(a), f(b)
     side = np.zeros(a.shape, dtype=np.int8)
     xa = np.where(np.abs(fa) < np.abs(fb), a, b)
+    live = np.ones(a.shape, dtype=bool)
     for _ in range(iters):
         den = fb - fa
         xn = np.where(den != 0, (a * fb - b * fa) / np.where(den != 0, den, 1.0), 0.5 * (a + b))
@@ -170,13 +193,18 @@ def _illinois(fam, lo: FloatArray, hi: FloatArray, iters: int = 12) -> FloatArra
             np.abs(b - a) <= 1e-15 * (1.0 + np.abs(xn))
         )
         xa = xn
-        x[act] = xn
-        if done.all():
+        x[act[live]] = xn[live]
+        live &= ~done
+        n_live = np.count_nonzero(live)
+        if n_live == 0:
             return x
-        if done.any():
-            keep = ~done
-            act, a, b, fa, fb, side, xa = (v[keep] for v in (act, a, b, fa, fb, side, xa))
+        if n_live <= 0.75 * live.size:
+            act, a, b, fa, fb, side, xa = (v[live] for v in (act, a, b, fa, fb, side, xa))
+            live = np.ones(act.shape, dtype=bool)
             f = fam(act)
+    if not live.all():
+        act, a, b, fa, fb = (v[live] for v in (act, a, b, fa, fb))
+        f = fam(act)
     # The few slow brackets: bisection, which halves them every step whatever the shape.
     for _ in range(60):
         mid = 0.5 * (a + b)
@@ -369,9 +397,10 @@ def find_roots(
             lo_, hi_, kind_, sig_ = (
                 (v[:, None] for v in (lo, hi, kind, sig)) if u.ndim == 2 else (lo, hi, kind, sig)
             )
-            q_int = lo_ + (hi_ - lo_) * 0.5 * (1.0 - np.cos(u))
+            cu, su = _trig(u)
+            q_int = lo_ + (hi_ - lo_) * 0.5 * (1.0 - cu)
             q1 = np.where(kind_, q_int, lo_ + u)
-            return q1, np.where(kind_, np.where(np.sin(u) >= 0, 1.0, -1.0), sig_)
+            return q1, np.where(kind_, np.where(su >= 0, 1.0, -1.0), sig_)
 
         def gfun(u: FloatArray) -> FloatArray:
             return branch(cr, *q1_sigma(u))[2]
