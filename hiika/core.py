@@ -382,6 +382,8 @@ def assemble(
     # Where the two elbow points (or the two shoulder branches) coincide, the partner slot holds
     # the same configuration: fill it rather than leave a branch empty.
     for bit, flag in ((4, WRIST), (2, SHOULDER)):
+        if not (flags & flag).any():  # the usual case: nothing to copy
+            continue
         for s in range(N_SLOTS):
             partner = s ^ bit
             copy = ~filled[:, s] & filled[:, partner] & ((flags[:, partner] & flag) > 0)
