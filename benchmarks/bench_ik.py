@@ -17,20 +17,10 @@ import time
 from importlib.metadata import version
 
 import numpy as np
+from machine import cpu_name  # noqa: E402
 
 import hiika
 from hiika.kinematics import link_frames
-
-
-def cpu_name() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 def wrapped(d: np.ndarray) -> np.ndarray:

@@ -35,8 +35,8 @@ def solve_analytic(
     # exactly, so that W lies on axis 3 and joint 3 can follow the seed.
     nw = np.linalg.norm(tg.w[pidx], axis=1)
     scale = g.d3 + g.d5
-    for reach, sgn in ((g.d3 + g.d5, 1.0), (abs(g.d3 - g.d5), 1.0 if g.d3 > g.d5 else -1.0)):
-        at = np.nonzero(np.abs(nw - reach) <= 1e-12 * scale)[0]
+    for radius, sgn in ((g.d3 + g.d5, 1.0), (abs(g.d3 - g.d5), 1.0 if g.d3 > g.d5 else -1.0)):
+        at = np.nonzero(np.abs(nw - radius) <= 1e-12 * scale)[0]
         Es = sgn * g.d3 * tg.w[pidx[at]] / nw[at, None]
         plane = np.abs(np.sum((Es - tg.w[pidx[at]]) * tg.z[pidx[at]], axis=1) - g.c56)
         exact = plane <= 1e-12 * scale

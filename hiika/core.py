@@ -136,9 +136,9 @@ def complete(
     # on axis 6 (which joint 5 must turn into place) and on a vector normal to it (joint 6).
     R06 = tg.T06[idx, :3, :3]
     R0z = g.T_0_6_zero[:3, :3]
-    v = cross(h[5], [1.0, 0.0, 0.0])
+    v = cross(h[5], np.array([1.0, 0.0, 0.0]))
     if np.linalg.norm(v) < 0.5:
-        v = cross(h[5], [0.0, 1.0, 0.0])
+        v = cross(h[5], np.array([0.0, 1.0, 0.0]))
     v /= np.linalg.norm(v)
     a6 = R06 @ (R0z.T @ h[5])
     av = R06 @ (R0z.T @ v)

@@ -89,7 +89,9 @@ class Geometry:
     T_0_6_zero: FloatArray
 
 
-def _closest_points(p1: FloatArray, u1: FloatArray, p2: FloatArray, u2: FloatArray) -> tuple:
+def _closest_points(
+    p1: FloatArray, u1: FloatArray, p2: FloatArray, u2: FloatArray
+) -> tuple[FloatArray, FloatArray, float] | None:
     """Closest points of two lines and their distance; None if the lines are parallel."""
     w = p1 - p2
     b = float(u1 @ u2)

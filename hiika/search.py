@@ -199,11 +199,13 @@ def _illinois(fam, lo: FloatArray, hi: FloatArray, iters: int = 12) -> FloatArra
         if n_live == 0:
             return x
         if n_live <= 0.75 * live.size:
-            act, a, b, fa, fb, side, xa = (v[live] for v in (act, a, b, fa, fb, side, xa))
+            act, a, b, fa, fb, side, xa = (  # type: ignore[assignment]
+                v[live] for v in (act, a, b, fa, fb, side, xa)
+            )
             live = np.ones(act.shape, dtype=bool)
             f = fam(act)
     if not live.all():
-        act, a, b, fa, fb = (v[live] for v in (act, a, b, fa, fb))
+        act, a, b, fa, fb = (v[live] for v in (act, a, b, fa, fb))  # type: ignore[assignment]
         f = fam(act)
     # The few slow brackets: bisection, which halves them every step whatever the shape.
     for _ in range(60):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -69,7 +70,10 @@ def solve_ik(
         elif s.shape[0] != n:
             raise InvalidJoints(None, f"seed has {s.shape[0]} rows for {n} poses")
         seeds = np.ascontiguousarray(s, dtype=np.float64)
-    solver = {"hiika": solve_hiika, "paper": solve_paper, "analytic": solve_analytic}[method]
+    solvers: dict[str, Callable[..., IKResult]] = {
+        "hiika": solve_hiika, "paper": solve_paper, "analytic": solve_analytic,
+    }
+    solver = solvers[method]
     # Blocks of poses small enough that the solver's working arrays stay in the CPU caches: the
     # solvers are many passes of simple element-wise operations, bound by memory traffic on
     # large arrays. Poses are independent, so the result does not depend on the blocking
