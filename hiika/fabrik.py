@@ -32,19 +32,23 @@ FloatArray = NDArray[np.float64]
 
 
 def _unit(v: FloatArray) -> FloatArray:
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    return v / np.where(n > 0, n, 1.0)
+    """v / |v| along the last axis (0 stays 0); the sum of squares as np.linalg.norm takes it."""
+    n = np.sqrt(np.add.reduce(v * v, axis=-1, keepdims=True))
+    n[n == 0] = 1.0
+    return v / n
 
 
 def _cone(apex: FloatArray, axis: FloatArray, point: FloatArray, half_angle: float) -> FloatArray:
-    """Direction from ``apex`` towards ``point`` clamped into the cone about ``axis``, (n, 3)."""
+    """Direction from ``apex`` towards ``point`` clamped into the cone about ``axis``, (..., 3)."""
     d = _unit(point - apex)
-    c = np.sum(d * axis, axis=1)
+    c = np.add.reduce(d * axis, axis=-1, keepdims=True)
     inside = c >= np.cos(half_angle)
-    perp = _unit(d - c[:, None] * axis)
+    if inside.all():  # the usual case: no clamping
+        return d
+    perp = _unit(d - c * axis)
     # A direction exactly on the axis' far side has no preferred perpendicular: any one will do.
     clamped = np.cos(half_angle) * axis + np.sin(half_angle) * perp
-    return np.where(inside[:, None], d, clamped)
+    return np.where(inside, d, clamped)
 
 
 def estimate_q1(robot: Robot, tg: Targets, *, delta: float, tau: int) -> FloatArray:
@@ -66,41 +70,66 @@ def estimate_q1(robot: Robot, tg: Targets, *, delta: float, tau: int) -> FloatAr
     q4_lim = float(np.max(np.abs([robot.q_min[3], robot.q_max[3]])))
     half = min(q4_lim, np.deg2rad(89.0))
     radial = np.sqrt(max(g.d5**2 - g.c56**2, 0.0))
-    out = np.empty((n, 2))
-    for col, q1_start in enumerate((robot.q_min[0], robot.q_max[0])):
-        q0 = np.array(robot.home, dtype=np.float64)
-        q0[0] = q1_start
-        E = np.broadcast_to(_elbow_at(robot, q0), (n, 3)).copy()
-        for _ in range(tau):
-            # Forward reaching with constraints, from the target back to the base.
-            Wf = W_t
-            v = E - Wf
-            v_perp = _unit(v - np.sum(v * z, axis=1)[:, None] * z)
-            Ef = Wf + g.c56 * z + radial * v_perp
-            Sdir = _cone(Ef, _unit(Ef - Wf), np.broadcast_to(O, (n, 3)), half)
-            Sf = Ef + g.d3 * Sdir
-            # Backward reaching without constraints, from the base out.
-            shift = O - Sf
-            E = O + g.d3 * _unit(Ef + shift - O)
-            Wb = E + g.d5 * _unit(Wf - E)
-            if np.all(np.linalg.norm(Wb - W_t, axis=1) <= delta):
-                break
-        # q1 of the final elbow point (Fig. 6): the shoulder subproblem gives two (q1, q2); keep
-        # the one whose q2 is within its limits, else the one nearer the start.
-        q1s, q2s, _, _ = sp2(g.axis_dirs[0], g.axis_dirs[1], g.elbow - O, E - O)
-        ok2 = (q2s >= robot.q_min[1]) & (q2s <= robot.q_max[1])
-        d_start = np.abs((q1s - q1_start + np.pi) % (2 * np.pi) - np.pi)
-        pick = np.where(ok2[:, 0] != ok2[:, 1], np.where(ok2[:, 0], 0, 1),
-                        np.argmin(d_start, axis=1))
-        out[:, col] = q1s[np.arange(n), pick]
+    # Both starts at once, as a leading axis of 2: each start stops on its own criterion (all
+    # of its wrists within delta), as if it ran alone; a stopped start is no longer updated.
+    starts = (robot.q_min[0], robot.q_max[0])
+    E = np.empty((2, n, 3))
+    for col, q1_start in enumerate(starts):
+        E[col] = _elbow_at(robot, q1_start)
+    live = [True, True]
+    for _ in range(tau):
+        # Forward reaching with constraints, from the target back to the base.
+        Wf = W_t
+        v = E - Wf
+        v_perp = _unit(v - np.add.reduce(v * z, axis=-1, keepdims=True) * z)
+        Ef = Wf + g.c56 * z + radial * v_perp
+        Sdir = _cone(Ef, _unit(Ef - Wf), O, half)
+        Sf = Ef + g.d3 * Sdir
+        # Backward reaching without constraints, from the base out.
+        shift = O - Sf
+        E_new = O + g.d3 * _unit(Ef + shift - O)
+        Wb = E_new + g.d5 * _unit(Wf - E_new)
+        d = Wb - W_t
+        conv = np.sqrt(np.add.reduce(d * d, axis=-1)) <= delta
+        for col in range(2):
+            if live[col]:
+                E[col] = E_new[col]
+                live[col] = not conv[col].all()
+        if not (live[0] or live[1]):
+            break
+    # q1 of the final elbow point (Fig. 6): the shoulder subproblem gives two (q1, q2); keep
+    # the one whose q2 is within its limits, else the one nearer the start.
+    q1s, q2s, _, _ = sp2(g.axis_dirs[0], g.axis_dirs[1], g.elbow - O, (E - O).reshape(-1, 3))
+    q1s, q2s = q1s.reshape(2, n, 2), q2s.reshape(2, n, 2)
+    ok2 = (q2s >= robot.q_min[1]) & (q2s <= robot.q_max[1])
+    start = np.array(starts)[:, None, None]
+    d_start = np.abs((q1s - start + np.pi) % (2 * np.pi) - np.pi)
+    pick = np.where(ok2[..., 0] != ok2[..., 1], np.where(ok2[..., 0], 0, 1),
+                    np.argmin(d_start, axis=-1))
+    out = np.take_along_axis(q1s, pick[..., None], axis=-1)[..., 0].T
     return out
 
 
-def _elbow_at(robot: Robot, q: FloatArray) -> FloatArray:
-    """The elbow point E for joint vector ``q`` (6,), in frame 0, shape (3,) [m]."""
-    g = robot.geometry
-    F = link_frames(robot, q[None])[0]
-    # E is fixed in link 3: carry its zero-configuration coordinates in frame 3 along.
-    T3_zero = link_frames(robot, np.zeros((1, 6)))[0, 2]
-    e_in_3 = np.linalg.solve(T3_zero, np.append(g.elbow, 1.0))
-    return (F[2] @ e_in_3)[:3]
+#: Start elbow points per arm: ``id(robot) -> (robot, {q1_start: E})`` (the arm is frozen; it is
+#: kept in the entry so that its id is not reused while the entry lives).
+_START_CACHE: dict[int, tuple[Robot, dict[float, FloatArray]]] = {}
+
+
+def _elbow_at(robot: Robot, q1_start: float) -> FloatArray:
+    """The elbow point E at the home pose with joint 1 at ``q1_start``, frame 0, (3,) [m]."""
+    entry = _START_CACHE.get(id(robot))
+    if entry is None or entry[0] is not robot:
+        if len(_START_CACHE) > 64:
+            _START_CACHE.clear()
+        entry = _START_CACHE[id(robot)] = (robot, {})
+    E = entry[1].get(float(q1_start))
+    if E is None:
+        g = robot.geometry
+        q = np.array(robot.home, dtype=np.float64)
+        q[0] = q1_start
+        F = link_frames(robot, q[None])[0]
+        # E is fixed in link 3: carry its zero-configuration coordinates in frame 3 along.
+        T3_zero = link_frames(robot, np.zeros((1, 6)))[0, 2]
+        e_in_3 = np.linalg.solve(T3_zero, np.append(g.elbow, 1.0))
+        E = entry[1][float(q1_start)] = (F[2] @ e_in_3)[:3]
+    return E

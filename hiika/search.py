@@ -102,11 +102,26 @@ def _col(x: FloatArray, like: FloatArray) -> FloatArray:
     return x[:, None] if like.ndim == 2 else x
 
 
+def _ev_rows(M: FloatArray, m: int, c: FloatArray, s: FloatArray) -> FloatArray:
+    """:func:`_ev` of the first ``m`` coefficient triples of M (20, k) at once, (m, k[, G]).
+
+    Three whole-block operations instead of four per triple; the same arithmetic per element
+    ((X0 + Xc c) + Xs s, addition being commutative), so the same rounding.
+    """
+    X = M[: 3 * m].reshape(m, 3, -1)
+    if c.ndim == 2:
+        X = X[..., None]
+    out = X[:, 1] * c
+    out += X[:, 0]
+    out += X[:, 2] * s
+    return out
+
+
 def domain(cf: Coeffs, q1: FloatArray) -> FloatArray:
     """D(q1) = A^2 + B^2 - (k - a)^2 for gathered coefficients (k rows) at q1 (k,) or (k, G)."""
     c, s = _trig(q1)
-    A, B = _ev(cf.A, c, s), _ev(cf.B, c, s)
-    km = _col(cf.k, c) - _ev(cf.a, c, s)
+    a, A, B = _ev_rows(cf.M, 3, c, s)
+    km = _col(cf.k, c) - a
     return A * A + B * B - km * km
 
 
@@ -145,15 +160,24 @@ def branch(
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """(cos q2, sin q2, g) on branch ``sigma`` for gathered coefficients at q1 (same shape)."""
     c, s = _trig(q1)
-    A, B = _ev(cf.A, c, s), _ev(cf.B, c, s)
-    km = _col(cf.k, c) - _ev(cf.a, c, s)
+    a, A, B, az, Az, Bz = _ev_rows(cf.M, 6, c, s)
+    km = _col(cf.k, c) - a
     rho2 = A * A + B * B
-    root = sigma * np.sqrt(np.maximum(rho2 - km * km, 0.0))
-    inv = 1.0 / np.where(rho2 > 0, rho2, 1.0)
-    c2 = (A * km - B * root) * inv
-    s2 = (B * km + A * root) * inv
-    gval = (_ev(cf.az, c, s) + _col(cf.K, c) + _ev(cf.Az, c, s) * c2 + _ev(cf.Bz, c, s) * s2)
-    return c2, s2, gval / cf.d5
+    root = rho2 - km * km
+    np.maximum(root, 0.0, out=root)
+    np.sqrt(root, out=root)
+    root *= sigma
+    rho2[~(rho2 > 0)] = 1.0
+    inv = np.divide(1.0, rho2, out=rho2)
+    c2 = A * km - B * root
+    c2 *= inv
+    s2 = B * km + A * root
+    s2 *= inv
+    az += _col(cf.K, c)
+    az += Az * c2
+    az += Bz * s2
+    az /= cf.d5
+    return c2, s2, az
 
 
 def _illinois(fam, lo: FloatArray, hi: FloatArray, iters: int = 12) -> FloatArray:
@@ -174,36 +198,50 @@ def _illinois(fam, lo: FloatArray, hi: FloatArray, iters: int = 12) -> FloatArra
     a, b = lo.copy(), hi.copy()
     f = fam(act)
     fa, fb = f(a), f(b)
-    side = np.zeros(a.shape, dtype=np.int8)
+    # Which end the previous step replaced (None before the first step): the end that stays
+    # twice in a row has its value halved (the Illinois rule). a <= b throughout, since every
+    # new point lies in [a, b].
+    prev: NDArray[np.bool_] | None = None
     xa = np.where(np.abs(fa) < np.abs(fb), a, b)
+    xl = x.copy()  # the latest iterate of each active bracket
     live = np.ones(a.shape, dtype=bool)
     for _ in range(iters):
-        den = fb - fa
-        xn = np.where(den != 0, (a * fb - b * fa) / np.where(den != 0, den, 1.0), 0.5 * (a + b))
-        bad = ~((xn > np.minimum(a, b)) & (xn < np.maximum(a, b)))
-        xn = np.where(bad, 0.5 * (a + b), xn)
+        mid = a + b
+        mid *= 0.5
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xn = (a * fb - b * fa) / (fb - fa)
+        # A zero denominator (inf or NaN) or a step outside the bracket: bisect instead.
+        xn = np.where((xn > a) & (xn < b), xn, mid)
         fx = f(xn)
         with_a = np.signbit(fx) == np.signbit(fa)
-        fb = np.where(with_a & (side == -1), 0.5 * fb, fb)
-        fa = np.where(~with_a & (side == 1), 0.5 * fa, fa)
-        a, fa = np.where(with_a, xn, a), np.where(with_a, fx, fa)
-        b, fb = np.where(with_a, b, xn), np.where(with_a, fb, fx)
-        side = np.where(with_a, -1, 1).astype(np.int8)
-        done = (np.abs(xn - xa) <= 1e-15 * (1.0 + np.abs(xn))) | (fx == 0) | (
-            np.abs(b - a) <= 1e-15 * (1.0 + np.abs(xn))
-        )
+        if prev is None:
+            fb = np.where(with_a, fb, fx)
+            fa = np.where(with_a, fx, fa)
+        else:
+            fb = np.where(with_a, np.where(prev, 0.5 * fb, fb), fx)
+            fa = np.where(with_a, fx, np.where(prev, fa, 0.5 * fa))
+        a = np.where(with_a, xn, a)
+        b = np.where(with_a, b, xn)
+        prev = with_a
+        tol = np.abs(xn)
+        tol += 1.0
+        tol *= 1e-15
+        done = (np.abs(xn - xa) <= tol) | (fx == 0) | (np.abs(b - a) <= tol)
         xa = xn
-        x[act[live]] = xn[live]
+        xl = np.where(live, xn, xl)
         live &= ~done
         n_live = np.count_nonzero(live)
         if n_live == 0:
+            x[act] = xl
             return x
         if n_live <= 0.75 * live.size:
-            act, a, b, fa, fb, side, xa = (  # type: ignore[assignment]
-                v[live] for v in (act, a, b, fa, fb, side, xa)
+            x[act] = xl
+            act, a, b, fa, fb, prev, xa, xl = (  # type: ignore[assignment]
+                v[live] for v in (act, a, b, fa, fb, prev, xa, xl)
             )
             live = np.ones(act.shape, dtype=bool)
             f = fam(act)
+    x[act] = xl
     if not live.all():
         act, a, b, fa, fb = (v[live] for v in (act, a, b, fa, fb))  # type: ignore[assignment]
         f = fam(act)
