@@ -144,15 +144,23 @@ def complete(
     av = R06 @ (R0z.T @ v)
     a6 = rot_vec(h[1], c2, -s2, rot_vec(h[0], c1, -s1, a6))
     av = rot_vec(h[1], c2, -s2, rot_vec(h[0], c1, -s1, av))
+    # Both elbow-axis columns at once, rows (candidate, column) flattened: the same operations
+    # per element as one column at a time, in half the calls.
+    a6, av = np.repeat(a6, 2, axis=0), np.repeat(av, 2, axis=0)
+    q3f, q4f = q3.reshape(-1), q4.reshape(-1)
+    c3, s3 = np.cos(q3f), np.sin(q3f)
+    c4, s4 = np.cos(q4f), np.sin(q4f)
+    m6 = rot_vec(h[3], c4, -s4, rot_vec(h[2], c3, -s3, a6))
+    mv = rot_vec(h[3], c4, -s4, rot_vec(h[2], c3, -s3, av))
+    q5 = sp1(h[4], h[5], m6)
+    q6 = sp1(h[5], v, rot_vec(h[4], np.cos(q5), -np.sin(q5), mv))
     q = np.empty((k, 2, 6))
-    for col in range(2):
-        c3, s3 = np.cos(q3[:, col]), np.sin(q3[:, col])
-        c4, s4 = np.cos(q4[:, col]), np.sin(q4[:, col])
-        m6 = rot_vec(h[3], c4, -s4, rot_vec(h[2], c3, -s3, a6))
-        mv = rot_vec(h[3], c4, -s4, rot_vec(h[2], c3, -s3, av))
-        q5 = sp1(h[4], h[5], m6)
-        q6 = sp1(h[5], v, rot_vec(h[4], np.cos(q5), -np.sin(q5), mv))
-        q[:, col] = np.stack([q1, q2, q3[:, col], q4[:, col], q5, q6], axis=1)
+    q[:, :, 0] = q1[:, None]
+    q[:, :, 1] = q2[:, None]
+    q[:, :, 2] = q3
+    q[:, :, 3] = q4
+    q[:, :, 4] = q5.reshape(k, 2)
+    q[:, :, 5] = q6.reshape(k, 2)
     return Candidates(idx, q, ok, flags)
 
 
@@ -314,6 +322,8 @@ def place(
     taken = np.full((n, N_SLOTS), -1, dtype=np.int64)
     for attempt in range(3):
         todo = np.nonzero((out < 0) & (base >= 0))[0]
+        if todo.size == 0:  # the usual case after the first attempt: every candidate placed
+            break
         if attempt == 0:
             target = base[todo]
         else:
@@ -341,7 +351,7 @@ def assemble(
     *,
     seed: FloatArray | None,
     method: str,
-    reasons: list[str],
+    reasons: list[str] | None,
     q1_estimates: FloatArray,
     accept: bool = True,
     only_col: NDArray[np.int64] | None = None,
@@ -356,7 +366,8 @@ def assemble(
         e_bit, s_bit: Elbow and shoulder slot bit per candidate, (k,).
         seed: Seed (n, 6) or None.
         method: Name for the result.
-        reasons: Per pose reason used when no slot is filled ("" otherwise filled in here).
+        reasons: Per pose reason used when no slot is filled ("" otherwise filled in here), or
+            None to take them from :func:`reach_reasons` (only when some pose needs one).
         q1_estimates: Level-1 estimates (n, m) [rad].
         accept: Keep only solutions meeting the accuracy bounds (False for the paper's method,
             which returns what its own acceptance test accepts).
@@ -415,15 +426,20 @@ def assemble(
     within &= exists
     flags[~exists] = 0
     count = exists.sum(axis=1)
-    out_reasons = tuple(
-        (reasons[i] or "no exact solution") if count[i] == 0
-        else (
-            f"{N_SLOTS - count[i]} of {N_SLOTS} branches not resolved to {POSITION_TOL:g} m and "
-            f"{ORIENTATION_TOL:g} rad (a pose at two singular sets at once)"
-            if accept and count[i] < N_SLOTS else ""
-        )
-        for i in range(n)
-    )
+    # Strings only for the (few) poses with a missing branch.
+    lacking = np.nonzero(count < N_SLOTS)[0]
+    if lacking.size and reasons is None:
+        reasons = reach_reasons(robot, tg)[0]
+    out = [""] * n
+    for i in lacking:
+        if count[i] == 0:
+            out[i] = (reasons[i] if reasons is not None else "") or "no exact solution"
+        elif accept:
+            out[i] = (
+                f"{N_SLOTS - count[i]} of {N_SLOTS} branches not resolved to {POSITION_TOL:g} m "
+                f"and {ORIENTATION_TOL:g} rad (a pose at two singular sets at once)"
+            )
+    out_reasons = tuple(out)
     return IKResult(
         q=q,
         exists=exists,

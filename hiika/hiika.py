@@ -10,7 +10,6 @@ from .core import (
     complete,
     elbow_bit,
     polish_q12,
-    reach_reasons,
     shoulder_gamma,
     wrap,
 )
@@ -62,8 +61,7 @@ def solve_hiika(
     s_bit = (gam < 0).astype(np.int64)
     flip_first = np.where(np.abs(gam) < np.abs(t), 2, 4)
     cand = complete(robot, tg, idx, q1, q2, seed=seed, singular_tol=singular_tol)
-    reasons, _, _ = reach_reasons(robot, tg)
-    return assemble(robot, tg, cand, e_bit, s_bit, seed=seed, method="hiika", reasons=reasons,
+    return assemble(robot, tg, cand, e_bit, s_bit, seed=seed, method="hiika", reasons=None,
                     q1_estimates=est, flip_first=flip_first)
 
 
