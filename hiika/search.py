@@ -128,13 +128,11 @@ def domain(cf: Coeffs, q1: FloatArray) -> FloatArray:
 def domain_slope(cf: Coeffs, q1: FloatArray) -> FloatArray:
     """dD/dq1 for gathered coefficients at q1 (k,)."""
     c, s = np.cos(q1), np.sin(q1)
-    A, B = _ev(cf.A, c, s), _ev(cf.B, c, s)
-    km = cf.k - _ev(cf.a, c, s)
-
-    def d(X: FloatArray) -> FloatArray:
-        return -X[1] * s + X[2] * c
-
-    return 2.0 * (A * d(cf.A) + B * d(cf.B) + km * d(cf.a))
+    a, A, B = _ev_rows(cf.M, 3, c, s)
+    km = cf.k - a
+    X = cf.M[:9].reshape(3, 3, -1)
+    da, dA, dB = X[:, 2] * c - X[:, 1] * s  # -Xc s + Xs c, the same rounding
+    return 2.0 * (A * dA + B * dB + km * da)
 
 
 def _refine_touch(cf: Coeffs, q1: FloatArray, iters: int = 8) -> FloatArray:
@@ -431,16 +429,27 @@ def find_roots(
 
     def loop_fam(r: NDArray[np.int64], full: bool = False):
         cr = cf.take(li[r])
-        lo, hi, kind, sig = llo[r], lhi[r], lkind[r], lsig[r]
+        lo, kind, sig = llo[r], lkind[r], lsig[r]
+        hs = (lhi[r] - lo) * 0.5
+        cols = (lo[:, None], hs[:, None], kind[:, None], sig[:, None])
 
         def q1_sigma(u: FloatArray) -> tuple[FloatArray, FloatArray]:
-            lo_, hi_, kind_, sig_ = (
-                (v[:, None] for v in (lo, hi, kind, sig)) if u.ndim == 2 else (lo, hi, kind, sig)
-            )
-            cu, su = _trig(u)
-            q_int = lo_ + (hi_ - lo_) * 0.5 * (1.0 - cu)
+            if u.ndim == 2:
+                lo_, hs_, kind_, sig_ = cols
+                cu, su = _trig(u)
+                pos = su >= 0
+            else:
+                lo_, hs_, kind_, sig_ = lo, hs, kind, sig
+                cu = np.cos(u)
+                # sin u >= 0 from the sign of tan(u / 2) (a tenth of the cost of np.sin): the
+                # same sign for every float, -0.0 included; only u/2 may underflow to -0.0.
+                t = np.tan(0.5 * u)
+                pos = (t > 0) | ((t == 0) & (u >= 0))
+            q_int = 1.0 - cu
+            q_int *= hs_
+            q_int += lo_
             q1 = np.where(kind_, q_int, lo_ + u)
-            return q1, np.where(kind_, np.where(su >= 0, 1.0, -1.0), sig_)
+            return q1, np.where(kind_, np.where(pos, 1.0, -1.0), sig_)
 
         def gfun(u: FloatArray) -> FloatArray:
             return branch(cr, *q1_sigma(u))[2]
