@@ -432,24 +432,46 @@ def find_roots(
         lo, kind, sig = llo[r], lkind[r], lsig[r]
         hs = (lhi[r] - lo) * 0.5
         cols = (lo[:, None], hs[:, None], kind[:, None], sig[:, None])
+        # Whole-circle loops come before interval loops in ``li``, and bracket rows keep that
+        # order unless a split bracket was appended: then the rows [:nw] are whole-circle loops
+        # (q1 = lo + u, no trigonometry of u) and [nw:] interval loops. Otherwise (nw = -1)
+        # both forms are taken for every row, as np.where picks them.
+        nw = int(kind.size - np.count_nonzero(kind))
+        if kind.size and nw and nw < kind.size and (kind[:nw].any() or not kind[nw:].all()):
+            nw = -1
+
+        def interval(u: FloatArray, lo_: FloatArray, hs_: FloatArray) -> tuple[FloatArray, ...]:
+            """q1 and the branch sign on interval loops for 1-D u."""
+            q_int = 1.0 - np.cos(u)
+            q_int *= hs_
+            q_int += lo_
+            # sin u >= 0 from the sign of tan(u / 2) (a tenth of the cost of np.sin): the
+            # same sign for every float, -0.0 included; only u/2 may underflow to -0.0.
+            t = np.tan(0.5 * u)
+            pos = (t > 0) | ((t == 0) & (u >= 0))
+            return q_int, np.where(pos, 1.0, -1.0)
 
         def q1_sigma(u: FloatArray) -> tuple[FloatArray, FloatArray]:
             if u.ndim == 2:
                 lo_, hs_, kind_, sig_ = cols
                 cu, su = _trig(u)
-                pos = su >= 0
-            else:
-                lo_, hs_, kind_, sig_ = lo, hs, kind, sig
-                cu = np.cos(u)
-                # sin u >= 0 from the sign of tan(u / 2) (a tenth of the cost of np.sin): the
-                # same sign for every float, -0.0 included; only u/2 may underflow to -0.0.
-                t = np.tan(0.5 * u)
-                pos = (t > 0) | ((t == 0) & (u >= 0))
-            q_int = 1.0 - cu
-            q_int *= hs_
-            q_int += lo_
-            q1 = np.where(kind_, q_int, lo_ + u)
-            return q1, np.where(kind_, np.where(pos, 1.0, -1.0), sig_)
+                q_int = 1.0 - cu
+                q_int *= hs_
+                q_int += lo_
+                q1 = np.where(kind_, q_int, lo_ + u)
+                return q1, np.where(kind_, np.where(su >= 0, 1.0, -1.0), sig_)
+            if nw == u.size:
+                return lo + u, sig
+            if nw == 0:
+                return interval(u, lo, hs)
+            if nw > 0:
+                q1, sg = np.empty_like(u), np.empty_like(u)
+                np.add(lo[:nw], u[:nw], out=q1[:nw])
+                sg[:nw] = sig[:nw]
+                q1[nw:], sg[nw:] = interval(u[nw:], lo[nw:], hs[nw:])
+                return q1, sg
+            q_int, sg = interval(u, lo, hs)
+            return np.where(kind, q_int, lo + u), np.where(kind, sg, sig)
 
         def gfun(u: FloatArray) -> FloatArray:
             return branch(cr, *q1_sigma(u))[2]
