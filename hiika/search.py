@@ -440,7 +440,9 @@ def find_roots(
         if kind.size and nw and nw < kind.size and (kind[:nw].any() or not kind[nw:].all()):
             nw = -1
 
-        def interval(u: FloatArray, lo_: FloatArray, hs_: FloatArray) -> tuple[FloatArray, ...]:
+        def interval(
+            u: FloatArray, lo_: FloatArray, hs_: FloatArray
+        ) -> tuple[FloatArray, FloatArray]:
             """q1 and the branch sign on interval loops for 1-D u."""
             q_int = 1.0 - np.cos(u)
             q_int *= hs_
