@@ -14,7 +14,7 @@ import numpy as np
 from .core import Targets, assemble, complete, polish_q12, reach_reasons
 from .result import IKResult
 from .robot import Robot
-from .subproblems import sp2
+from .subproblems import dot3, norm3, sp2
 
 
 def solve_analytic(
@@ -33,19 +33,19 @@ def solve_analytic(
     pidx = np.concatenate([idx, idx])
     # At full stretch (or fully folded) the line touches the sphere at E* = +-d3 w / |w|: use it
     # exactly, so that W lies on axis 3 and joint 3 can follow the seed.
-    nw = np.linalg.norm(tg.w[pidx], axis=1)
+    nw = norm3(tg.w[pidx])
     scale = g.d3 + g.d5
     for radius, sgn in ((g.d3 + g.d5, 1.0), (abs(g.d3 - g.d5), 1.0 if g.d3 > g.d5 else -1.0)):
         at = np.nonzero(np.abs(nw - radius) <= 1e-12 * scale)[0]
         Es = sgn * g.d3 * tg.w[pidx[at]] / nw[at, None]
-        plane = np.abs(np.sum((Es - tg.w[pidx[at]]) * tg.z[pidx[at]], axis=1) - g.c56)
+        plane = np.abs(dot3(Es - tg.w[pidx[at]], tg.z[pidx[at]]) - g.c56)
         exact = plane <= 1e-12 * scale
         E[at[exact]] = Es[exact]
     e_bit = np.repeat([0, 1], idx.size)
     q1, q2, _, gam2 = sp2(h[0], h[1], g.elbow - g.shoulder, E)
     reach = gam2 >= -(1e-12 * g.d3) ** 2
     # E on axis 1 (shoulder singularity): q1 is free; take it from the seed or mid-range.
-    e_perp = np.linalg.norm(E - np.multiply.outer(E @ h[0], h[0]), axis=1)
+    e_perp = norm3(E - np.multiply.outer(E @ h[0], h[0]))
     free1 = e_perp <= 1e-13 * g.d3
     if free1.any():
         ref = (0.5 * (robot.q_min[0] + robot.q_max[0]) if seed is None

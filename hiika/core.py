@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from .kinematics import fk_errors, forward_kinematics, pose_errors
 from .result import ELBOW, N_SLOTS, SHOULDER, WRIST, IKResult
 from .robot import Robot
-from .subproblems import cross, rot_vec, rotation, sp1, sp2
+from .subproblems import cross, dot3, norm3, rot_vec, rotation, sp1, sp2
 
 FloatArray = NDArray[np.float64]
 TWO_PI = 2.0 * np.pi
@@ -54,13 +54,13 @@ def targets(robot: Robot, T: FloatArray) -> Targets:
     z = R @ g.z6_in_6
     w = W - g.shoulder
     L = cross(w, z)
-    nL = np.linalg.norm(L, axis=1, keepdims=True)
+    nL = norm3(L)[:, None]
     return Targets(T, T06, w, z, L / np.where(nL > 0, nL, 1.0))
 
 
 def elbow_bit(tg: Targets, idx: NDArray[np.int64], E_rel: FloatArray) -> FloatArray:
     """Signed position of the elbow point along its line, (k,) [m]; >= 0 is elbow slot 0."""
-    return np.sum(E_rel * tg.line_dir[idx], axis=1)
+    return dot3(E_rel, tg.line_dir[idx])
 
 
 def shoulder_gamma(robot: Robot, q2: FloatArray) -> FloatArray:
@@ -120,14 +120,14 @@ def complete(
     q3, q4, gam, gam2 = sp2(h[2], h[3], p45, r)
     ok = gam2 >= -(1e-12 * g.d5) ** 2
     # Arm stretched (W on axis 3): q3 is free, q5 takes up the rest; pick q3 near the seed.
-    r_perp = np.linalg.norm(cross(r, h[2]), axis=1)
+    r_perp = norm3(cross(r, h[2]))
     free3 = r_perp <= 1e-13 * g.d5
     if seed is not None and free3.any():
         q3[free3] = seed[idx[free3], 2][:, None]
     flags = np.zeros((k, 2), dtype=np.int64)
     flags[r_perp <= singular_tol * g.d5] |= ELBOW
     E_rel = rot_vec(h[0], c1, s1, rot_vec(h[1], c2, s2, np.broadcast_to(E0 - O, (k, 3))))
-    e_perp = np.linalg.norm(cross(E_rel, h[0]), axis=1)
+    e_perp = norm3(cross(E_rel, h[0]))
     flags[e_perp <= singular_tol * g.d3] |= SHOULDER
     tval = elbow_bit(tg, idx, E_rel)
     flags[np.abs(tval) <= singular_tol * g.d3] |= WRIST
@@ -181,13 +181,13 @@ def polish_q12(
     h1, h2 = g.axis_dirs[0], g.axis_dirs[1]
     p = g.elbow - g.shoulder
     w, z = tg.w[idx], tg.z[idx]
-    k = 0.5 * (g.d3**2 + np.sum(w * w, axis=1) - g.d5**2)
-    kz = np.sum(w * z, axis=1) + g.c56
+    k = 0.5 * (g.d3**2 + dot3(w, w) - g.d5**2)
+    kz = dot3(w, z) + g.c56
 
     def residual(a: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         R1 = rotation(h1, a)
         E = np.einsum("kij,kj->ki", R1, rotation(h2, b) @ p)
-        return E, np.sum(E * w, axis=1) - k, np.sum(E * z, axis=1) - kz
+        return E, dot3(E, w) - k, dot3(E, z) - kz
 
     E, f1, f2 = residual(q1, q2)
     q1, q2 = q1.copy(), q2.copy()
@@ -200,8 +200,8 @@ def polish_q12(
         wa, za = w[act], z[act]
         dE1 = cross(h1, Ea)
         dE2 = cross(rotation(h1, a1) @ h2, Ea)
-        j11, j12 = np.sum(dE1 * wa, axis=1), np.sum(dE2 * wa, axis=1)
-        j21, j22 = np.sum(dE1 * za, axis=1), np.sum(dE2 * za, axis=1)
+        j11, j12 = dot3(dE1, wa), dot3(dE2, wa)
+        j21, j22 = dot3(dE1, za), dot3(dE2, za)
         det = j11 * j22 - j12 * j21
         ok = np.abs(det) > 1e-300
         sd = np.where(ok, det, 1.0)
@@ -212,8 +212,8 @@ def polish_q12(
         n1, n2 = a1 - np.where(small, d1, 0.0), a2 - np.where(small, d2, 0.0)
         R1 = rotation(h1, n1)
         En = np.einsum("kij,kj->ki", R1, rotation(h2, n2) @ p)
-        g1 = np.sum(En * wa, axis=1) - k[act]
-        g2 = np.sum(En * za, axis=1) - kz[act]
+        g1 = dot3(En, wa) - k[act]
+        g2 = dot3(En, za) - kz[act]
         better = np.hypot(g1, g2) < np.hypot(fa1, fa2)
         q1[act] = np.where(better, n1, a1)
         q2[act] = np.where(better, n2, a2)
@@ -477,16 +477,16 @@ def reach_reasons(robot: Robot, tg: Targets) -> tuple[list[str], FloatArray, Flo
     """
     g = robot.geometry
     w, z = tg.w, tg.z
-    nw = np.linalg.norm(w, axis=1)
+    nw = norm3(w)
     kw = 0.5 * (g.d3**2 + nw**2 - g.d5**2)
-    kz = np.sum(w * z, axis=1) + g.c56
-    ww, wz, zz = nw**2, np.sum(w * z, axis=1), np.sum(z * z, axis=1)
+    kz = dot3(w, z) + g.c56
+    ww, wz, zz = nw**2, dot3(w, z), dot3(z, z)
     det = ww * zz - wz**2
     safe = np.where(det > 0, det, 1.0)
     alpha = (kw * zz - kz * wz) / safe
     beta = (kz * ww - kw * wz) / safe
     P0 = alpha[:, None] * w + beta[:, None] * z
-    t2 = g.d3**2 - np.sum(P0 * P0, axis=1)
+    t2 = g.d3**2 - dot3(P0, P0)
     tol = 1e-9 * (g.d3 + g.d5)
     far = nw > g.d3 + g.d5 + tol
     close = ~far & (nw < abs(g.d3 - g.d5) - tol)

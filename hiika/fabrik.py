@@ -26,14 +26,14 @@ from numpy.typing import NDArray
 from .core import Targets
 from .kinematics import link_frames
 from .robot import Robot
-from .subproblems import sp2
+from .subproblems import dot3, norm3, sp2
 
 FloatArray = NDArray[np.float64]
 
 
 def _unit(v: FloatArray) -> FloatArray:
-    """v / |v| along the last axis (0 stays 0); the sum of squares as np.linalg.norm takes it."""
-    n = np.sqrt(np.add.reduce(v * v, axis=-1, keepdims=True))
+    """v / |v| along the last axis (0 stays 0)."""
+    n = norm3(v)[..., None]
     n[n == 0] = 1.0
     return v / n
 
@@ -41,7 +41,7 @@ def _unit(v: FloatArray) -> FloatArray:
 def _cone(apex: FloatArray, axis: FloatArray, point: FloatArray, half_angle: float) -> FloatArray:
     """Direction from ``apex`` towards ``point`` clamped into the cone about ``axis``, (..., 3)."""
     d = _unit(point - apex)
-    c = np.add.reduce(d * axis, axis=-1, keepdims=True)
+    c = dot3(d, axis)[..., None]
     inside = c >= np.cos(half_angle)
     if inside.all():  # the usual case: no clamping
         return d
@@ -81,7 +81,7 @@ def estimate_q1(robot: Robot, tg: Targets, *, delta: float, tau: int) -> FloatAr
         # Forward reaching with constraints, from the target back to the base.
         Wf = W_t
         v = E - Wf
-        v_perp = _unit(v - np.add.reduce(v * z, axis=-1, keepdims=True) * z)
+        v_perp = _unit(v - dot3(v, z)[..., None] * z)
         Ef = Wf + g.c56 * z + radial * v_perp
         Sdir = _cone(Ef, _unit(Ef - Wf), O, half)
         Sf = Ef + g.d3 * Sdir
@@ -90,7 +90,7 @@ def estimate_q1(robot: Robot, tg: Targets, *, delta: float, tau: int) -> FloatAr
         E_new = O + g.d3 * _unit(Ef + shift - O)
         Wb = E_new + g.d5 * _unit(Wf - E_new)
         d = Wb - W_t
-        conv = np.sqrt(np.add.reduce(d * d, axis=-1)) <= delta
+        conv = norm3(d) <= delta
         for col in range(2):
             if live[col]:
                 E[col] = E_new[col]

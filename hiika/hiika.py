@@ -17,7 +17,7 @@ from .fabrik import estimate_q1
 from .result import IKResult
 from .robot import Robot
 from .search import Coeffs, _periodic_roots, branch, coefficients, find_roots
-from .subproblems import rotation, sp1, sp2
+from .subproblems import dot3, norm3, rotation, sp1, sp2
 
 
 def solve_hiika(
@@ -91,8 +91,8 @@ def _shoulder_singular(
     for sgn in (1.0, -1.0):
         Es = sgn * g.d3 * h1
         d = Es - tg.w
-        r1 = np.abs(np.sum(d * d, axis=1) - g.d5**2) / g.d5**2
-        r2 = np.abs(np.sum(d * tg.z, axis=1) - g.c56) / g.d5
+        r1 = np.abs(dot3(d, d) - g.d5**2) / g.d5**2
+        r2 = np.abs(dot3(d, tg.z) - g.c56) / g.d5
         hit = np.nonzero((r1 <= 1e-12) & (r2 <= 1e-12) & ~special)[0]
         if not hit.size:
             continue
@@ -128,7 +128,7 @@ def _shoulder_singular(
         # Where the two branches meet, the other branch passes through the axis-1 elbow point:
         # such a root is the representative's family again, not a new solution.
         E_o = rotation(h1, x) @ rotation(h2, q2o) @ p
-        new = np.linalg.norm(E_o - Es, axis=1) > 1e-7 * g.d3
+        new = norm3(E_o - Es) > 1e-7 * g.d3
         add_i.append(hit[rows][new])
         add_q1.append(x[new])
         add_q2.append(q2o[new])
@@ -153,7 +153,7 @@ def _stretched(
     exactly, which also lets joint 3 follow the seed (the arm's self-motion there).
     """
     g = robot.geometry
-    nw = np.linalg.norm(tg.w, axis=1)
+    nw = norm3(tg.w)
     scale = g.d3 + g.d5
     add_i, add_q1, add_q2 = [], [], []
     special = np.zeros(nw.shape, dtype=bool)
@@ -165,7 +165,7 @@ def _stretched(
         hit = np.nonzero(near & ~special)[0]
         Es = sgn * g.d3 * tg.w[hit] / nw[hit, None]
         exact = (np.abs(nw[hit] - reach) <= 1e-12 * scale) & (
-            np.abs(np.sum((Es - tg.w[hit]) * tg.z[hit], axis=1) - g.c56) <= 1e-12 * scale
+            np.abs(dot3(Es - tg.w[hit], tg.z[hit]) - g.c56) <= 1e-12 * scale
         )
         # Exactly stretched: E* is the elbow point and replaces the scan's roots. Nearly
         # stretched with roots lost to rounding in D: E* is a start for the Newton polish.

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 from .core import Targets
 from .kinematics import cos_sin
 from .robot import Robot
-from .subproblems import cross
+from .subproblems import cross, dot3
 
 FloatArray = NDArray[np.float64]
 TWO_PI = 2.0 * np.pi
@@ -79,8 +79,8 @@ def coefficients(robot: Robot, tg: Targets) -> Coeffs:
     for j, m in enumerate(ms):
         affine(3 * j, w, m)
         affine(9 + 3 * j, z, m)
-    M[18] = 0.5 * (g.d3**2 + np.sum(w * w, axis=1) - g.d5**2)
-    M[19] = -np.sum(w * z, axis=1) - g.c56
+    M[18] = 0.5 * (g.d3**2 + dot3(w, w) - g.d5**2)
+    M[19] = -dot3(w, z) - g.c56
     return Coeffs(M, g.d5)
 
 

@@ -32,6 +32,20 @@ def cross(a: FloatArray, b: FloatArray) -> FloatArray:
     return out
 
 
+def dot3(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Dot product of 3-vectors along the last axis (broadcasting), shape (...,).
+
+    The same sum, in the same order, as ``np.sum(a * b, axis=-1)`` (so the same rounding), in
+    a fifth of the time on long stacks: numpy reduces a short last axis row by row.
+    """
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
+
+
+def norm3(v: FloatArray) -> FloatArray:
+    """Euclidean norm of 3-vectors along the last axis, as ``np.linalg.norm(v, axis=-1)``."""
+    return np.sqrt(dot3(v, v))
+
+
 def rot_vec(h: FloatArray, c: FloatArray, s: FloatArray, v: FloatArray) -> FloatArray:
     """Rotate vectors v (k, 3) about the unit axis h (3,) by angles with cosine c, sine s (k,).
 
@@ -49,7 +63,7 @@ def sp1(h: FloatArray, p: FloatArray, q: FloatArray) -> FloatArray:
     """
     pp = p - np.multiply.outer(p @ h, h) if p.ndim == 2 else p - (p @ h) * h
     qq = q - np.multiply.outer(q @ h, h) if q.ndim == 2 else q - (q @ h) * h
-    return np.arctan2(cross(pp, qq) @ h, np.sum(pp * qq, axis=-1))
+    return np.arctan2(cross(pp, qq) @ h, dot3(pp, qq))
 
 
 def sp2(
@@ -81,7 +95,7 @@ def sp2(
     # and take the form that subtracts the smaller term.
     nn = float(n @ n)
     rxa = cross(r, ha)
-    via_a = np.sum(rxa * rxa, axis=1) / nn - beta**2
+    via_a = dot3(rxa, rxa) / nn - beta**2
     pxb = cross(p, hb)
     via_b = float(pxb @ pxb) / nn - alpha**2
     gamma2 = np.where(beta**2 <= alpha**2, via_a, via_b)
