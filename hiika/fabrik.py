@@ -32,10 +32,13 @@ FloatArray = NDArray[np.float64]
 
 
 def _unit(v: FloatArray) -> FloatArray:
-    """v / |v| along the last axis (0 stays 0)."""
-    n = norm3(v)[..., None]
+    """v / |v| along the last axis (0 stays 0), one component at a time (see ``rot_vec``)."""
+    n = norm3(v)
     n[n == 0] = 1.0
-    return v / n
+    out = np.empty(v.shape)
+    for i in range(3):
+        np.divide(v[..., i], n, out=out[..., i])
+    return out
 
 
 def _cone(apex: FloatArray, axis: FloatArray, point: FloatArray, half_angle: float) -> FloatArray:

@@ -49,10 +49,25 @@ def norm3(v: FloatArray) -> FloatArray:
 def rot_vec(h: FloatArray, c: FloatArray, s: FloatArray, v: FloatArray) -> FloatArray:
     """Rotate vectors v (k, 3) about the unit axis h (3,) by angles with cosine c, sine s (k,).
 
-    Rodrigues' formula without building matrices: pass -s for the inverse rotation.
+    Rodrigues' formula without building matrices: pass -s for the inverse rotation. On long
+    stacks one component at a time: numpy broadcasts (k, 1) against (k, 3) row by row, three
+    times slower; the arithmetic per element is the same, (c v_i + s (h x v)_i) + (1 - c)(h.v) h_i.
     """
     hv = v @ h
-    return c[:, None] * v + s[:, None] * cross(h, v) + ((1.0 - c) * hv)[:, None] * h
+    if v.shape[0] < 32:
+        return c[:, None] * v + s[:, None] * cross(h, v) + ((1.0 - c) * hv)[:, None] * h
+    w = (1.0 - c) * hv
+    out = np.empty(v.shape)
+    h0, h1, h2 = float(h[0]), float(h[1]), float(h[2])
+    v0, v1, v2 = v[:, 0], v[:, 1], v[:, 2]
+    for i, (hj, vk, hk, vj) in enumerate(((h1, v2, h2, v1), (h2, v0, h0, v2), (h0, v1, h1, v0))):
+        x = hj * vk
+        x -= hk * vj
+        x *= s
+        x += c * v[:, i]
+        x += w * float(h[i])
+        out[:, i] = x
+    return out
 
 
 def sp1(h: FloatArray, p: FloatArray, q: FloatArray) -> FloatArray:
