@@ -11,12 +11,38 @@ from numpy.typing import NDArray
 FloatArray = NDArray[np.float64]
 
 
+#: Stack length from which the component-wise forms are used (numpy broadcasts a short trailing
+#: axis row by row; below this the fixed cost of more calls dominates).
+_LONG = 32
+
+
 def rotation(h: FloatArray, theta: FloatArray) -> FloatArray:
     """Rotation matrices about the unit axis ``h`` (3,) by ``theta`` (k,) [rad], shape (k, 3, 3)."""
     c, s = np.cos(theta), np.sin(theta)
     K = np.array([[0.0, -h[2], h[1]], [h[2], 0.0, -h[0]], [-h[1], h[0], 0.0]])
     K2 = K @ K
-    return np.eye(3) + s[:, None, None] * K + (1.0 - c)[:, None, None] * K2
+    if theta.shape[0] < _LONG:
+        return np.eye(3) + s[:, None, None] * K + (1.0 - c)[:, None, None] * K2
+    # Entry by entry on long stacks (see rot_vec): (I + s K) + (1 - c) K^2, the same rounding.
+    out = np.empty((theta.shape[0], 3, 3))
+    omc = 1.0 - c
+    for i in range(3):
+        for j in range(3):
+            x = s * K[i, j]
+            x += 1.0 if i == j else 0.0
+            x += omc * K2[i, j]
+            out[:, i, j] = x
+    return out
+
+
+def outer3(x: FloatArray, h: FloatArray) -> FloatArray:
+    """``np.multiply.outer(x, h)`` for x (k,) and h (3,), shape (k, 3), one column at a time."""
+    if x.shape[0] < _LONG:
+        return np.multiply.outer(x, h)
+    out = np.empty((x.shape[0], 3))
+    for i in range(3):
+        np.multiply(x, h[i], out=out[:, i])
+    return out
 
 
 def cross(a: FloatArray, b: FloatArray) -> FloatArray:
@@ -54,7 +80,7 @@ def rot_vec(h: FloatArray, c: FloatArray, s: FloatArray, v: FloatArray) -> Float
     times slower; the arithmetic per element is the same, (c v_i + s (h x v)_i) + (1 - c)(h.v) h_i.
     """
     hv = v @ h
-    if v.shape[0] < 32:
+    if v.shape[0] < _LONG:
         return c[:, None] * v + s[:, None] * cross(h, v) + ((1.0 - c) * hv)[:, None] * h
     w = (1.0 - c) * hv
     out = np.empty(v.shape)
@@ -76,8 +102,8 @@ def sp1(h: FloatArray, p: FloatArray, q: FloatArray) -> FloatArray:
     ``p`` and ``q`` are (k, 3) or (3,); only their components normal to ``h`` matter. Where both
     are zero the angle is undefined and 0 is returned.
     """
-    pp = p - np.multiply.outer(p @ h, h) if p.ndim == 2 else p - (p @ h) * h
-    qq = q - np.multiply.outer(q @ h, h) if q.ndim == 2 else q - (q @ h) * h
+    pp = p - outer3(p @ h, h) if p.ndim == 2 else p - (p @ h) * h
+    qq = q - outer3(q @ h, h) if q.ndim == 2 else q - (q @ h) * h
     return np.arctan2(cross(pp, qq) @ h, dot3(pp, qq))
 
 
@@ -117,9 +143,9 @@ def sp2(
     gamma = np.sqrt(np.maximum(gamma2, 0.0))
     qa = np.empty((r.shape[0], 2))
     qb = np.empty((r.shape[0], 2))
-    base = np.multiply.outer(alpha, ha) + np.multiply.outer(beta, hb)
+    base = outer3(alpha, ha) + outer3(beta, hb)
     for col, sign in enumerate((1.0, -1.0)):
-        c = base + np.multiply.outer(sign * gamma, n)
+        c = base + outer3(sign * gamma, n)
         qb[:, col] = sp1(hb, p, c)
         qa[:, col] = sp1(ha, c, r)
     return qa, qb, gamma, gamma2
