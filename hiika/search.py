@@ -206,8 +206,9 @@ def _illinois(fam, lo: FloatArray, hi: FloatArray, iters: int = 12) -> FloatArra
     for _ in range(iters):
         mid = a + b
         mid *= 0.5
-        with np.errstate(divide="ignore", invalid="ignore"):
-            xn = (a * fb - b * fa) / (fb - fa)
+        den = fb - fa
+        den[den == 0] = np.nan  # no secant: bisect (NaN fails the bracket test below)
+        xn = (a * fb - b * fa) / den
         # A zero denominator (inf or NaN) or a step outside the bracket: bisect instead.
         xn = np.where((xn > a) & (xn < b), xn, mid)
         fx = f(xn)
@@ -234,8 +235,9 @@ def _illinois(fam, lo: FloatArray, hi: FloatArray, iters: int = 12) -> FloatArra
             return x
         if n_live <= 0.75 * live.size:
             x[act] = xl
+            keep = np.flatnonzero(live)
             act, a, b, fa, fb, prev, xa, xl = (  # type: ignore[assignment]
-                v[live] for v in (act, a, b, fa, fb, prev, xa, xl)
+                v.take(keep) for v in (act, a, b, fa, fb, prev, xa, xl)
             )
             live = np.ones(act.shape, dtype=bool)
             f = fam(act)
@@ -303,13 +305,13 @@ def _periodic_roots(
     step = TWO_PI / grid
     x = anchor[:, None] + step * np.arange(grid)
     F = fam(np.arange(n_rows))(x)
-    Fn = np.roll(F, -1, axis=1)
+    Fn = np.concatenate((F[:, 1:], F[:, :1]), axis=1)  # np.roll(F, -1, axis=1)
     change = np.signbit(F) != np.signbit(Fn)
     r_i, c_i = np.nonzero(change)
     lo, hi = x[r_i, c_i], x[r_i, c_i] + step
     # Local minima of |f| between same-signed neighbours: refine the extremum; if it crosses zero
     # the cell pair holds a close pair of roots (split it), if it touches zero, a double root.
-    Fp = np.roll(F, 1, axis=1)
+    Fp = np.concatenate((F[:, -1:], F[:, :-1]), axis=1)  # np.roll(F, 1, axis=1)
     aF = np.abs(F)
     ext = (aF <= np.abs(Fp)) & (aF <= np.abs(Fn)) & ~change & (np.signbit(Fp) == np.signbit(F))
     # Every sampled local minimum of |f| is refined: near a branch point or a shoulder
