@@ -18,6 +18,8 @@ precision (then a guarded Newton step on (q1, q2) in :func:`hiika.core.polish_q1
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -277,6 +279,167 @@ def _golden(f, lo: FloatArray, hi: FloatArray, iters: int = 30) -> tuple[FloatAr
     return x, np.minimum(f1, f2)
 
 
+#: Bracket counts up to which the polish runs on Python floats, one bracket at a time: a numpy
+#: call on a few elements costs about a microsecond, the same float operation 30 ns. The
+#: operations are the vectorised ones in the same order (math.cos and math.sin are the libm
+#: functions np.cos and np.sin call), so the iterates are the same.
+SCALAR_MAX = 8
+
+ScalarFn = Callable[[float], float]
+
+
+def _signbit(x: float) -> bool:
+    return math.copysign(1.0, x) < 0
+
+
+def _illinois_scalar(fs: list[ScalarFn], lo: FloatArray, hi: FloatArray, iters: int) -> FloatArray:
+    """:func:`_illinois` on Python floats for a few brackets (the same iterates)."""
+    out = []
+    tail = []
+    for j, (f, a, b) in enumerate(zip(fs, lo.tolist(), hi.tolist(), strict=True)):
+        fa, fb = f(a), f(b)
+        xa = a if abs(fa) < abs(fb) else b
+        x = 0.5 * (lo[j] + hi[j])
+        prev: bool | None = None
+        done = False
+        for _ in range(iters):
+            mid = (a + b) * 0.5
+            den = fb - fa
+            xn = (a * fb - b * fa) / den if den != 0 else math.nan
+            if not (xn > a and xn < b):
+                xn = mid
+            fx = f(xn)
+            with_a = _signbit(fx) == _signbit(fa)
+            if with_a:
+                if prev:
+                    fb = 0.5 * fb
+                fa, a = fx, xn
+            else:
+                if prev is False:
+                    fa = 0.5 * fa
+                fb, b = fx, xn
+            prev = with_a
+            tol = (abs(xn) + 1.0) * 1e-15
+            x = xn
+            if abs(xn - xa) <= tol or fx == 0 or abs(b - a) <= tol:
+                done = True
+                break
+            xa = xn
+        out.append(x)
+        if not done:
+            tail.append([j, f, a, b, fa])
+    if tail:
+        # Bisection in lock step, stopping when every bracket is closed (as the vector form).
+        for _ in range(60):
+            closed = True
+            for t in tail:
+                _, f, a, b, fa = t
+                mid = 0.5 * (a + b)
+                fm = f(mid)
+                if _signbit(fm) == _signbit(fa):
+                    a, fa = mid, fm
+                else:
+                    b = mid
+                t[2], t[3], t[4] = a, b, fa
+                closed = closed and abs(b - a) <= 1e-15 * (1.0 + abs(a))
+            if closed:
+                break
+        for j, _, a, b, _ in tail:
+            out[j] = 0.5 * (a + b)
+    return np.array(out, dtype=np.float64)
+
+
+def _golden_scalar(
+    fs: list[ScalarFn], lo: FloatArray, hi: FloatArray, iters: int = 30
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`_golden` on Python floats for a few intervals (the same iterates)."""
+    r = 0.5 * (math.sqrt(5.0) - 1.0)
+    xs, fmin = [], []
+    for f, a, b in zip(fs, lo.tolist(), hi.tolist(), strict=True):
+        x1, x2 = b - r * (b - a), a + r * (b - a)
+        f1, f2 = f(x1), f(x2)
+        for _ in range(iters):
+            if f1 < f2:  # the minimum lies in [a, x2]
+                b = x2
+                x1, x2 = b - r * (b - a), x1
+                f1, f2 = f(x1), f1
+            else:
+                a = x1
+                x1, x2 = x2, a + r * (b - a)
+                f1, f2 = f2, f(x2)
+        xs.append(x1 if f1 < f2 else x2)
+        # np.minimum: NaN wins, else the first unless the second is smaller.
+        fmin.append(f1 if (f1 != f1 or not f2 < f1) and f2 == f2 else f2)
+    return np.array(xs, dtype=np.float64), np.array(fmin, dtype=np.float64)
+
+
+def _row_floats(M: FloatArray, i: int) -> list[float]:
+    return M[:, i].tolist()
+
+
+def _domain_scalar(m: list[float], scale: float) -> ScalarFn:
+    """D(q1) / scale of one pose on floats (coefficient column ``m`` of :class:`Coeffs`)."""
+    a0, a1, a2, A0, A1, A2, B0, B1, B2 = m[:9]
+    k = m[18]
+
+    def f(q1: float) -> float:
+        c, s = math.cos(q1), math.sin(q1)
+        a = (a1 * c + a0) + a2 * s
+        A = (A1 * c + A0) + A2 * s
+        B = (B1 * c + B0) + B2 * s
+        km = k - a
+        return (A * A + B * B - km * km) / scale
+
+    return f
+
+
+def _branch_scalar(m: list[float], d5: float, q1: float, sigma: float) -> float:
+    """g of :func:`branch` for one pose on floats."""
+    c, s = math.cos(q1), math.sin(q1)
+    a = (m[1] * c + m[0]) + m[2] * s
+    A = (m[4] * c + m[3]) + m[5] * s
+    B = (m[7] * c + m[6]) + m[8] * s
+    az = (m[10] * c + m[9]) + m[11] * s
+    Az = (m[13] * c + m[12]) + m[14] * s
+    Bz = (m[16] * c + m[15]) + m[17] * s
+    km = m[18] - a
+    rho2 = A * A + B * B
+    root = rho2 - km * km
+    if not (root >= 0.0 or root != root):  # np.maximum(root, 0.0)
+        root = 0.0
+    root = math.sqrt(root) * sigma
+    if not rho2 > 0:
+        rho2 = 1.0
+    inv = 1.0 / rho2
+    c2 = (A * km - B * root) * inv
+    s2 = (B * km + A * root) * inv
+    return (((az + m[19]) + Az * c2) + Bz * s2) / d5
+
+
+def _interval_loop(m: list[float], d5: float, lo: float, hs: float) -> ScalarFn:
+    """g(u) on an interval loop, q1 = lo + hs (1 - cos u), sigma = sign(sin u), on floats."""
+
+    def f(u: float) -> float:
+        sigma = 1.0 if math.sin(u) >= 0 else -1.0
+        return _branch_scalar(m, d5, (1.0 - math.cos(u)) * hs + lo, sigma)
+
+    return f
+
+
+def _circle_loop(m: list[float], d5: float, lo: float, sigma: float) -> ScalarFn:
+    """g(u) on a whole-circle loop, q1 = lo + u on branch sigma, on floats."""
+
+    def f(u: float) -> float:
+        return _branch_scalar(m, d5, lo + u, sigma)
+
+    return f
+
+
+def _scaled(f: ScalarFn, k: float) -> ScalarFn:
+    """k f(x)."""
+    return lambda x: k * f(x)
+
+
 def _periodic_roots(
     fam,
     n_rows: int,
@@ -285,6 +448,7 @@ def _periodic_roots(
     double_tol: float,
     iters: int = 12,
     refine=None,
+    scalar=None,
 ) -> tuple[NDArray[np.int64], FloatArray, NDArray[np.bool_]]:
     """All roots of n periodic functions on [anchor, anchor + 2 pi).
 
@@ -298,6 +462,8 @@ def _periodic_roots(
         iters: Iteration limit of the bracket polish.
         refine: Optional ``refine(rows, x) -> (x, f)`` that sharpens the golden-section
             extremum (golden section alone locates it only to ~sqrt(eps)).
+        scalar: Optional ``scalar(rows)``, the same functions as a list of float functions, for
+            the polish of a few brackets (see :data:`SCALAR_MAX`).
 
     Returns:
         ``(rows, x, double)``: flat arrays of the roots found and whether each is a double root.
@@ -322,8 +488,12 @@ def _periodic_roots(
     if e_r.size:
         sgn = np.where(np.signbit(F[e_r, e_c]), -1.0, 1.0)
         a, b = x[e_r, e_c] - step, x[e_r, e_c] + step
-        fe = fam(e_r)
-        xs, fs = _golden(lambda t: sgn * fe(t), a, b)
+        if scalar is not None and e_r.size <= SCALAR_MAX:
+            fl = [_scaled(f, sg) for f, sg in zip(scalar(e_r), sgn.tolist(), strict=True)]
+            xs, fs = _golden_scalar(fl, a, b)
+        else:
+            fe = fam(e_r)
+            xs, fs = _golden(lambda t: sgn * fe(t), a, b)
         if refine is not None:
             xr, fr = refine(e_r, xs)
             better = (sgn * fr < fs) & (xr > a) & (xr < b)
@@ -334,7 +504,9 @@ def _periodic_roots(
         hi = np.concatenate([hi, xs[split], b[split]])
         r_i = np.concatenate([r_i, e_r[split], e_r[split]])
         d_rows, d_x = e_r[dbl], xs[dbl]
-    if r_i.size:
+    if r_i.size and scalar is not None and r_i.size <= SCALAR_MAX:
+        roots = _illinois_scalar(scalar(r_i), lo, hi, iters)
+    elif r_i.size:
         rr = r_i
         roots = _illinois(lambda sub: fam(rr[sub]), lo, hi, iters)
     else:
@@ -384,7 +556,12 @@ def find_roots(
         xr = _refine_touch(cr, x)
         return xr, domain(cr, xr) / d_scale[r]
 
-    rows, xb, dbl = _periodic_roots(dom_fam, n, anchor, domain_grid, 1e-15, iters, dom_refine)
+    def dom_scalar(r: NDArray[np.int64]) -> list[ScalarFn]:
+        return [_domain_scalar(_row_floats(cf.M, i), float(d_scale[i])) for i in r.tolist()]
+
+    rows, xb, dbl = _periodic_roots(
+        dom_fam, n, anchor, domain_grid, 1e-15, iters, dom_refine, dom_scalar
+    )
     # A double root of D only touches zero: no interval, but the single q1 there may itself be a
     # solution (the wrist at full stretch makes the elbow circle a point).
     touch_rows, touch_q1 = rows[dbl], xb[dbl]
@@ -486,10 +663,21 @@ def find_roots(
     est = anchor[li]
     frac = np.clip((est - llo) / np.where(lhi > llo, lhi - llo, 1.0), 0.0, 1.0)
     u_anchor = np.where(lkind, np.arccos(np.clip(1.0 - 2.0 * frac, -1.0, 1.0)), 0.0)
+    def loop_scalar(r: NDArray[np.int64]) -> list[ScalarFn]:
+        fs = []
+        for j in r.tolist():
+            m = _row_floats(cf.M, int(li[j]))
+            lo = float(llo[j])
+            if lkind[j]:
+                fs.append(_interval_loop(m, cf.d5, lo, float((lhi[j] - llo[j]) * 0.5)))
+            else:
+                fs.append(_circle_loop(m, cf.d5, lo, float(lsig[j])))
+        return fs
+
     # Extrema of g within 1e-6 of zero are kept as candidates too: at a doubly singular pose
     # the root sits at a branch point and rounding in D hides the sign change; the Newton polish
     # on (q1, q2) and the FK check decide.
-    r, u, _ = _periodic_roots(loop_fam, li.size, u_anchor, grid, 1e-6, iters)
+    r, u, _ = _periodic_roots(loop_fam, li.size, u_anchor, grid, 1e-6, iters, None, loop_scalar)
     _, q1_sigma, cr = loop_fam(r, full=True)
     q1, sg = q1_sigma(u)
     c2, s2, _ = branch(cr, q1, sg)
