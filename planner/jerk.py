@@ -25,12 +25,18 @@ from dataclasses import dataclass
 
 import numpy as np
 import ruckig
-from scipy.interpolate import BSpline
 from scipy.ndimage import maximum_filter1d
 
 from planner.types import FloatArray, TimingError
 
 logger = logging.getLogger(__name__)
+
+JUMP_SIDE = 1e-9
+"""Offset [s per s of duration] at which both sides of a possible jerk jump are checked."""
+
+STALL = 0.999
+"""A warp pass that leaves the largest limit ratio above this fraction of the previous one
+has stalled (see :func:`jerk_limited_law`)."""
 
 PathEvaluator = Callable[[FloatArray, int], FloatArray]
 """``evaluate(s, order)``: the path's ``order``-th derivative at ``s``, (n,) -> (n, dof)."""
@@ -123,53 +129,82 @@ class BoxSmoothedLaw:
             dt = np.where(v0 + v1 > 0.0, 2.0 * ds / (v0 + v1), 0.0)
         lo = np.clip(self.breaks[i] + dt - 1e-9, 0.0, self.duration)
         hi = np.clip(lo + self.tau + 2e-9, 0.0, self.duration)
-        for _ in range(14):
-            mid = 0.5 * (lo + hi)
-            below = self(mid)[0] < s_target
-            lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+        # Safeguarded Newton on the monotone law: each step keeps [lo, hi] around the root
+        # (s(lo) < target <= s(hi)) and bisects whenever Newton would leave it; it stops once
+        # every step is below tol (or the bracket is that narrow): s(t) is a difference of
+        # integrals divided by tau, so its rounding noise grows with the duration, and steps
+        # of ~1e-13 s can repeat forever on a long law. It starts from the end
+        # of the bracket from which Newton does not overshoot: the upper end where the law is
+        # convex (accelerating), the lower one where it is concave.
         t = 0.5 * (lo + hi)
-        for _ in range(4):
+        t = np.where(self(t)[2] > 0.0, hi, lo)
+        ends = (s_target <= 0.0) | (s_target >= self.length)  # set below, exactly
+        tol = 1e-12 * max(1.0, self.duration)
+        for _ in range(60):
             s, sd, _, _ = self(t)
-            step = np.where(sd > 1e-9, (s - s_target) / np.maximum(sd, 1e-9), 0.0)
-            t = np.clip(t - step, lo, hi)
+            below = s < s_target
+            lo, hi = np.where(below, t, lo), np.where(below, hi, t)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                newton = t - (s - s_target) / sd
+            inside = np.isfinite(newton) & (newton >= lo) & (newton <= hi)
+            t_next = np.where(inside, newton, 0.5 * (lo + hi))
+            done = ends | (np.abs(t_next - t) <= tol) | (hi - lo <= tol)
+            t = t_next
+            if np.all(done):
+                break
         t[s_target <= 0.0] = 0.0
         t[s_target >= self.length] = self.duration
         return t
 
 
 class TimeWarp:
-    """A smooth time stretch: new time t'(t) = integral of k from 0 to t, k a cubic B-spline."""
+    """A smooth time stretch: new time t'(t) = integral of k from 0 to t, k a cubic B-spline.
+
+    k is a uniform cubic B-spline on [0, duration] (cells of width h, coefficient m centred on
+    cell m - 1); it and its integral are evaluated here in closed form, per cell, rather than
+    through scipy's BSpline (whose construction dominated the passes).
+    """
+
+    # Integrals from the cell start of the four uniform cubic basis functions, in u in [0, 1]:
+    # the antiderivatives of (1-u)^3/6, (3u^3-6u^2+4)/6, (-3u^3+3u^2+3u+1)/6 and u^3/6.
+    _B_AT_1 = np.array([1.0, 11.0, 11.0, 1.0]) / 24.0
 
     def __init__(self, duration: float, spacing: float) -> None:
         """Starts as the identity (k = 1) on [0, duration] with knots every ~spacing seconds."""
         self.duration = float(duration)
         n = max(4, int(np.ceil(self.duration / spacing)))
         self.h = self.duration / n
-        inner = np.linspace(0.0, self.duration, n + 1)
-        self.knots = np.concatenate([-self.h * np.arange(3, 0, -1), inner,
-                                     self.duration + self.h * np.arange(1, 4)])
         self.coef = np.ones(n + 3)
-        self._build()
+        self._cum: FloatArray | None = None
 
-    def _build(self) -> None:
-        self._k = BSpline(self.knots, self.coef, 3, extrapolate=False)
-        self._dk, self._ddk = self._k.derivative(1), self._k.derivative(2)
-        anti = self._k.antiderivative()
-        self._offset = float(anti(0.0))
-        self._anti = anti
-        self.new_duration = float(anti(self.duration)) - self._offset
+    def _cell_starts(self) -> FloatArray:
+        """New time at the start of each cell, shape (cells + 1,) (the last is the duration)."""
+        if self._cum is None:
+            c = self.coef
+            per_cell = self.h * (self._B_AT_1[0] * (c[:-3] + c[3:])
+                                 + self._B_AT_1[1] * (c[1:-2] + c[2:-1]))
+            self._cum = np.concatenate([[0.0], np.cumsum(per_cell)])
+        return self._cum
+
+    @property
+    def new_duration(self) -> float:
+        """The warped duration [s]."""
+        return float(self._cell_starts()[-1])
+
+    def _cell(self, t: FloatArray) -> tuple[np.ndarray, FloatArray]:
+        x = np.clip(np.asarray(t, dtype=float), 0.0, self.duration) / self.h
+        i = np.clip(x.astype(int), 0, self.coef.size - 4)
+        return i, x - i
 
     def rates(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Returns k, dk/dt, d2k/dt2 at old times t in [0, duration]."""
-        t = np.clip(t, 0.0, self.duration)
-        return self._k(t), self._dk(t), self._ddk(t)
+        return self.rates_from_basis(self.basis(t))
 
     def basis(self, t: FloatArray) -> tuple[np.ndarray, FloatArray, FloatArray, FloatArray]:
         """Returns the first coefficient index (n,) and the 4 basis values and their first and
         second derivatives at old times t, each shape (n, 4): k(t) = sum(values * coef[i:i+4])."""
-        x = np.clip(t, 0.0, self.duration) / self.h
-        i = np.clip(x.astype(int), 0, self.coef.size - 4)
-        u = (x - i)[:, None]
+        i, u = self._cell(t)
+        u = u[:, None]
         w = 1.0 - u
         values = np.hstack([w**3, 3 * u**3 - 6 * u**2 + 4, -3 * u**3 + 3 * u**2 + 3 * u + 1,
                             u**3]) / 6.0
@@ -185,19 +220,35 @@ class TimeWarp:
         c = self.coef[i[:, None] + np.arange(4)]
         return (values * c).sum(axis=1), (first * c).sum(axis=1), (second * c).sum(axis=1)
 
+    def _integral_in_cell(self, i: np.ndarray, u: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Returns the new time and k at cell i, fraction u (arrays of one shape)."""
+        c0, c1, c2, c3 = (self.coef[i + m] for m in range(4))
+        w = 1.0 - u
+        u2 = u * u
+        u3 = u2 * u
+        u4 = u3 * u
+        integral = (c0 * (1.0 - w**4) / 24.0 + c1 * (0.75 * u4 - 2.0 * u3 + 4.0 * u) / 6.0
+                    + c2 * (-0.75 * u4 + u3 + 1.5 * u2 + u) / 6.0 + c3 * u4 / 24.0)
+        k = (c0 * w**3 + c1 * (3 * u3 - 6 * u2 + 4) + c2 * (-3 * u3 + 3 * u2 + 3 * u + 1)
+             + c3 * u3) / 6.0
+        return self._cell_starts()[i] + self.h * integral, k
+
     def new_time(self, t: FloatArray) -> FloatArray:
         """Maps old times to new times."""
-        return self._anti(np.clip(t, 0.0, self.duration)) - self._offset
+        i, u = self._cell(t)
+        return self._integral_in_cell(i, u)[0]
 
     def old_time(self, t_new: FloatArray) -> FloatArray:
-        """Maps new times to old times (Newton on the monotone map, from a tabulated guess)."""
+        """Maps new times to old times (Newton in the cell of the monotone map)."""
         t_new = np.clip(np.asarray(t_new, dtype=float), 0.0, self.new_duration)
-        table_old = np.linspace(0.0, self.duration, 8 * (self.coef.size - 3) + 1)
-        table_new = self.new_time(table_old)
-        t = np.interp(t_new, table_new, table_old)
-        for _ in range(4):
-            t = np.clip(t - (self.new_time(t) - t_new) / self._k(t), 0.0, self.duration)
-        return t
+        cum = self._cell_starts()
+        i = np.clip(np.searchsorted(cum, t_new, side="right") - 1, 0, self.coef.size - 4)
+        width = cum[i + 1] - cum[i]
+        u = np.clip((t_new - cum[i]) / width, 0.0, 1.0)
+        for _ in range(6):
+            value, k = self._integral_in_cell(i, u)
+            u = np.clip(u - (value - t_new) / (self.h * k), 0.0, 1.0)
+        return np.minimum((i + u) * self.h, self.duration)
 
     def raise_to(self, t: FloatArray, need: FloatArray, radius: int) -> None:
         """Raises k so that k >= need at the given old times (up to spline smoothing).
@@ -213,12 +264,12 @@ class TimeWarp:
         padded = np.concatenate([[1.0], per_cell, [1.0, 1.0]])
         grown = maximum_filter1d(padded, size=2 * radius + 1, mode="nearest")
         self.coef = np.maximum(self.coef, grown)
-        self._build()
+        self._cum = None
 
     def scale(self, factor: float) -> None:
         """Multiplies k by a constant: every limit ratio then falls exactly as a time scaling."""
         self.coef = self.coef * factor
-        self._build()
+        self._cum = None
 
 
 def warped_path_derivatives(
@@ -233,13 +284,24 @@ def warped_path_derivatives(
     return s, v, a, j
 
 
+def _path_derivatives(
+    evaluate: PathEvaluator, s: FloatArray, orders: tuple[int, ...]
+) -> list[FloatArray]:
+    """Returns the path's derivatives of the given orders at s, each (n, dof), with one lookup
+    when the path offers ``derivatives(s, orders)`` (as planner.timing's path does)."""
+    many = getattr(evaluate, "derivatives", None)
+    if many is not None:
+        return list(many(s, orders))
+    return [evaluate(s, order) for order in orders]
+
+
 def joint_derivatives(
     evaluate: PathEvaluator, s: FloatArray, sd: FloatArray, sdd: FloatArray, sddd: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """Returns q, qd, qdd, qddd, each shape (n, dof), of q(t) = p(s(t)) by the chain rule."""
-    p1, p2, p3 = evaluate(s, 1), evaluate(s, 2), evaluate(s, 3)
+    p0, p1, p2, p3 = _path_derivatives(evaluate, s, (0, 1, 2, 3))
     v, a, j = sd[:, None], sdd[:, None], sddd[:, None]
-    return evaluate(s, 0), p1 * v, p1 * a + p2 * v**2, p1 * j + 3.0 * p2 * v * a + p3 * v**3
+    return p0, p1 * v, p1 * a + p2 * v**2, p1 * j + 3.0 * p2 * v * a + p3 * v**3
 
 
 @dataclass(frozen=True)
@@ -303,89 +365,125 @@ def jerk_limited_law(
     law = BoxSmoothedLaw(gridpoints, x, tau)
     warp = TimeWarp(law.duration, knot_spacing)
     n = max(2, int(np.ceil(law.duration / check_period)) + 1)
-    parts = [np.linspace(0.0, law.duration, n), law.kinks()]
+    jumps = [law.kinks()]
     if extra_check_times is not None:
-        parts.append(extra_check_times(law))
+        jumps.append(extra_check_times(law))
+    # The jerk may jump at these times, and which piece a sample exactly there sees depends on
+    # rounding (a kink at t0 + tau, a waypoint time found by Newton): each is sampled
+    # JUMP_SIDE before and after instead, so that both one-sided values are checked.
+    side = JUMP_SIDE * max(1.0, law.duration)
+    parts = [np.linspace(0.0, law.duration, n), *(j - side for j in jumps),
+             *(j + side for j in jumps)]
     t = np.unique(np.clip(np.concatenate(parts), 0.0, law.duration))
     s, s1, s2, s3 = law(t)
-    p1, p2, p3 = evaluate(s, 1), evaluate(s, 2), evaluate(s, 3)
+    p1, p2, p3 = _path_derivatives(evaluate, s, (1, 2, 3))
     # With k = dt'/dt, the joint derivatives in new time are combinations of three fixed
     # arrays (derivatives in old time): qd = V0 / k, qdd = A0 / k^2 - A1 dk / k^3,
-    # qddd = J0 / k^3 - (3 A0 dk + A1 ddk) / k^4 + 3 A1 dk^2 / k^5.
-    a1 = p1 * s1[:, None]
-    v0 = np.abs(a1) / v_lim
-    a0 = p1 * s2[:, None] + p2 * (s1**2)[:, None]
-    j0 = p1 * s3[:, None] + 3.0 * p2 * (s1 * s2)[:, None] + p3 * (s1**3)[:, None]
+    # qddd = J0 / k^3 - (3 A0 dk + A1 ddk) / k^4 + 3 A1 dk^2 / k^5. They are computed once,
+    # already divided by the limits; a pass only recomputes the per-sample factors in k.
+    # Arrays are (dof, n): reductions over the joints then run along contiguous rows.
+    p1, p2, p3 = (np.ascontiguousarray(p.T) for p in (p1, p2, p3))
+    a1 = p1 * s1
+    a0 = p1 * s2 + p2 * s1**2
+    j0 = p1 * s3 + 3.0 * p2 * (s1 * s2) + p3 * s1**3
+    v_col, a_col, j_col = v_lim[:, None], a_lim[:, None], j_lim[:, None]
+    v0 = np.abs(a1) / v_col
+    a0_a, a1_a = a0 / a_col, a1 / a_col
+    j0_j, a0_j, a1_j = j0 / j_col, a0 / j_col, a1 / j_col
+    del p1, p2, p3, a0, a1, j0
 
-    basis = warp.basis(t)
-    first = basis[0]
+    index, values, d1, d2 = warp.basis(t)
+    first = index
+    gather = index[:, None] + np.arange(4)
+    rv, ra, rj = np.empty_like(v0), np.empty_like(v0), np.empty_like(v0)
+    k_now = np.empty(t.size)
+    r = np.empty(t.size)
 
-    def ratios(rows: np.ndarray | slice = slice(None)) -> tuple[FloatArray, ...]:
-        i, values, d1, d2 = basis
-        c = warp.coef[i[rows, None] + np.arange(4)]
-        k = (values[rows] * c).sum(axis=1)
-        inv = (1.0 / k)[:, None]
-        dkc = (d1[rows] * c).sum(axis=1)[:, None]
-        ddkc = (d2[rows] * c).sum(axis=1)[:, None]
-        a0r, a1r = a0[rows], a1[rows]
-        ra = np.abs(a0r * inv**2 - a1r * dkc * inv**3) / a_lim
-        rj = np.abs(
-            j0[rows] * inv**3 - (3.0 * a0r * dkc + a1r * ddkc) * inv**4
-            + 3.0 * a1r * dkc**2 * inv**5
-        ) / j_lim
-        return v0[rows] * inv, ra, rj, k
+    def update(rows: np.ndarray | slice = slice(None)) -> None:
+        """Recomputes the limit ratios (value / target limit) and k at the given samples."""
+        c = warp.coef[gather[rows]]
+        k = np.einsum("ij,ij->i", values[rows], c)
+        dk = np.einsum("ij,ij->i", d1[rows], c)
+        ddk = np.einsum("ij,ij->i", d2[rows], c)
+        inv = 1.0 / k
+        inv2 = inv * inv
+        inv3 = inv2 * inv
+        inv4 = inv3 * inv
+        at = (slice(None), rows)
+        v_r = v0[at] * inv
+        a_r = np.abs(a0_a[at] * inv2 - a1_a[at] * (dk * inv3))
+        j_r = np.abs(j0_j[at] * inv3 - a0_j[at] * (3.0 * dk * inv4)
+                     - a1_j[at] * ((ddk - 3.0 * dk * dk * inv) * inv4))
+        rv[at], ra[at], rj[at] = v_r, a_r, j_r
+        k_now[rows] = k
+        r[rows] = np.maximum(v_r.max(axis=0), np.maximum(np.sqrt(a_r.max(axis=0)),
+                                                         np.cbrt(j_r.max(axis=0))))
 
-    def combined(rows: np.ndarray | slice = slice(None)) -> tuple[FloatArray, FloatArray]:
-        rv, ra, rj, k = ratios(rows)
-        return np.maximum(rv.max(axis=1), np.maximum(np.sqrt(ra.max(axis=1)),
-                                                     np.cbrt(rj.max(axis=1)))), k
+    def rescale(factor: float) -> None:
+        """Applies a uniform factor to the warp; the ratios fall exactly as a time scaling."""
+        warp.scale(factor)
+        rv[...] /= factor
+        ra[...] /= factor**2
+        rj[...] /= factor**3
 
-    r, k_now = combined()
+    update()
     iterations = 0
+    previous = np.inf
+    radius = 1
     for iterations in range(1, max_iterations + 1):  # noqa: B007 (reported)
+        worst_now = float(r.max())
         # Close enough: a uniform factor below settles the last fraction of a percent.
-        if r.max() <= 1.003:
+        if worst_now <= 1.003:
             break
+        if worst_now > previous * STALL:
+            # A pass that barely helped: the few samples left sit where a radius-1 raise is
+            # averaged away by lower neighbouring coefficients (the spline is a convex
+            # combination of 4 of them); radius 2 covers them; if that stalls too, the
+            # uniform factor below is cheaper than more passes.
+            if radius == 2:
+                break
+            radius = 2
+        previous = worst_now
         if deadline_check is not None:
             deadline_check()
         bad = r > 1.0
         before = warp.coef.copy()
-        warp.raise_to(t[bad], k_now[bad] * r[bad] * 1.002, radius=1)
+        warp.raise_to(t[bad], k_now[bad] * r[bad] * 1.002, radius=radius)
         # Only samples whose four spline coefficients changed need a new check.
         changed = np.flatnonzero(warp.coef != before)
         hit = np.zeros(warp.coef.size + 4, dtype=bool)
         for offset in range(4):
             hit[np.clip(changed - offset, 0, None)] = True
-        rows = np.flatnonzero(hit[first])
-        r[rows], k_now[rows] = combined(rows)
+        update(np.flatnonzero(hit[first]))
     r_max = float(r.max())
     if r_max > 1.0:
         logger.debug("jerk-limited law: uniform factor %.4f", r_max)
-        warp.scale(r_max)
+        rescale(r_max)
     # Between check samples: every cell that comes near a limit is sampled again at
     # ``refine`` points inside; a uniform time scaling (k times a constant divides velocity,
     # acceleration and jerk by c, c^2, c^3 exactly) then makes the largest ratio found there
     # at most 1 - REFINE_MARGIN of the true limits.
-    rv, ra, rj, _ = ratios()
-    near = np.maximum(rv.max(axis=1), np.maximum(ra.max(axis=1), rj.max(axis=1))) * target
+    near = np.maximum(rv.max(axis=0), np.maximum(ra.max(axis=0), rj.max(axis=0))) * target
     cells = np.flatnonzero(np.maximum(near[:-1], near[1:]) > refine_above)
     if cells.size:
         frac = np.arange(1, refine) / refine
         inside = (t[cells, None] + np.diff(t)[cells, None] * frac).ravel()
-        _, qd, qdd, qddd = joint_derivatives(
-            evaluate, *warped_path_derivatives(law, warp, inside)
-        )
+        s_in, sd, sdd, sddd = warped_path_derivatives(law, warp, inside)
+        q1, q2, q3 = _path_derivatives(evaluate, s_in, (1, 2, 3))
+        sd, sdd = sd[:, None], sdd[:, None]
+        qd = q1 * sd
+        qdd = q1 * sdd + q2 * sd**2
+        qddd = q1 * sddd[:, None] + 3.0 * q2 * (sd * sdd) + q3 * sd**3
         worst = max(np.max(np.abs(qd) / v_max), np.sqrt(np.max(np.abs(qdd) / a_max)),
                     np.cbrt(np.max(np.abs(qddd) / j_max)),
                     float(np.max(near)) ** (1.0 / 3.0))
         if worst > 1.0 - REFINE_MARGIN:
             logger.debug("jerk-limited law: refined check, uniform factor %.6f", worst)
-            warp.scale(worst / (1.0 - REFINE_MARGIN))
-            rv, ra, rj, _ = ratios()
+            rescale(worst / (1.0 - REFINE_MARGIN))
     utilisation = {
-        "velocity": rv.max(axis=0) * target,
-        "acceleration": ra.max(axis=0) * target,
-        "jerk": rj.max(axis=0) * target,
+        "velocity": rv.max(axis=1) * target,
+        "acceleration": ra.max(axis=1) * target,
+        "jerk": rj.max(axis=1) * target,
     }
     return LawResult(law=law, warp=warp, utilisation=utilisation, iterations=iterations)
 

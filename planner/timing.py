@@ -105,6 +105,7 @@ class _QuinticPath:
              -15 * a + 7 * b - c, 6 * a - 3 * b + 0.5 * c],
             axis=1,
         )  # (k - 1, 6 powers, dof)
+        self._by_power = np.ascontiguousarray(self.coef.transpose(1, 0, 2))  # (6, k - 1, dof)
 
     def bernstein(self) -> FloatArray:
         """Returns the Bernstein coefficients of every piece, shape (k - 1, 6, dof)."""
@@ -112,20 +113,41 @@ class _QuinticPath:
 
     def __call__(self, s: FloatArray, order: int = 0) -> FloatArray:
         """Returns the order-th derivative (0..3) at path parameters s, shape (n, dof)."""
+        if order not in (0, 1, 2, 3):
+            raise ValueError(f"order must be 0..3, got {order}")
+        return self.derivatives(s, (order,))[0]
+
+    def derivatives(self, s: FloatArray, orders: tuple[int, ...] = (1, 2, 3)) -> list[FloatArray]:
+        """Returns the derivatives of the given orders (0..3) at path parameters s, each (n, dof).
+
+        One piece lookup and one gather serve every order (the jerk stage needs orders 1-3 on
+        grids of thousands of points).
+        """
+        s = np.asarray(s, dtype=float)
         i = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, self.h.size - 1)
-        h = self.h[i][:, None]
-        tau = ((s - self.s[i]) / self.h[i])[:, None]
-        c = self.coef[i]
-        c0, c1, c2, c3, c4, c5 = (c[:, n] for n in range(6))
-        if order == 0:
-            return c0 + tau * (c1 + tau * (c2 + tau * (c3 + tau * (c4 + tau * c5))))
-        if order == 1:
-            return (c1 + tau * (2 * c2 + tau * (3 * c3 + tau * (4 * c4 + tau * 5 * c5)))) / h
-        if order == 2:
-            return (2 * c2 + tau * (6 * c3 + tau * (12 * c4 + tau * 20 * c5))) / h**2
-        if order == 3:
-            return (6 * c3 + tau * (24 * c4 + tau * 60 * c5)) / h**3
-        raise ValueError(f"order must be 0..3, got {order}")
+        inv_h = (1.0 / self.h[i])[:, None]
+        tau = (s - self.s[i])[:, None] * inv_h
+        lowest = min(orders)
+        # Per power, a contiguous (n, dof) gather (a strided slice of one (n, 6, dof) gather
+        # made every Horner step slower).
+        c = [None] * lowest + [self._by_power[p].take(i, axis=0) for p in range(lowest, 6)]
+        out = []
+        for order in orders:
+            if order == 0:
+                out.append(c[0] + tau * (c[1] + tau * (c[2] + tau * (c[3] + tau * (c[4]
+                                                                                   + tau * c[5])))))
+            elif order == 1:
+                out.append((c[1] + tau * (2 * c[2] + tau * (3 * c[3] + tau * (4 * c[4]
+                                                                              + tau * 5 * c[5]))))
+                           * inv_h)
+            elif order == 2:
+                out.append((2 * c[2] + tau * (6 * c[3] + tau * (12 * c[4] + tau * 20 * c[5])))
+                           * inv_h**2)
+            elif order == 3:
+                out.append((6 * c[3] + tau * (24 * c[4] + tau * 60 * c[5])) * inv_h**3)
+            else:
+                raise ValueError(f"order must be 0..3, got {order}")
+        return out
 
 
 _POWER_TO_BERNSTEIN = np.array(

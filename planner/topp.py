@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable
+from functools import lru_cache
 
 import numpy as np
 import toppra
@@ -44,6 +45,20 @@ class _CallablePath(toppra.interpolator.AbstractGeometricPath):
         return np.array([0.0, self._length])
 
 
+@lru_cache(maxsize=64)
+def _constraints(v_max: tuple[float, ...], a_max: tuple[float, ...]) -> tuple[object, object]:
+    """Returns toppra's joint velocity and acceleration constraints for these limits.
+
+    Cached: the constructors format their limits into a description string (about 1 ms per
+    plan), and the objects hold nothing but the limits (toppra recomputes everything that
+    depends on the path in ``compute_constraint_params``).
+    """
+    return (
+        toppra.constraint.JointVelocityConstraint(np.array(v_max)),
+        toppra.constraint.JointAccelerationConstraint(np.array(a_max)),
+    )
+
+
 def max_path_speed_squared(
     gridpoints: FloatArray,
     evaluate: PathEvaluator,
@@ -72,10 +87,7 @@ def max_path_speed_squared(
     a_max = np.asarray(a_max, dtype=float)
     path = _CallablePath(evaluate, float(gridpoints[-1]), v_max.shape[0])
     try:
-        constraints = [
-            toppra.constraint.JointVelocityConstraint(v_max),
-            toppra.constraint.JointAccelerationConstraint(a_max),
-        ]
+        constraints = list(_constraints(tuple(v_max.tolist()), tuple(a_max.tolist())))
         instance = toppra.algorithm.TOPPRA(
             constraints, path, gridpoints=gridpoints, solver_wrapper="seidel",
             parametrizer="ParametrizeConstAccel",
