@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 import ruckig
 from scipy.ndimage import maximum_filter1d
+from scipy.sparse import csr_matrix
 
 from planner.types import FloatArray, TimingError
 
@@ -392,41 +393,37 @@ def jerk_limited_law(
     j0_j, a0_j, a1_j = j0 / j_col, a0 / j_col, a1 / j_col
     del p1, p2, p3, a0, a1, j0
 
+    # k, dk/dt and d2k/dt2 at every sample are sparse linear maps of the warp's coefficients
+    # (4 basis functions per sample): one matrix-vector product each per pass.
     index, values, d1, d2 = warp.basis(t)
-    first = index
-    gather = index[:, None] + np.arange(4)
-    rv, ra, rj = np.empty_like(v0), np.empty_like(v0), np.empty_like(v0)
-    k_now = np.empty(t.size)
-    r = np.empty(t.size)
+    columns = (index[:, None] + np.arange(4)).ravel()
+    indptr = np.arange(0, 4 * t.size + 1, 4)
+    basis = [csr_matrix((w.ravel(), columns, indptr), shape=(t.size, warp.coef.size))
+             for w in (values, d1, d2)]
+    v0_max = v0.max(axis=0)
 
-    def update(rows: np.ndarray | slice = slice(None)) -> None:
-        """Recomputes the limit ratios (value / target limit) and k at the given samples."""
-        c = warp.coef[gather[rows]]
-        k = np.einsum("ij,ij->i", values[rows], c)
-        dk = np.einsum("ij,ij->i", d1[rows], c)
-        ddk = np.einsum("ij,ij->i", d2[rows], c)
+    def ratios() -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Returns k (n,) and the limit ratios (value / target limit): the largest velocity
+        ratio per sample (n,), and the acceleration and jerk ratios per joint (dof, n)."""
+        k, dk, ddk = (b @ warp.coef for b in basis)
         inv = 1.0 / k
         inv2 = inv * inv
         inv3 = inv2 * inv
         inv4 = inv3 * inv
-        at = (slice(None), rows)
-        v_r = v0[at] * inv
-        a_r = np.abs(a0_a[at] * inv2 - a1_a[at] * (dk * inv3))
-        j_r = np.abs(j0_j[at] * inv3 - a0_j[at] * (3.0 * dk * inv4)
-                     - a1_j[at] * ((ddk - 3.0 * dk * dk * inv) * inv4))
-        rv[at], ra[at], rj[at] = v_r, a_r, j_r
-        k_now[rows] = k
-        r[rows] = np.maximum(v_r.max(axis=0), np.maximum(np.sqrt(a_r.max(axis=0)),
-                                                         np.cbrt(j_r.max(axis=0))))
+        a_r = np.abs(a0_a * inv2 - a1_a * (dk * inv3))
+        j_r = np.abs(j0_j * inv3 - a0_j * (3.0 * dk * inv4)
+                     - a1_j * ((ddk - 3.0 * dk * dk * inv) * inv4))
+        return k, v0_max * inv, a_r, j_r
 
-    def rescale(factor: float) -> None:
-        """Applies a uniform factor to the warp; the ratios fall exactly as a time scaling."""
-        warp.scale(factor)
-        rv[...] /= factor
-        ra[...] /= factor**2
-        rj[...] /= factor**3
+    def combined() -> tuple[FloatArray, FloatArray]:
+        """Returns the time-scaling factor that would bring each sample to its limits, and k."""
+        k, v_r, a_r, j_r = ratios()
+        return np.maximum(v_r, np.maximum(np.sqrt(a_r.max(axis=0)),
+                                          np.cbrt(j_r.max(axis=0)))), k
 
-    update()
+    # A pass recomputes every sample: sparse products and whole-array arithmetic cost less
+    # than gathering the samples whose coefficients changed.
+    r, k_now = combined()
     iterations = 0
     previous = np.inf
     radius = 1
@@ -447,18 +444,21 @@ def jerk_limited_law(
         if deadline_check is not None:
             deadline_check()
         bad = r > 1.0
-        before = warp.coef.copy()
         warp.raise_to(t[bad], k_now[bad] * r[bad] * 1.002, radius=radius)
-        # Only samples whose four spline coefficients changed need a new check.
-        changed = np.flatnonzero(warp.coef != before)
-        hit = np.zeros(warp.coef.size + 4, dtype=bool)
-        for offset in range(4):
-            hit[np.clip(changed - offset, 0, None)] = True
-        update(np.flatnonzero(hit[first]))
+        r, k_now = combined()
     r_max = float(r.max())
     if r_max > 1.0:
         logger.debug("jerk-limited law: uniform factor %.4f", r_max)
-        rescale(r_max)
+        warp.scale(r_max)
+    _, _, ra, rj = ratios()
+    rv = v0 / (basis[0] @ warp.coef)
+
+    def rescale(factor: float) -> None:
+        """Applies a uniform factor to the warp; the ratios fall exactly as a time scaling."""
+        nonlocal rv, ra, rj
+        warp.scale(factor)
+        rv, ra, rj = rv / factor, ra / factor**2, rj / factor**3
+
     # Between check samples: every cell that comes near a limit is sampled again at
     # ``refine`` points inside; a uniform time scaling (k times a constant divides velocity,
     # acceleration and jerk by c, c^2, c^3 exactly) then makes the largest ratio found there
