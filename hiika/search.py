@@ -180,13 +180,15 @@ def branch(
     return c2, s2, az
 
 
-def _illinois(fam, lo: FloatArray, hi: FloatArray, iters: int = 12) -> FloatArray:
+def _illinois(fam, lo: FloatArray, hi: FloatArray, iters: int = 12, scalar=None) -> FloatArray:
     """Vectorised Illinois (modified regula falsi) on sign-changing brackets [lo, hi].
 
     Args:
         fam: ``fam(rows)`` returns the function of those brackets' rows.
         lo, hi: Brackets, (k,).
         iters: Illinois steps; brackets still open after them are finished by bisection.
+        scalar: Optional ``scalar(rows)``, those brackets' functions as float functions, for
+            the last few brackets of the bisection.
 
     Superlinear on the smooth loop functions, and each step stays inside its bracket. Brackets
     that have converged (a step below 1e-15 rad) are frozen; the active set is compacted (its
@@ -247,17 +249,55 @@ def _illinois(fam, lo: FloatArray, hi: FloatArray, iters: int = 12) -> FloatArra
     if not live.all():
         act, a, b, fa, fb = (v[live] for v in (act, a, b, fa, fb))  # type: ignore[assignment]
         f = fam(act)
-    # The few slow brackets: bisection, which halves them every step whatever the shape.
-    for _ in range(60):
+    # The few slow brackets: bisection, which halves them every step whatever the shape, in
+    # lock step until every bracket is closed. A closed bracket that no step can change any more
+    # (its midpoint is an end, on the side whose sign it has) is set aside, which changes
+    # nothing; the last few brackets go on as floats (see SCALAR_MAX).
+    for step in range(60):
+        if scalar is not None and act.size <= SCALAR_MAX:
+            items = [
+                [fn, a_, b_, fa_]
+                for fn, a_, b_, fa_ in zip(scalar(act), a.tolist(), b.tolist(), fa.tolist(),
+                                           strict=True)
+            ]
+            _bisect_scalar(items, 60 - step)
+            x[act] = [0.5 * (it[1] + it[2]) for it in items]
+            return x
         mid = 0.5 * (a + b)
         fm = f(mid)
         left = np.signbit(fm) == np.signbit(fa)
         a, fa = np.where(left, mid, a), np.where(left, fm, fa)
-        b = np.where(left, b, mid)
-        if np.all(np.abs(b - a) <= 1e-15 * (1.0 + np.abs(a))):
+        b, fb = np.where(left, b, mid), np.where(left, fb, fm)
+        closed = np.abs(b - a) <= 1e-15 * (1.0 + np.abs(a))
+        if np.all(closed):
             break
+        mid = 0.5 * (a + b)
+        still = closed & ((mid == a) | ((mid == b) & (np.signbit(fb) != np.signbit(fa))))
+        if still.any():
+            x[act[still]] = mid[still]
+            keep = np.flatnonzero(~still)
+            act, a, b, fa, fb = (v.take(keep) for v in (act, a, b, fa, fb))  # type: ignore[assignment]
+            f = fam(act)
     x[act] = 0.5 * (a + b)
     return x
+
+
+def _bisect_scalar(items: list[list], steps: int) -> None:
+    """Lock-step bisection of brackets ``[f, a, b, fa]`` (updated in place) on floats, at most
+    ``steps`` steps, until every bracket is closed: the tail of :func:`_illinois`."""
+    for _ in range(steps):
+        closed = True
+        for it in items:
+            f, a, b, fa = it
+            mid = 0.5 * (a + b)
+            fm = f(mid)
+            if _signbit(fm) == _signbit(fa):
+                it[1], it[3] = mid, fm
+            else:
+                it[2] = mid
+            closed = closed and abs(it[2] - it[1]) <= 1e-15 * (1.0 + abs(it[1]))
+        if closed:
+            return
 
 
 def _golden(f, lo: FloatArray, hi: FloatArray, iters: int = 30) -> tuple[FloatArray, FloatArray]:
@@ -329,23 +369,10 @@ def _illinois_scalar(fs: list[ScalarFn], lo: FloatArray, hi: FloatArray, iters: 
         if not done:
             tail.append([j, f, a, b, fa])
     if tail:
-        # Bisection in lock step, stopping when every bracket is closed (as the vector form).
-        for _ in range(60):
-            closed = True
-            for t in tail:
-                _, f, a, b, fa = t
-                mid = 0.5 * (a + b)
-                fm = f(mid)
-                if _signbit(fm) == _signbit(fa):
-                    a, fa = mid, fm
-                else:
-                    b = mid
-                t[2], t[3], t[4] = a, b, fa
-                closed = closed and abs(b - a) <= 1e-15 * (1.0 + abs(a))
-            if closed:
-                break
-        for j, _, a, b, _ in tail:
-            out[j] = 0.5 * (a + b)
+        items = [t[1:] for t in tail]
+        _bisect_scalar(items, 60)
+        for t, (_, a, b, _) in zip(tail, items, strict=True):
+            out[t[0]] = 0.5 * (a + b)
     return np.array(out, dtype=np.float64)
 
 
@@ -508,7 +535,8 @@ def _periodic_roots(
         roots = _illinois_scalar(scalar(r_i), lo, hi, iters)
     elif r_i.size:
         rr = r_i
-        roots = _illinois(lambda sub: fam(rr[sub]), lo, hi, iters)
+        roots = _illinois(lambda sub: fam(rr[sub]), lo, hi, iters,
+                          None if scalar is None else (lambda sub: scalar(rr[sub])))
     else:
         roots = np.empty(0)
     rows_out = np.concatenate([r_i, d_rows])
