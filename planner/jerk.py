@@ -86,14 +86,19 @@ class BoxSmoothedLaw:
         i = np.clip(np.searchsorted(self.breaks, t, side="right") - 1, 0, self.accel.size - 1)
         dt = t - self.breaks[i]
         u, v0, s0 = self.accel[i], self.sd0[i], self.s0[i]
+        s = s0 + dt * (v0 + 0.5 * u * dt)
+        sd = v0 + u * dt
+        sdd = u
+        integral = self.integral[i] + dt * (s0 + dt * (0.5 * v0 + u * dt / 6.0))
         before, after = t <= 0.0, t >= self.raw_duration
-        outside = before | after
-        s = np.where(before, 0.0, np.where(after, self.length, s0 + v0 * dt + 0.5 * u * dt**2))
-        sd = np.where(outside, 0.0, v0 + u * dt)
-        sdd = np.where(outside, 0.0, u)
-        inside_integral = self.integral[i] + s0 * dt + 0.5 * v0 * dt**2 + u * dt**3 / 6.0
-        after_integral = self.integral[-1] + self.length * (t - self.raw_duration)
-        integral = np.where(before, 0.0, np.where(after, after_integral, inside_integral))
+        if before.any():
+            s, sd, sdd, integral = (np.where(before, 0.0, x) for x in (s, sd, sdd, integral))
+        if after.any():
+            s = np.where(after, self.length, s)
+            sd, sdd = np.where(after, 0.0, sd), np.where(after, 0.0, sdd)
+            integral = np.where(
+                after, self.integral[-1] + self.length * (t - self.raw_duration), integral
+            )
         return s, sd, sdd, integral
 
     def __call__(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -199,7 +204,16 @@ class TimeWarp:
 
     def rates(self, t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Returns k, dk/dt, d2k/dt2 at old times t in [0, duration]."""
-        return self.rates_from_basis(self.basis(t))
+        i, u = self._cell(t)
+        c0, c1, c2, c3 = (self.coef[i + m] for m in range(4))
+        w = 1.0 - u
+        u2 = u * u
+        k = (c0 * w**3 + c1 * (3.0 * u2 * u - 6.0 * u2 + 4.0)
+             + c2 * (-3.0 * u2 * u + 3.0 * u2 + 3.0 * u + 1.0) + c3 * u2 * u) / 6.0
+        dk = (-0.5 * c0 * w * w + c1 * (1.5 * u2 - 2.0 * u) + c2 * (-1.5 * u2 + u + 0.5)
+              + 0.5 * c3 * u2) / self.h
+        ddk = (c0 * w + c1 * (3.0 * u - 2.0) + c2 * (1.0 - 3.0 * u) + c3 * u) / self.h**2
+        return k, dk, ddk
 
     def basis(self, t: FloatArray) -> tuple[np.ndarray, FloatArray, FloatArray, FloatArray]:
         """Returns the first coefficient index (n,) and the 4 basis values and their first and
@@ -288,12 +302,15 @@ def warped_path_derivatives(
 def _path_derivatives(
     evaluate: PathEvaluator, s: FloatArray, orders: tuple[int, ...]
 ) -> list[FloatArray]:
-    """Returns the path's derivatives of the given orders at s, each (n, dof), with one lookup
-    when the path offers ``derivatives(s, orders)`` (as planner.timing's path does)."""
-    many = getattr(evaluate, "derivatives", None)
-    if many is not None:
-        return list(many(s, orders))
-    return [evaluate(s, order) for order in orders]
+    """Returns the path's derivatives of the given orders at s, each joint-major (dof, n).
+
+    Uses the path's ``derivatives_by_joint(s, orders)`` when it has one (planner.timing's path
+    does: one piece lookup for every order, arithmetic along contiguous rows).
+    """
+    by_joint = getattr(evaluate, "derivatives_by_joint", None)
+    if by_joint is not None:
+        return list(by_joint(s, orders))
+    return [np.ascontiguousarray(evaluate(s, order).T) for order in orders]
 
 
 def joint_derivatives(
@@ -301,8 +318,10 @@ def joint_derivatives(
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """Returns q, qd, qdd, qddd, each shape (n, dof), of q(t) = p(s(t)) by the chain rule."""
     p0, p1, p2, p3 = _path_derivatives(evaluate, s, (0, 1, 2, 3))
-    v, a, j = sd[:, None], sdd[:, None], sddd[:, None]
-    return p0, p1 * v, p1 * a + p2 * v**2, p1 * j + 3.0 * p2 * v * a + p3 * v**3
+    qd = p1 * sd
+    qdd = p1 * sdd + p2 * sd**2
+    qddd = p1 * sddd + 3.0 * p2 * (sd * sdd) + p3 * sd**3
+    return p0.T, qd.T, qdd.T, qddd.T
 
 
 @dataclass(frozen=True)
@@ -377,13 +396,12 @@ def jerk_limited_law(
              *(j + side for j in jumps)]
     t = np.unique(np.clip(np.concatenate(parts), 0.0, law.duration))
     s, s1, s2, s3 = law(t)
-    p1, p2, p3 = _path_derivatives(evaluate, s, (1, 2, 3))
+    p1, p2, p3 = _path_derivatives(evaluate, s, (1, 2, 3))  # (dof, n) each
     # With k = dt'/dt, the joint derivatives in new time are combinations of three fixed
     # arrays (derivatives in old time): qd = V0 / k, qdd = A0 / k^2 - A1 dk / k^3,
     # qddd = J0 / k^3 - (3 A0 dk + A1 ddk) / k^4 + 3 A1 dk^2 / k^5. They are computed once,
     # already divided by the limits; a pass only recomputes the per-sample factors in k.
     # Arrays are (dof, n): reductions over the joints then run along contiguous rows.
-    p1, p2, p3 = (np.ascontiguousarray(p.T) for p in (p1, p2, p3))
     a1 = p1 * s1
     a0 = p1 * s2 + p2 * s1**2
     j0 = p1 * s3 + 3.0 * p2 * (s1 * s2) + p3 * s1**3
@@ -470,12 +488,13 @@ def jerk_limited_law(
         inside = (t[cells, None] + np.diff(t)[cells, None] * frac).ravel()
         s_in, sd, sdd, sddd = warped_path_derivatives(law, warp, inside)
         q1, q2, q3 = _path_derivatives(evaluate, s_in, (1, 2, 3))
-        sd, sdd = sd[:, None], sdd[:, None]
         qd = q1 * sd
         qdd = q1 * sdd + q2 * sd**2
-        qddd = q1 * sddd[:, None] + 3.0 * q2 * (sd * sdd) + q3 * sd**3
-        worst = max(np.max(np.abs(qd) / v_max), np.sqrt(np.max(np.abs(qdd) / a_max)),
-                    np.cbrt(np.max(np.abs(qddd) / j_max)),
+        qddd = q1 * sddd + 3.0 * q2 * (sd * sdd) + q3 * sd**3
+        v_true, a_true, j_true = (np.asarray(m, dtype=float)[:, None]
+                                  for m in (v_max, a_max, j_max))
+        worst = max(np.max(np.abs(qd) / v_true), np.sqrt(np.max(np.abs(qdd) / a_true)),
+                    np.cbrt(np.max(np.abs(qddd) / j_true)),
                     float(np.max(near)) ** (1.0 / 3.0))
         if worst > 1.0 - REFINE_MARGIN:
             logger.debug("jerk-limited law: refined check, uniform factor %.6f", worst)

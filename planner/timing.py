@@ -105,7 +105,7 @@ class _QuinticPath:
              -15 * a + 7 * b - c, 6 * a - 3 * b + 0.5 * c],
             axis=1,
         )  # (k - 1, 6 powers, dof)
-        self._by_power = np.ascontiguousarray(self.coef.transpose(1, 0, 2))  # (6, k - 1, dof)
+        self._by_power = np.ascontiguousarray(self.coef.transpose(1, 2, 0))  # (6, dof, k - 1)
 
     def bernstein(self) -> FloatArray:
         """Returns the Bernstein coefficients of every piece, shape (k - 1, 6, dof)."""
@@ -121,34 +121,44 @@ class _QuinticPath:
         """Returns the derivatives of the given orders (0..3) at path parameters s, each (n, dof).
 
         One piece lookup and one gather serve every order (the jerk stage needs orders 1-3 on
-        grids of thousands of points).
+        grids of thousands of points). The arrays are transposed views of
+        :meth:`derivatives_by_joint`.
         """
+        return [x.T for x in self.derivatives_by_joint(s, orders)]
+
+    def derivatives_by_joint(
+        self, s: FloatArray, orders: tuple[int, ...] = (1, 2, 3)
+    ) -> list[FloatArray]:
+        """Returns the derivatives of the given orders (0..3) at s, each shape (dof, n).
+
+        Joint-major: every arithmetic step then runs along n contiguous values (with the joint
+        axis last, numpy's inner loops had length dof = 6, several times slower).
+        """
+        if any(order not in (0, 1, 2, 3) for order in orders):
+            raise ValueError(f"orders must be 0..3, got {orders}")
         s = np.asarray(s, dtype=float)
         i = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, self.h.size - 1)
-        inv_h = (1.0 / self.h[i])[:, None]
-        tau = (s - self.s[i])[:, None] * inv_h
+        inv_h = 1.0 / self.h[i]
+        tau = (s - self.s[i]) * inv_h
         lowest = min(orders)
-        # Per power, a contiguous (n, dof) gather (a strided slice of one (n, 6, dof) gather
-        # made every Horner step slower).
-        c = [None] * lowest + [self._by_power[p].take(i, axis=0) for p in range(lowest, 6)]
+        c = [None] * lowest + [self._by_power[p].take(i, axis=1) for p in range(lowest, 6)]
         out = []
         for order in orders:
-            if order == 0:
-                out.append(c[0] + tau * (c[1] + tau * (c[2] + tau * (c[3] + tau * (c[4]
-                                                                                   + tau * c[5])))))
-            elif order == 1:
-                out.append((c[1] + tau * (2 * c[2] + tau * (3 * c[3] + tau * (4 * c[4]
-                                                                              + tau * 5 * c[5]))))
-                           * inv_h)
-            elif order == 2:
-                out.append((2 * c[2] + tau * (6 * c[3] + tau * (12 * c[4] + tau * 20 * c[5])))
-                           * inv_h**2)
-            elif order == 3:
-                out.append((6 * c[3] + tau * (24 * c[4] + tau * 60 * c[5])) * inv_h**3)
-            else:
-                raise ValueError(f"order must be 0..3, got {order}")
+            # Horner in place: (d/dtau)^order of sum_p c_p tau^p, scaled by h^-order.
+            factors = [_FALLING[order][p] for p in range(order, 6)]
+            value = c[5] * factors[-1]
+            for p in range(4, order - 1, -1):
+                value *= tau
+                value += c[p] * factors[p - order] if factors[p - order] != 1.0 else c[p]
+            if order:
+                value *= inv_h**order
+            out.append(value)
         return out
 
+
+_FALLING = [[float(np.prod(np.arange(p - order + 1, p + 1))) for p in range(6)]
+            for order in range(4)]
+"""_FALLING[order][p] = p! / (p - order)!: the factor of tau^(p - order) in the derivative."""
 
 _POWER_TO_BERNSTEIN = np.array(
     [[comb(k, i) / comb(5, i) if i <= k else 0.0 for i in range(6)] for k in range(6)]
@@ -247,7 +257,7 @@ def _sampled(
     evaluator: _Evaluator, duration: float, sample_period: float
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
     times = _sample_times(duration, sample_period)
-    return (times, *evaluator(times))
+    return (times, *(np.ascontiguousarray(x) for x in evaluator(times)))
 
 
 def time_parameterize(
