@@ -134,14 +134,15 @@ def complete(
 
     # Joints 5 and 6 take (R1 R2 R3 R4)^T R06 R0z^T; only its action on two vectors is needed:
     # on axis 6 (which joint 5 must turn into place) and on a vector normal to it (joint 6).
-    R06 = tg.T06[idx, :3, :3]
     R0z = g.T_0_6_zero[:3, :3]
     v = cross(h[5], np.array([1.0, 0.0, 0.0]))
     if np.linalg.norm(v) < 0.5:
         v = cross(h[5], np.array([0.0, 1.0, 0.0]))
     v /= np.linalg.norm(v)
-    a6 = R06 @ (R0z.T @ h[5])
-    av = R06 @ (R0z.T @ v)
+    # Per pose, then per candidate (gathering 3-vectors, not 3x3 blocks, costs a quarter).
+    R06 = np.ascontiguousarray(tg.T06[:, :3, :3])
+    a6 = (R06 @ (R0z.T @ h[5]))[idx]
+    av = (R06 @ (R0z.T @ v))[idx]
     a6 = rot_vec(h[1], c2, -s2, rot_vec(h[0], c1, -s1, a6))
     av = rot_vec(h[1], c2, -s2, rot_vec(h[0], c1, -s1, av))
     # Both elbow-axis columns at once, rows (candidate, column) flattened: the same operations

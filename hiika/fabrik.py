@@ -20,6 +20,8 @@ result exact, the estimate anchors its scan.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -79,27 +81,13 @@ def estimate_q1(robot: Robot, tg: Targets, *, delta: float, tau: int) -> FloatAr
     E = np.empty((2, n, 3))
     for col, q1_start in enumerate(starts):
         E[col] = _elbow_at(robot, q1_start)
-    live = [True, True]
-    for _ in range(tau):
-        # Forward reaching with constraints, from the target back to the base.
-        Wf = W_t
-        v = E - Wf
-        v_perp = _unit(v - dot3(v, z)[..., None] * z)
-        Ef = Wf + g.c56 * z + radial * v_perp
-        Sdir = _cone(Ef, _unit(Ef - Wf), O, half)
-        Sf = Ef + g.d3 * Sdir
-        # Backward reaching without constraints, from the base out.
-        shift = O - Sf
-        E_new = O + g.d3 * _unit(Ef + shift - O)
-        Wb = E_new + g.d5 * _unit(Wf - E_new)
-        d = Wb - W_t
-        conv = norm3(d) <= delta
+    if n <= _SCALAR_POSES:
+        consts = (float(g.c56), float(radial), float(g.d3), float(g.d5), float(half))
         for col in range(2):
-            if live[col]:
-                E[col] = E_new[col]
-                live[col] = not conv[col].all()
-        if not (live[0] or live[1]):
-            break
+            E[col] = _reach_floats(E[col].tolist(), W_t.tolist(), z.tolist(), O.tolist(), consts,
+                                   float(delta), tau)
+    else:
+        E = _reach(E, W_t, z, O, g.c56, radial, g.d3, g.d5, half, delta, tau)
     # q1 of the final elbow point (Fig. 6): the shoulder subproblem gives two (q1, q2); keep
     # the one whose q2 is within its limits, else the one nearer the start.
     q1s, q2s, _, _ = sp2(g.axis_dirs[0], g.axis_dirs[1], g.elbow - O, (E - O).reshape(-1, 3))
@@ -111,6 +99,84 @@ def estimate_q1(robot: Robot, tg: Targets, *, delta: float, tau: int) -> FloatAr
                     np.argmin(d_start, axis=-1))
     out = np.take_along_axis(q1s, pick[..., None], axis=-1)[..., 0].T
     return out
+
+
+def _reach(
+    E: FloatArray, W_t: FloatArray, z: FloatArray, O: FloatArray, c56: float, radial: float,
+    d3: float, d5: float, half: float, delta: float, tau: int,
+) -> FloatArray:
+    """The reaching iterations for both starts at once: elbow points E (2, n, 3) [m]."""
+    live = [True, True]
+    for _ in range(tau):
+        # Forward reaching with constraints, from the target back to the base.
+        Wf = W_t
+        v = E - Wf
+        v_perp = _unit(v - dot3(v, z)[..., None] * z)
+        Ef = Wf + c56 * z + radial * v_perp
+        Sdir = _cone(Ef, _unit(Ef - Wf), O, half)
+        Sf = Ef + d3 * Sdir
+        # Backward reaching without constraints, from the base out.
+        shift = O - Sf
+        E_new = O + d3 * _unit(Ef + shift - O)
+        Wb = E_new + d5 * _unit(Wf - E_new)
+        d = Wb - W_t
+        conv = norm3(d) <= delta
+        for col in range(2):
+            if live[col]:
+                E[col] = E_new[col]
+                live[col] = not conv[col].all()
+        if not (live[0] or live[1]):
+            break
+    return E
+
+
+#: Poses up to which the reaching runs on Python floats (the same operations in the same order:
+#: the same result, without the fixed cost of a numpy call per operation).
+_SCALAR_POSES = 4
+
+
+def _unit_f(x: float, y: float, w: float) -> tuple[float, float, float]:
+    n = math.sqrt((x * x + y * y) + w * w)
+    if n == 0:
+        n = 1.0
+    return x / n, y / n, w / n
+
+
+def _reach_floats(
+    E: list[list[float]], W_t: list[list[float]], z: list[list[float]], O: list[float],
+    consts: tuple[float, float, float, float, float], delta: float, tau: int,
+) -> list[list[float]]:
+    """:func:`_reach` for one start on floats: elbow points per pose, n x 3 [m]."""
+    c56, radial, d3, d5, half = consts
+    ch, sh = math.cos(half), math.sin(half)
+    o0, o1, o2 = O
+    for _ in range(tau):
+        E_new = []
+        conv = True
+        for (e0, e1, e2), (w0, w1, w2), (z0, z1, z2) in zip(E, W_t, z, strict=True):
+            v0, v1, v2 = e0 - w0, e1 - w1, e2 - w2
+            vz = (v0 * z0 + v1 * z1) + v2 * z2
+            p0, p1, p2 = _unit_f(v0 - vz * z0, v1 - vz * z1, v2 - vz * z2)
+            f0 = (w0 + c56 * z0) + radial * p0
+            f1 = (w1 + c56 * z1) + radial * p1
+            f2 = (w2 + c56 * z2) + radial * p2
+            a0, a1, a2 = _unit_f(f0 - w0, f1 - w1, f2 - w2)
+            d0, d1, d2 = _unit_f(o0 - f0, o1 - f1, o2 - f2)
+            c = (d0 * a0 + d1 * a1) + d2 * a2
+            if not c >= ch:
+                q0, q1, q2 = _unit_f(d0 - c * a0, d1 - c * a1, d2 - c * a2)
+                d0, d1, d2 = ch * a0 + sh * q0, ch * a1 + sh * q1, ch * a2 + sh * q2
+            s0, s1, s2 = o0 - (f0 + d3 * d0), o1 - (f1 + d3 * d1), o2 - (f2 + d3 * d2)
+            u0, u1, u2 = _unit_f((f0 + s0) - o0, (f1 + s1) - o1, (f2 + s2) - o2)
+            n0, n1, n2 = o0 + d3 * u0, o1 + d3 * u1, o2 + d3 * u2
+            b0, b1, b2 = _unit_f(w0 - n0, w1 - n1, w2 - n2)
+            r0, r1, r2 = (n0 + d5 * b0) - w0, (n1 + d5 * b1) - w1, (n2 + d5 * b2) - w2
+            conv = conv and math.sqrt((r0 * r0 + r1 * r1) + r2 * r2) <= delta
+            E_new.append([n0, n1, n2])
+        E = E_new
+        if conv:
+            break
+    return E
 
 
 #: Start elbow points per arm: ``id(robot) -> (robot, {q1_start: E})`` (the arm is frozen; it is

@@ -34,3 +34,20 @@ def test_float_polish_of_few_brackets_is_bit_identical_to_the_vector_polish(
         np.testing.assert_array_equal(fast.q, vector.q)
         np.testing.assert_array_equal(fast.singular, vector.singular)
         np.testing.assert_array_equal(fast.position_error, vector.position_error)
+
+
+def test_float_reaching_of_few_poses_is_bit_identical_to_the_vector_reaching(
+    robot: hiika.Robot, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    fabrik = importlib.import_module("hiika.fabrik")
+    from hiika.core import targets
+
+    T = _poses(robot)
+    for n in (1, 4):
+        for i in range(0, T.shape[0] - n + 1, n):
+            tg = targets(robot, T[i : i + n])
+            fast = fabrik.estimate_q1(robot, tg, delta=1e-7, tau=5)
+            with monkeypatch.context() as m:
+                m.setattr(fabrik, "_SCALAR_POSES", 0)
+                vector = fabrik.estimate_q1(robot, tg, delta=1e-7, tau=5)
+            np.testing.assert_array_equal(fast, vector)
