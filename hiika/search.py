@@ -143,6 +143,11 @@ def _refine_touch(cf: Coeffs, q1: FloatArray, iters: int = 8) -> FloatArray:
     Golden section locates the extremum only to ~sqrt(eps); its derivative has a simple root
     there, which secant steps locate to rounding.
     """
+    if q1.size <= SCALAR_MAX:
+        return np.array([
+            _refine_touch_float(m, x, iters) for m, x in zip(cf.M.T.tolist(), q1.tolist(),
+                                                            strict=True)
+        ], dtype=np.float64)
     x0, x1 = q1 - 1e-6, q1 + 1e-6
     f0, f1 = domain_slope(cf, x0), domain_slope(cf, x1)
     for _ in range(iters):
@@ -152,6 +157,31 @@ def _refine_touch(cf: Coeffs, q1: FloatArray, iters: int = 8) -> FloatArray:
         x2 = np.where(np.abs(x2 - q1) < 1e-4, x2, x1)  # stay at the touch point
         x0, f0, x1 = x1, f1, x2
         f1 = domain_slope(cf, x1)
+    return x1
+
+
+def _slope_float(m: list[float], q1: float) -> float:
+    """:func:`domain_slope` of one pose (coefficient column ``m``) on floats."""
+    c, s = math.cos(q1), math.sin(q1)
+    a = (m[1] * c + m[0]) + m[2] * s
+    A = (m[4] * c + m[3]) + m[5] * s
+    B = (m[7] * c + m[6]) + m[8] * s
+    km = m[18] - a
+    da, dA, dB = m[2] * c - m[1] * s, m[5] * c - m[4] * s, m[8] * c - m[7] * s
+    return 2.0 * ((A * dA + B * dB) + km * da)
+
+
+def _refine_touch_float(m: list[float], q1: float, iters: int) -> float:
+    """:func:`_refine_touch` of one pose on floats (the same iterates)."""
+    x0, x1 = q1 - 1e-6, q1 + 1e-6
+    f0, f1 = _slope_float(m, x0), _slope_float(m, x1)
+    for _ in range(iters):
+        den = f1 - f0
+        x2 = x1 - f1 * (x1 - x0) / den if den != 0 else x1
+        if not abs(x2 - q1) < 1e-4:
+            x2 = x1
+        x0, f0, x1 = x1, f1, x2
+        f1 = _slope_float(m, x1)
     return x1
 
 
