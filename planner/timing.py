@@ -257,7 +257,8 @@ def _sampled(
     evaluator: _Evaluator, duration: float, sample_period: float
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
     times = _sample_times(duration, sample_period)
-    return (times, *(np.ascontiguousarray(x) for x in evaluator(times)))
+    q, qd, qdd, qddd = (np.ascontiguousarray(x) for x in evaluator(times))
+    return times, q, qd, qdd, qddd
 
 
 def time_parameterize(

@@ -305,12 +305,57 @@ def random_case(seed: int) -> tuple[np.ndarray, Limits]:
 def test_no_limit_violation_on_random_paths_at_10_khz(seed):
     # The guarantee holds between any check samples, not only on the ones the planner used:
     # hunt for violations on a 10 kHz grid (offset from the planner's own) and at every
-    # waypoint time.
+    # waypoint time and just before and after it (the jerk may jump there).
     qs, limits = random_case(seed)
     tp = time_parameterize(qs, limits)
-    t = np.concatenate([np.arange(0.37e-4, tp.duration, 1e-4), tp.waypoint_times, tp.times])
+    sides = np.clip(np.concatenate([tp.waypoint_times - 1e-9, tp.waypoint_times + 1e-9]),
+                    0.0, tp.duration)
+    t = np.concatenate([np.arange(0.37e-4, tp.duration, 1e-4), tp.waypoint_times, sides,
+                        tp.times])
     q, qd, qdd, qddd = tp.evaluate(t)
     assert np.max(np.abs(qd) / limits.v_max) <= 1.0 + TOL
     assert np.max(np.abs(qdd) / limits.a_max) <= 1.0 + TOL
     assert np.max(np.abs(qddd) / limits.j_max) <= 1.0 + TOL
     np.testing.assert_allclose(tp.evaluate(tp.waypoint_times)[0], qs, rtol=0, atol=1e-9)
+
+
+def test_time_warp_agrees_with_scipy_bspline():
+    # Two implementations of one uniform cubic B-spline k(t) and its integral: the warp's
+    # closed form per cell and scipy's BSpline on the same knots and coefficients.
+    from scipy.interpolate import BSpline
+
+    from planner.jerk import TimeWarp
+
+    rng = np.random.default_rng(3)
+    warp = TimeWarp(2.37, 0.1)
+    warp.coef = 1.0 + rng.uniform(0.0, 3.0, warp.coef.size)
+    n = warp.coef.size - 3
+    knots = warp.h * np.arange(-3, n + 4)
+    spline = BSpline(knots, warp.coef, 3, extrapolate=False)
+    anti = spline.antiderivative()
+    t = np.concatenate([np.linspace(0.0, warp.duration, 1001), warp.h * np.arange(n + 1)])
+    t = np.clip(t, 0.0, warp.duration)
+    k, dk, ddk = warp.rates(t)
+    np.testing.assert_allclose(k, spline(t), rtol=1e-12)
+    np.testing.assert_allclose(dk, spline.derivative(1)(t), rtol=1e-10, atol=1e-9)
+    np.testing.assert_allclose(ddk, spline.derivative(2)(t), rtol=1e-10, atol=1e-7)
+    np.testing.assert_allclose(warp.new_time(t), anti(t) - anti(0.0), rtol=1e-12, atol=1e-14)
+    assert warp.new_duration == pytest.approx(float(anti(warp.duration) - anti(0.0)), rel=1e-13)
+    # old_time inverts new_time.
+    np.testing.assert_allclose(warp.old_time(warp.new_time(t)), t, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", [4, 13])
+def test_limits_hold_on_both_sides_of_every_waypoint(seed):
+    # Where the path is only C2 (pieces pulled inside the position limits), its third
+    # derivative, hence the jerk, jumps at waypoints; a check exactly at the waypoint time sees
+    # one side only. Both sides must hold.
+    qs = smooth_path(12, seed, amplitude=1.5)
+    limits = make_limits(q_min=qs.min(axis=0) - 0.5, q_max=qs.max(axis=0))
+    tp = time_parameterize(qs, limits)
+    offsets = np.array([-1e-7, -1e-9, 0.0, 1e-9, 1e-7])
+    t = np.clip((tp.waypoint_times[:, None] + offsets).ravel(), 0.0, tp.duration)
+    _, qd, qdd, qddd = tp.evaluate(t)
+    assert np.max(np.abs(qd) / limits.v_max) <= 1.0 + TOL
+    assert np.max(np.abs(qdd) / limits.a_max) <= 1.0 + TOL
+    assert np.max(np.abs(qddd) / limits.j_max) <= 1.0 + TOL
