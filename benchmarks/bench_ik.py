@@ -6,7 +6,9 @@ Poses are the FK of seeded random joint vectors inside the paper arm's limits. F
 time per pose as median and p95 (single-pose calls: over poses; batch: wall / n over repeated
 runs), solutions per pose, the largest FK errors, and how often the configuration that made the
 pose is among the solutions. Times are also given as a ratio to EAIK's single-pose median time,
-measured in the same run. Nothing here asserts anything about time.
+measured in the same run. A second table gives CPU time (time.process_time, robust on a shared
+machine): per pose for the batch and the single-pose loop, and per call for calls of 100 poses
+(the planner's typical call). Nothing here asserts anything about time.
 """
 
 from __future__ import annotations
@@ -62,6 +64,16 @@ def main() -> None:
     bot = HomogeneousRobot(np.concatenate([F, (F[5] @ robot.T_6_tool)[None]]))
 
     rows = []
+    cpu_rows = []
+
+    def cpu_per(fn, count: int, repeat: int) -> float:
+        """Smallest CPU time of ``repeat`` runs of fn, divided by count [s]."""
+        best = float("inf")
+        for _ in range(repeat):
+            t0 = time.process_time()
+            fn()
+            best = min(best, time.process_time() - t0)
+        return best / count
 
     # EAIK, single-pose loop over all poses, then its batched call.
     times, sols = [], []
@@ -80,6 +92,9 @@ def main() -> None:
         bot.IK_batched(list(T))
         per.append((time.perf_counter() - t0) / args.n)
     rows.append(("EAIK", "batch", np.median(per), np.percentile(per, 95), rows[0][4]))
+    eaik_cpu = cpu_per(lambda: [bot.IK(T[i]) for i in range(args.n)], args.n, 3)
+    cpu_rows.append(("EAIK", eaik_cpu, eaik_cpu, cpu_per(lambda: bot.IK_batched(list(T)), args.n,
+                                                         args.repeat), float("nan")))
 
     for method in ("hiika", "analytic"):
         m = min(args.single, args.n)
@@ -99,6 +114,16 @@ def main() -> None:
         sols = [res.solutions(i) for i in range(args.n)]
         rows.append((method, "batch", np.median(per), np.percentile(per, 95),
                      stats(q, T, sols, robot)))
+        m100 = min(100, args.n)
+        cpu_rows.append((
+            method,
+            cpu_per(lambda me=method, m=m: [hiika.solve_ik(robot, T[i], method=me)
+                                             for i in range(m)], m, 3),
+            cpu_per(lambda me=method: hiika.solve_ik(robot, T, method=me), args.n, args.repeat),
+            float("nan"),
+            cpu_per(lambda me=method, k=m100: [hiika.solve_ik(robot, T[j : j + k], method=me)
+                                               for j in range(0, 10 * k, k)], 10, 3),
+        ))
 
     m = min(args.paper, args.n)
     times, sols = [], []
@@ -124,6 +149,17 @@ def main() -> None:
     for name, calls, med, p95, st in rows:
         print(f"| {name} | {calls} | {med * 1e6:.1f} | {p95 * 1e6:.1f} | {med / eaik_med:.2f} "
               f"| {st['sol']:.2f} | {st['pos']:.1e} | {st['ori']:.1e} | {100 * st['rec']:.1f} % |")
+    eaik_single_cpu = cpu_rows[0][1]
+    print()
+    print("CPU time (time.process_time, best of repeated runs):")
+    print("| method | single call [us] | batch [us/pose] | x EAIK single | EAIK batched [us/pose] "
+          "| call of 100 poses [ms] |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for name, single, batch, _, c100 in cpu_rows:
+        eb = f"{cpu_rows[0][3] * 1e6:.1f}" if name == "EAIK" else ""
+        c = "" if np.isnan(c100) else f"{c100 * 1e3:.2f}"
+        print(f"| {name} | {single * 1e6:.1f} | {batch * 1e6:.1f} "
+              f"| {batch / eaik_single_cpu:.2f} | {eb} | {c} |")
 
 
 if __name__ == "__main__":
