@@ -237,7 +237,7 @@ def _illinois(fam, lo: FloatArray, hi: FloatArray, iters: int = 12, scalar=None)
     xa = np.where(np.abs(fa) < np.abs(fb), a, b)
     xl = x.copy()  # the latest iterate of each active bracket
     live = np.ones(a.shape, dtype=bool)
-    for _ in range(iters):
+    for it in range(iters):
         mid = a + b
         mid *= 0.5
         den = fb - fa
@@ -266,6 +266,23 @@ def _illinois(fam, lo: FloatArray, hi: FloatArray, iters: int = 12, scalar=None)
         n_live = np.count_nonzero(live)
         if n_live == 0:
             x[act] = xl
+            return x
+        if scalar is not None and n_live <= SCALAR_MAX:
+            # The last few brackets go on as floats, from the same state.
+            x[act] = xl
+            keep = np.flatnonzero(live)
+            tail = []
+            for j, fn in zip(keep.tolist(), scalar(act[keep]), strict=True):
+                xj, ok, aj, bj, faj = _illinois_steps(
+                    fn, float(a[j]), float(b[j]), float(fa[j]), float(fb[j]), bool(prev[j]),
+                    float(xa[j]), float(xl[j]), iters - 1 - it,
+                )
+                x[act[j]] = xj
+                if not ok:
+                    tail.append((int(act[j]), [fn, aj, bj, faj]))
+            _bisect_scalar([t[1] for t in tail], 60)
+            for i, (_, aj, bj, _) in tail:
+                x[i] = 0.5 * (aj + bj)
             return x
         if n_live <= 0.75 * live.size:
             x[act] = xl
@@ -365,47 +382,54 @@ def _signbit(x: float) -> bool:
     return math.copysign(1.0, x) < 0
 
 
+def _illinois_steps(
+    f: ScalarFn, a: float, b: float, fa: float, fb: float, prev: bool | None, xa: float,
+    x: float, iters: int,
+) -> tuple[float, bool, float, float, float]:
+    """Up to ``iters`` steps of :func:`_illinois` for one bracket on floats, from its state.
+
+    Returns:
+        ``(x, done, a, b, fa)``: the latest iterate, whether it converged, the bracket state.
+    """
+    for _ in range(iters):
+        mid = (a + b) * 0.5
+        den = fb - fa
+        xn = (a * fb - b * fa) / den if den != 0 else math.nan
+        if not (xn > a and xn < b):
+            xn = mid
+        fx = f(xn)
+        with_a = _signbit(fx) == _signbit(fa)
+        if with_a:
+            if prev:
+                fb = 0.5 * fb
+            fa, a = fx, xn
+        else:
+            if prev is False:
+                fa = 0.5 * fa
+            fb, b = fx, xn
+        prev = with_a
+        tol = (abs(xn) + 1.0) * 1e-15
+        x = xn
+        if abs(xn - xa) <= tol or fx == 0 or abs(b - a) <= tol:
+            return x, True, a, b, fa
+        xa = xn
+    return x, False, a, b, fa
+
+
 def _illinois_scalar(fs: list[ScalarFn], lo: FloatArray, hi: FloatArray, iters: int) -> FloatArray:
     """:func:`_illinois` on Python floats for a few brackets (the same iterates)."""
-    out = []
-    tail = []
+    out: list[float] = []
+    tail: list[tuple[int, list]] = []
     for j, (f, a, b) in enumerate(zip(fs, lo.tolist(), hi.tolist(), strict=True)):
         fa, fb = f(a), f(b)
         xa = a if abs(fa) < abs(fb) else b
-        x = 0.5 * (lo[j] + hi[j])
-        prev: bool | None = None
-        done = False
-        for _ in range(iters):
-            mid = (a + b) * 0.5
-            den = fb - fa
-            xn = (a * fb - b * fa) / den if den != 0 else math.nan
-            if not (xn > a and xn < b):
-                xn = mid
-            fx = f(xn)
-            with_a = _signbit(fx) == _signbit(fa)
-            if with_a:
-                if prev:
-                    fb = 0.5 * fb
-                fa, a = fx, xn
-            else:
-                if prev is False:
-                    fa = 0.5 * fa
-                fb, b = fx, xn
-            prev = with_a
-            tol = (abs(xn) + 1.0) * 1e-15
-            x = xn
-            if abs(xn - xa) <= tol or fx == 0 or abs(b - a) <= tol:
-                done = True
-                break
-            xa = xn
+        x, done, a, b, fa = _illinois_steps(f, a, b, fa, fb, None, xa, 0.5 * (a + b), iters)
         out.append(x)
         if not done:
-            tail.append([j, f, a, b, fa])
-    if tail:
-        items = [t[1:] for t in tail]
-        _bisect_scalar(items, 60)
-        for t, (_, a, b, _) in zip(tail, items, strict=True):
-            out[t[0]] = 0.5 * (a + b)
+            tail.append((j, [f, a, b, fa]))
+    _bisect_scalar([t[1] for t in tail], 60)
+    for j, (_, a, b, _) in tail:
+        out[j] = 0.5 * (a + b)
     return np.array(out, dtype=np.float64)
 
 
