@@ -281,6 +281,11 @@ class TimeWarp:
         self.coef = np.maximum(self.coef, grown)
         self._cum = None
 
+    def set_coefficients(self, coef: FloatArray) -> None:
+        """Replaces the spline coefficients, shape (cells + 3,), all >= 1."""
+        self.coef = np.asarray(coef, dtype=float).copy()
+        self._cum = None
+
     def scale(self, factor: float) -> None:
         """Multiplies k by a constant: every limit ratio then falls exactly as a time scaling."""
         self.coef = self.coef * factor
@@ -442,6 +447,13 @@ def jerk_limited_law(
     # A pass recomputes every sample: sparse products and whole-array arithmetic cost less
     # than gathering the samples whose coefficients changed.
     r, k_now = combined()
+
+    def finished_duration() -> float:
+        """The duration once the uniform factor below has been applied."""
+        return warp.new_duration * max(1.0, float(r.max()))
+
+    # The warp with the shortest finished duration seen so far: a pass may lengthen it.
+    best = (finished_duration(), warp.coef.copy(), r)
     iterations = 0
     previous = np.inf
     radius = 1
@@ -453,8 +465,8 @@ def jerk_limited_law(
         if worst_now > previous * STALL:
             # A pass that barely helped: the few samples left sit where a radius-1 raise is
             # averaged away by lower neighbouring coefficients (the spline is a convex
-            # combination of 4 of them); radius 2 covers them; if that stalls too, the
-            # uniform factor below is cheaper than more passes.
+            # combination of 4 of them). One radius-2 pass covers them; whether it or the
+            # uniform factor costs less time is kept by ``best``.
             if radius == 2:
                 break
             radius = 2
@@ -464,6 +476,11 @@ def jerk_limited_law(
         bad = r > 1.0
         warp.raise_to(t[bad], k_now[bad] * r[bad] * 1.002, radius=radius)
         r, k_now = combined()
+        if finished_duration() < best[0]:
+            best = (finished_duration(), warp.coef.copy(), r)
+    if not np.array_equal(warp.coef, best[1]):
+        warp.set_coefficients(best[1])
+        r = best[2]
     r_max = float(r.max())
     if r_max > 1.0:
         logger.debug("jerk-limited law: uniform factor %.4f", r_max)
