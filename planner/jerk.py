@@ -318,6 +318,20 @@ def _path_derivatives(
     return [np.ascontiguousarray(evaluate(s, order).T) for order in orders]
 
 
+def _path_joint_derivatives(
+    evaluate: PathEvaluator, s: FloatArray, points: np.ndarray, joints: np.ndarray
+) -> list[FloatArray]:
+    """Returns orders 1-3 of the path at s[points] for one joint each, each shape (m,).
+
+    Uses the path's ``joint_derivatives(s, joints)`` when it has one (only the coefficients of
+    the requested joints are read); otherwise evaluates every joint and picks.
+    """
+    single = getattr(evaluate, "joint_derivatives", None)
+    if single is not None:
+        return list(single(s[points], joints))
+    return [x[joints, points] for x in _path_derivatives(evaluate, s, (1, 2, 3))]
+
+
 def joint_derivatives(
     evaluate: PathEvaluator, s: FloatArray, sd: FloatArray, sdd: FloatArray, sddd: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -498,21 +512,27 @@ def jerk_limited_law(
     # ``refine`` points inside; a uniform time scaling (k times a constant divides velocity,
     # acceleration and jerk by c, c^2, c^3 exactly) then makes the largest ratio found there
     # at most 1 - REFINE_MARGIN of the true limits.
-    near = np.maximum(rv.max(axis=0), np.maximum(ra.max(axis=0), rj.max(axis=0))) * target
-    cells = np.flatnonzero(np.maximum(near[:-1], near[1:]) > refine_above)
+    # Per joint and cell: a joint is sampled again inside a cell when one of its ratios at
+    # either end exceeds refine_above (a joint below that at both ends is trusted as in an
+    # unrefined cell); the law and the warp are evaluated once per inner point.
+    joint_near = np.maximum(rv, np.maximum(ra, rj)) * target  # (dof, n)
+    pair_near = np.maximum(joint_near[:, :-1], joint_near[:, 1:]) > refine_above
+    cells = np.flatnonzero(pair_near.any(axis=0))
     if cells.size:
         frac = np.arange(1, refine) / refine
         inside = (t[cells, None] + np.diff(t)[cells, None] * frac).ravel()
         s_in, sd, sdd, sddd = warped_path_derivatives(law, warp, inside)
-        q1, q2, q3 = _path_derivatives(evaluate, s_in, (1, 2, 3))
+        joints, points = np.nonzero(np.repeat(pair_near[:, cells], refine - 1, axis=1))
+        q1, q2, q3 = _path_joint_derivatives(evaluate, s_in, points, joints)
+        sd, sdd, sddd = sd[points], sdd[points], sddd[points]
         qd = q1 * sd
         qdd = q1 * sdd + q2 * sd**2
         qddd = q1 * sddd + 3.0 * q2 * (sd * sdd) + q3 * sd**3
-        v_true, a_true, j_true = (np.asarray(m, dtype=float)[:, None]
+        v_true, a_true, j_true = (np.asarray(m, dtype=float)[joints]
                                   for m in (v_max, a_max, j_max))
         worst = max(np.max(np.abs(qd) / v_true), np.sqrt(np.max(np.abs(qdd) / a_true)),
                     np.cbrt(np.max(np.abs(qddd) / j_true)),
-                    float(np.max(near)) ** (1.0 / 3.0))
+                    float(np.max(joint_near)) ** (1.0 / 3.0))
         if worst > 1.0 - REFINE_MARGIN:
             logger.debug("jerk-limited law: refined check, uniform factor %.6f", worst)
             rescale(worst / (1.0 - REFINE_MARGIN))

@@ -126,6 +126,18 @@ class _QuinticPath:
         """
         return [x.T for x in self.derivatives_by_joint(s, orders)]
 
+    def joint_derivatives(self, s: FloatArray, joints: np.ndarray) -> list[FloatArray]:
+        """Returns derivatives 1-3 of joint ``joints[m]`` at ``s[m]``, each shape (m,)."""
+        s = np.asarray(s, dtype=float)
+        i = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, self.h.size - 1)
+        inv_h = 1.0 / self.h[i]
+        tau = (s - self.s[i]) * inv_h
+        c1, c2, c3, c4, c5 = (self._by_power[p][joints, i] for p in range(1, 6))
+        d1 = (c1 + tau * (2 * c2 + tau * (3 * c3 + tau * (4 * c4 + tau * 5 * c5)))) * inv_h
+        d2 = (2 * c2 + tau * (6 * c3 + tau * (12 * c4 + tau * 20 * c5))) * inv_h**2
+        d3 = (6 * c3 + tau * (24 * c4 + tau * 60 * c5)) * inv_h**3
+        return [d1, d2, d3]
+
     def derivatives_by_joint(
         self, s: FloatArray, orders: tuple[int, ...] = (1, 2, 3)
     ) -> list[FloatArray]:
