@@ -44,6 +44,32 @@ def smooth_path(n: int, seed: int) -> np.ndarray:
 
 
 
+def polygon_path(corners: int, per_leg: int) -> np.ndarray:
+    """Returns a joint-space polygon, shape (corners * per_leg + 1, 6) [rad]: ``corners``
+    vertices on a closed curve, each leg sampled at ``per_leg`` equal steps (like IK samples
+    of a densely sampled Cartesian polygon, every sample a waypoint)."""
+    u = np.linspace(0.0, 2.0 * np.pi, corners + 1)
+    vertices = 0.5 * np.stack([np.cos(u + k) * (1 + 0.2 * k) for k in range(6)], axis=1)
+    legs = [np.linspace(a, b, per_leg, endpoint=False)
+            for a, b in zip(vertices[:-1], vertices[1:], strict=True)]
+    return np.vstack([*legs, vertices[-1:]])
+
+
+def bench_corners() -> None:
+    """Duration ratio of one 72-corner polygon at growing sample density.
+
+    Every sample is passed exactly, so the corners get sharper as the samples get denser
+    (the interpolating quintic turns within one sample spacing and rings into the legs).
+    """
+    print("72-corner joint-space polygon, every sample a waypoint:")
+    for per_leg in (1, 2, 4, 14):
+        qs = polygon_path(72, per_leg)
+        tp = time_parameterize(qs, LIMITS)
+        print(f"  {per_leg:>2} samples per leg ({qs.shape[0]:>4} waypoints): duration "
+              f"{tp.duration:7.3f} s, TOPP-RA {tp.time_optimal_duration:6.3f} s, ratio "
+              f"{tp.duration / tp.time_optimal_duration:.3f}")
+
+
 def main() -> None:
     """Runs the benchmark and prints the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -80,6 +106,8 @@ def main() -> None:
             print(f"{n:>6} {stage:>8} {np.median(ms):10.1f} {np.percentile(ms, 95):8.1f}{tail}")
     print("ratio = duration / TOPP-RA velocity/acceleration-only duration; "
           "util = peak |value| / limit at 1 kHz; 'ruckig' = the jerk-limiting stage.")
+    print()
+    bench_corners()
 
 
 if __name__ == "__main__":
