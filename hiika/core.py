@@ -143,16 +143,17 @@ def complete(
     R06 = np.ascontiguousarray(tg.T06[:, :3, :3])
     a6 = (R06 @ (R0z.T @ h[5]))[idx]
     av = (R06 @ (R0z.T @ v))[idx]
-    a6 = rot_vec(h[1], c2, -s2, rot_vec(h[0], c1, -s1, a6))
-    av = rot_vec(h[1], c2, -s2, rot_vec(h[0], c1, -s1, av))
-    # Both elbow-axis columns at once, rows (candidate, column) flattened: the same operations
-    # per element as one column at a time, in half the calls.
-    a6, av = np.repeat(a6, 2, axis=0), np.repeat(av, 2, axis=0)
+    # a6 and av stacked (they take the same rotations), and both elbow-axis columns at once,
+    # rows (candidate, column) flattened: the same operations per element, in fewer calls.
+    c1x, s1x, c2x, s2x = (np.concatenate([x, x]) for x in (c1, s1, c2, s2))
+    av6 = rot_vec(h[1], c2x, -s2x, rot_vec(h[0], c1x, -s1x, np.concatenate([a6, av])))
+    av6 = np.repeat(av6, 2, axis=0)
     q3f, q4f = q3.reshape(-1), q4.reshape(-1)
     c3, s3 = np.cos(q3f), np.sin(q3f)
     c4, s4 = np.cos(q4f), np.sin(q4f)
-    m6 = rot_vec(h[3], c4, -s4, rot_vec(h[2], c3, -s3, a6))
-    mv = rot_vec(h[3], c4, -s4, rot_vec(h[2], c3, -s3, av))
+    c3x, s3x, c4x, s4x = (np.concatenate([x, x]) for x in (c3, s3, c4, s4))
+    mm = rot_vec(h[3], c4x, -s4x, rot_vec(h[2], c3x, -s3x, av6))
+    m6, mv = mm[: 2 * k], mm[2 * k :]
     q5 = sp1(h[4], h[5], m6)
     q6 = sp1(h[5], v, rot_vec(h[4], np.cos(q5), -np.sin(q5), mv))
     q = np.empty((k, 2, 6))

@@ -691,11 +691,14 @@ def find_roots(
     li = np.concatenate(L_idx).astype(np.int64)
     llo, lhi = np.concatenate(L_lo), np.concatenate(L_hi)
     lsig, lkind = np.concatenate(L_sig), np.concatenate(L_kind)
-    cr_t = cf.take(touch_rows)
-    touch_q1 = _refine_touch(cr_t, touch_q1)
-    c2_t, s2_t, g_t = branch(cr_t, touch_q1, np.zeros(touch_q1.shape))
-    hit = np.abs(g_t) <= 1e-5  # then polished by Newton on (q1, q2) and checked by FK
-    touch = Roots(touch_rows[hit], touch_q1[hit], np.arctan2(s2_t, c2_t)[hit])
+    if touch_rows.size:
+        cr_t = cf.take(touch_rows)
+        touch_q1 = _refine_touch(cr_t, touch_q1)
+        c2_t, s2_t, g_t = branch(cr_t, touch_q1, np.zeros(touch_q1.shape))
+        hit = np.abs(g_t) <= 1e-5  # then polished by Newton on (q1, q2) and checked by FK
+        touch = Roots(touch_rows[hit], touch_q1[hit], np.arctan2(s2_t, c2_t)[hit])
+    else:
+        touch = Roots(touch_rows, touch_q1, touch_q1)
     if li.size == 0:
         return touch
 
