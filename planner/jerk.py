@@ -432,17 +432,18 @@ def jerk_limited_law(
 
     # k, dk/dt and d2k/dt2 at every sample are sparse linear maps of the warp's coefficients
     # (4 basis functions per sample): one matrix-vector product each per pass.
+    # Rows 0..n-1 give k, n..2n-1 dk/dt, 2n..3n-1 d2k/dt2.
     index, values, d1, d2 = warp.basis(t)
-    columns = (index[:, None] + np.arange(4)).ravel()
-    indptr = np.arange(0, 4 * t.size + 1, 4)
-    basis = [csr_matrix((w.ravel(), columns, indptr), shape=(t.size, warp.coef.size))
-             for w in (values, d1, d2)]
+    columns = np.tile((index[:, None] + np.arange(4)).ravel(), 3)
+    indptr = np.arange(0, 12 * t.size + 1, 4)
+    basis = csr_matrix((np.concatenate([values.ravel(), d1.ravel(), d2.ravel()]), columns,
+                        indptr), shape=(3 * t.size, warp.coef.size))
     v0_max = v0.max(axis=0)
 
     def ratios() -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """Returns k (n,) and the limit ratios (value / target limit): the largest velocity
         ratio per sample (n,), and the acceleration and jerk ratios per joint (dof, n)."""
-        k, dk, ddk = (b @ warp.coef for b in basis)
+        k, dk, ddk = (basis @ warp.coef).reshape(3, t.size)
         inv = 1.0 / k
         inv2 = inv * inv
         inv3 = inv2 * inv
@@ -500,7 +501,7 @@ def jerk_limited_law(
         logger.debug("jerk-limited law: uniform factor %.4f", r_max)
         warp.scale(r_max)
     _, _, ra, rj = ratios()
-    rv = v0 / (basis[0] @ warp.coef)
+    rv = v0 / (basis @ warp.coef)[: t.size]
 
     def rescale(factor: float) -> None:
         """Applies a uniform factor to the warp; the ratios fall exactly as a time scaling."""
