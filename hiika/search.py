@@ -479,6 +479,13 @@ def _domain_scalar(m: list[float], scale: float) -> ScalarFn:
 
 def _branch_scalar(m: list[float], d5: float, q1: float, sigma: float) -> float:
     """g of :func:`branch` for one pose on floats."""
+    return _branch_float(m, d5, q1, sigma)[2]
+
+
+def _branch_float(
+    m: list[float], d5: float, q1: float, sigma: float
+) -> tuple[float, float, float]:
+    """:func:`branch` for one pose on floats: (cos q2, sin q2, g)."""
     c, s = math.cos(q1), math.sin(q1)
     a = (m[1] * c + m[0]) + m[2] * s
     A = (m[4] * c + m[3]) + m[5] * s
@@ -497,7 +504,7 @@ def _branch_scalar(m: list[float], d5: float, q1: float, sigma: float) -> float:
     inv = 1.0 / rho2
     c2 = (A * km - B * root) * inv
     s2 = (B * km + A * root) * inv
-    return (((az + m[19]) + Az * c2) + Bz * s2) / d5
+    return c2, s2, (((az + m[19]) + Az * c2) + Bz * s2) / d5
 
 
 def _interval_loop(m: list[float], d5: float, lo: float, hs: float) -> ScalarFn:
@@ -774,9 +781,24 @@ def find_roots(
     # the root sits at a branch point and rounding in D hides the sign change; the Newton polish
     # on (q1, q2) and the FK check decide.
     r, u, _ = _periodic_roots(loop_fam, li.size, u_anchor, grid, 1e-6, iters, None, loop_scalar)
-    _, q1_sigma, cr = loop_fam(r, full=True)
-    q1, sg = q1_sigma(u)
-    c2, s2, _ = branch(cr, q1, sg)
+    if r.size <= SCALAR_MAX:
+        q1l, c2l, s2l = [], [], []
+        for j, uj in zip(r.tolist(), u.tolist(), strict=True):
+            lo_j = float(llo[j])
+            if lkind[j]:
+                q1j = (1.0 - math.cos(uj)) * float((lhi[j] - llo[j]) * 0.5) + lo_j
+                sgj = 1.0 if math.sin(uj) >= 0 else -1.0
+            else:
+                q1j, sgj = lo_j + uj, float(lsig[j])
+            c2j, s2j, _ = _branch_float(_row_floats(cf.M, int(li[j])), cf.d5, q1j, sgj)
+            q1l.append(q1j)
+            c2l.append(c2j)
+            s2l.append(s2j)
+        q1, c2, s2 = np.array(q1l), np.array(c2l), np.array(s2l)
+    else:
+        _, q1_sigma, cr = loop_fam(r, full=True)
+        q1, sg = q1_sigma(u)
+        c2, s2, _ = branch(cr, q1, sg)
     return Roots(
         np.concatenate([li[r], touch.idx]),
         np.concatenate([q1, touch.q1]),
