@@ -41,7 +41,7 @@ from .path import (
 )
 from .request import IK_METHODS, SAMPLE_PERIOD_RANGE
 from .selection import Ladder, Selection, SelectionError, expand_candidates, select_dp
-from .timing import approach_move, concatenate, time_parameterize
+from .timing import TimedPath, approach_move, concatenate, time_parameterize
 from .types import (
     Diagnostics,
     Discontinuity,
@@ -334,6 +334,15 @@ def _warnings(robot: Robot, path: SampledPath, sel: Selection, ik: _IK) -> list[
     return out
 
 
+def _within_precision(robot: Robot, path: SampledPath, timed: TimedPath,
+                      o: PlanOptions) -> bool:  # fmt: skip
+    """Whether the FK of the timed path's samples stays within the precision of the path."""
+    seg = np.clip(np.searchsorted(timed.waypoint_times, timed.times, side="right") - 1, 0,
+                  len(path) - 2)  # fmt: skip
+    dp, dr = deviation_from_path(path.poses, forward_kinematics(robot, timed.positions), seg)
+    return bool(dp.max() <= o.precision and dr.max() <= o.precision_rotation)
+
+
 def plan(
     robot: Robot,
     waypoints: ArrayLike,
@@ -400,6 +409,7 @@ def plan(
     _check_deadline(o.deadline, "selection")
     sel = _select(ik, lim, q_start, o, path)
     times["selection"] += time.perf_counter() - t2
+    bisected = np.zeros(len(path), dtype=bool)  # samples the precision check inserted
     for _ in range(MAX_BISECTIONS + 1):
         dp, dr = midpoint_deviation(robot, sel.q, path.poses)
         bad = np.flatnonzero((dp > o.precision) | (dr > o.precision_rotation))
@@ -418,6 +428,9 @@ def plan(
         ta = time.perf_counter()
         path, old_to_new = insert_midpoints(path, bad)
         inserted = np.setdiff1d(np.arange(len(path)), old_to_new)
+        grown = np.zeros(len(path), dtype=bool)
+        grown[old_to_new], grown[inserted] = bisected, True
+        bisected = grown
         seed = 0.5 * (sel.q[bad] + sel.q[bad + 1])
         ik.insert(old_to_new, _IK.solve(robot, path.poses[inserted], o.ik_method, seed=seed))
         tb = time.perf_counter()
@@ -431,7 +444,17 @@ def plan(
     if q_start is not None and np.max(np.abs(qs[0] - q_start)) > START_TOLERANCE:
         approach = approach_move(q_start, qs[0], lim, sample_period=o.sample_period)
     if len(path) > 1:
-        timed = time_parameterize(qs, lim, sample_period=o.sample_period, deadline=o.deadline)
+        # The spline passes the request waypoints and the samples the precision check
+        # inserted; the other samples (sampling steps) only need it within the precision:
+        # passing them all forces sharp, ringing corners on a densely sampled polygon. When
+        # it strays beyond the precision, every sample is passed.
+        exact = bisected.copy()
+        exact[path.waypoint_samples] = True
+        timed = time_parameterize(qs, lim, sample_period=o.sample_period, deadline=o.deadline,
+                                  exact=exact)
+        if not exact.all() and not _within_precision(robot, path, timed, o):
+            timed = time_parameterize(qs, lim, sample_period=o.sample_period,
+                                      deadline=o.deadline)
         full = timed if approach is None else concatenate(approach, timed)
         offset = float(full.duration - timed.duration)
         wp_times = offset + np.asarray(timed.waypoint_times)[path.waypoint_samples]

@@ -279,6 +279,7 @@ def time_parameterize(
     *,
     sample_period: float = 0.004,
     deadline: float | None = None,
+    exact: FloatArray | None = None,
 ) -> TimedPath:
     """Returns a jerk-limited trajectory along the joint path through qs, at rest at both ends.
 
@@ -289,9 +290,16 @@ def time_parameterize(
             position limits everywhere along the path.
         sample_period: Output sample period [s].
         deadline: Absolute ``time.monotonic()`` after which to stop, or None.
+        exact: Which waypoints the path must pass, shape (m,) (bool), or None for all. The
+            first and last always are. The path is the interpolating spline through the exact
+            ones only; the others are not passed (dense samples on a polygon force sharp,
+            ringing corners, see benchmarks/bench_timing.py); the caller checks that the
+            path stays close enough to them.
 
     Returns:
-        The trajectory; ``waypoint_times[i]`` is when ``qs[i]`` is passed.
+        The trajectory; ``waypoint_times[i]`` is when ``qs[i]`` is passed (for a waypoint
+        that is not exact, when the path is at the same fraction of chord length between
+        the neighbouring exact ones).
 
     Raises:
         TimingError: stage "path" (a waypoint or the path between two waypoints cannot be kept
@@ -302,10 +310,16 @@ def time_parameterize(
         raise TimingError("path", f"waypoints must be a finite (m, dof) array, got {qs.shape}")
     _check_deadline(deadline, "the time parameterisation")
     t0 = time.perf_counter()
-    q, index = _dedupe(qs)
+    m = qs.shape[0]
+    keep = np.ones(m, dtype=bool) if exact is None else np.array(exact, dtype=bool)
+    if keep.shape != (m,):
+        raise TimingError("path", f"exact must have shape ({m},), got {keep.shape}")
+    keep[0] = keep[-1] = True
+    kept = np.flatnonzero(keep)
+    q, index = _dedupe(qs[kept])
     if q.shape[0] == 1:
-        return _at_rest(q[0], qs.shape[0])
-    first_input = np.searchsorted(index, np.arange(q.shape[0]))
+        return _at_rest(q[0], m)
+    first_input = kept[np.searchsorted(index, np.arange(q.shape[0]))]
     path = _build_path(q, limits, lambda k: int(first_input[k]))
     n_sub = max(1, int(np.ceil(TOPP_GRIDPOINTS / (q.shape[0] - 1))))
     grid = np.linspace(path.s[:-1], path.s[1:], n_sub + 1, axis=1)[:, :-1].ravel()
@@ -336,13 +350,27 @@ def time_parameterize(
 
     knot_times = warp.new_time(old_knot_times[-1])
     knot_times[0], knot_times[-1] = 0.0, warp.new_duration
+    waypoint_times = np.empty(m)
+    waypoint_times[kept] = knot_times[index]
+    if kept.size < m:
+        # A waypoint that is not passed: the time at its fraction of chord length between
+        # the exact neighbours, on the path between their knots.
+        chord = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(qs, axis=0), axis=1))])
+        dropped = np.flatnonzero(~keep)
+        right = np.searchsorted(kept, dropped)
+        a, b = kept[right - 1], kept[right]
+        span = chord[b] - chord[a]
+        frac = np.where(span > 0.0, (chord[dropped] - chord[a]) / np.where(span > 0, span, 1),
+                        0.0)
+        s_a, s_b = path.s[index[right - 1]], path.s[index[right]]
+        waypoint_times[dropped] = warp.new_time(law.time_at(s_a + frac * (s_b - s_a)))
     times, positions, velocities, accelerations, jerks = _sampled(
         evaluator, warp.new_duration, sample_period
     )
     t3 = time.perf_counter()
     return TimedPath(
         times=times, positions=positions, velocities=velocities, accelerations=accelerations,
-        jerks=jerks, waypoint_times=knot_times[index], duration=warp.new_duration,
+        jerks=jerks, waypoint_times=waypoint_times, duration=warp.new_duration,
         time_optimal_duration=time_optimal,
         stage_times={"toppra": t1 - t0, "ruckig": t2 - t1, "output": t3 - t2},
         _evaluator=evaluator,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -359,3 +360,32 @@ def test_limits_hold_on_both_sides_of_every_waypoint(seed):
     assert np.max(np.abs(qd) / limits.v_max) <= 1.0 + TOL
     assert np.max(np.abs(qdd) / limits.a_max) <= 1.0 + TOL
     assert np.max(np.abs(qddd) / limits.j_max) <= 1.0 + TOL
+
+
+def test_only_exact_waypoints_are_passed(limits):
+    # A joint polygon sampled densely (14 samples per leg, like IK samples of a Cartesian
+    # polygon): passing only the corners gives a smoother path and a shorter trajectory,
+    # which still meets every requirement at the corners it passes.
+    u = np.linspace(0.0, 2.0 * np.pi, 25)
+    corners = 0.5 * np.stack([np.cos(u + k) * (1 + 0.2 * k) for k in range(6)], axis=1)
+    legs = [np.linspace(a, b, 14, endpoint=False) for a, b in zip(corners[:-1], corners[1:],
+                                                                     strict=True)]
+    qs = np.vstack([*legs, corners[-1:]])
+    exact = np.zeros(qs.shape[0], dtype=bool)
+    exact[::14] = True
+    every = time_parameterize(qs, limits)
+    some = time_parameterize(qs, limits, exact=exact)
+    check_trajectory(replace(some, waypoint_times=some.waypoint_times[exact]), qs[exact], limits)
+    assert some.duration < 0.8 * every.duration
+    assert some.waypoint_times.shape == (qs.shape[0],)
+    assert np.all(np.diff(some.waypoint_times) >= 0.0)
+    # The samples it does not pass it passes near (here within 0.01 rad: the legs are
+    # straight, the corners gentle).
+    q_near = some.evaluate(some.waypoint_times[~exact])[0]
+    assert np.max(np.abs(q_near - qs[~exact])) < 0.01
+    # All exact is the default.
+    same = time_parameterize(qs, limits, exact=np.ones(qs.shape[0], dtype=bool))
+    assert same.duration == every.duration
+    np.testing.assert_array_equal(same.waypoint_times, every.waypoint_times)
+    with pytest.raises(TimingError):
+        time_parameterize(qs, limits, exact=exact[:-1])
