@@ -4,8 +4,8 @@ Run: ``.venv/bin/python benchmarks/bench_plan.py [--repeats N]``. Prints one tab
 Python and library versions. Asserts nothing about time.
 
 Rows:
-- the paper's 100-point square (examples/square.json) and a 1,000-point path (the circle of
-  examples/circle.json resampled to 1,000 waypoints, ``densify: false``): median and p95 of each
+- the paper's 100-point square (examples/square.json) and a 1,000-point path (1,000 waypoints
+  on the circle through examples/circle.json's vertices, ``densify: false``): median and p95 of each
   stage and of the whole plan, the duration and its ratio to the TOPP-RA-only duration;
 - DP vs greedy branch selection on the square's IK ladder: path cost and jumps;
 - the paper's method (``method="paper"`` IK, greedy minimum joint change from the previous point)
@@ -128,14 +128,23 @@ def main() -> None:
     args = ap.parse_args()
     square = parse_request(json.loads((ROOT / "examples" / "square.json").read_text()))
     circle = parse_request(json.loads((ROOT / "examples" / "circle.json").read_text()))
-    # 1,000 waypoints along the circle, taken as given.
-    dense = sample_path(
-        circle.waypoints, max_step_translation=2 * np.pi * 0.1 / 999.5, max_step_rotation=1.0
+    # 1,000 waypoints on the true circle through circle.json's 73 vertices (a 72-gon: sampled
+    # densely, its vertices would be sharp corners every 14 waypoints), taken as given.
+    P = circle.waypoints[:, :3, 3]
+    centre = P.mean(axis=0)
+    _, _, vt = np.linalg.svd(P - centre)
+    e1, e2 = vt[0], vt[1]
+    radius = float(np.mean(np.linalg.norm(P - centre, axis=1)))
+    angles = np.linspace(0.0, 2.0 * np.pi, 1000)
+    start = np.arctan2((P[0] - centre) @ e2, (P[0] - centre) @ e1)
+    dense = np.repeat(circle.waypoints[:1], angles.size, axis=0)
+    dense[:, :3, 3] = centre + radius * (
+        np.cos(start + angles)[:, None] * e1 + np.sin(start + angles)[:, None] * e2
     )
     big = json.loads((ROOT / "examples" / "circle.json").read_text())
     from planner.request import pose_to_dict
 
-    big["waypoints"] = [pose_to_dict(T) for T in dense.poses]
+    big["waypoints"] = [pose_to_dict(T) for T in dense]
     big["interpolation"] = {"densify": False}
     big = parse_request(big)
 
