@@ -12,10 +12,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import signal
-import socket
 import statistics
-import subprocess
 import sys
 import threading
 import time
@@ -29,16 +26,12 @@ sys.path.insert(0, str(ROOT))
 
 from machine import cpu_name as _cpu  # noqa: E402
 from machine import versions  # noqa: E402
+from server import running_server  # noqa: E402
 
 from api.examples import TWO_POINTS, square  # noqa: E402
 
 HOST = "127.0.0.1"  # loopback only, by design
 
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind((HOST, 0))
-        return s.getsockname()[1]
 
 
 
@@ -111,23 +104,7 @@ def main() -> None:
 
     doc = square() or TWO_POINTS
     which = "square" if square() else "two-waypoint example (examples/square.json absent)"
-    port = _free_port()
-    base = f"http://{HOST}:{port}"
-    env = {**os.environ, "HIIKA_WORKERS": str(args.workers), "HIIKA_QUEUE_LIMIT": "64",
-           "HIIKA_LOG_LEVEL": "warning"}  # fmt: skip
-    proc = subprocess.Popen([sys.executable, "-m", "api", "--host", HOST, "--port", str(port)],
-                            cwd=ROOT, env=env)  # fmt: skip
-    try:
-        end = time.monotonic() + 120
-        while True:
-            try:
-                if httpx.get(f"{base}/readyz", timeout=2).status_code == 200:
-                    break
-            except httpx.TransportError:
-                pass
-            if time.monotonic() > end or proc.poll() is not None:
-                raise SystemExit("server did not become ready")
-            time.sleep(0.2)
+    with running_server(HIIKA_WORKERS=str(args.workers), HIIKA_QUEUE_LIMIT="64") as (base, proc):
         first = httpx.post(f"{base}/v1/plan", json=doc, timeout=120)
         if first.status_code != 200:
             raise SystemExit(f"plan failed: {first.status_code} {first.text[:500]}")
@@ -135,12 +112,6 @@ def main() -> None:
         for _ in range(10):  # warm every worker's caches
             httpx.post(f"{base}/v1/plan", json=doc, timeout=120)
         rows = [run_level(base, doc, int(c), args.requests) for c in args.levels.split(",")]
-    finally:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            proc.kill()
     local = in_process_ms(doc, 30)
     med = statistics.median(local)
 

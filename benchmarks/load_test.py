@@ -15,9 +15,6 @@ import argparse
 import collections
 import os
 import platform
-import signal
-import socket
-import subprocess
 import sys
 import threading
 import time
@@ -31,16 +28,12 @@ sys.path.insert(0, str(ROOT))
 
 from machine import cpu_name as _cpu  # noqa: E402
 from machine import versions  # noqa: E402
+from server import running_server  # noqa: E402
 
 from api.examples import TWO_POINTS, example  # noqa: E402
 
 HOST = "127.0.0.1"  # loopback only, by design: there is no flag to aim this elsewhere
 
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind((HOST, 0))
-        return s.getsockname()[1]
 
 
 def _rss_kib(pid: int) -> int:
@@ -149,28 +142,8 @@ def main() -> None:
         raise SystemExit("--duration must be in (0, 3600] s and --clients in 1..64")
 
     doc = example(args.example) or TWO_POINTS
-    port = _free_port()
-    base = f"http://{HOST}:{port}"
-    env = {
-        **os.environ,
-        "HIIKA_WORKERS": str(args.workers),
-        "HIIKA_QUEUE_LIMIT": str(max(16, 2 * args.clients)),
-        "HIIKA_LOG_LEVEL": "warning",
-    }
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "api", "--host", HOST, "--port", str(port)], cwd=ROOT, env=env
-    )
-    try:
-        end = time.monotonic() + 120
-        while True:
-            try:
-                if httpx.get(f"{base}/readyz", timeout=2).status_code == 200:
-                    break
-            except httpx.TransportError:
-                pass
-            if time.monotonic() > end or proc.poll() is not None:
-                raise SystemExit("server did not become ready")
-            time.sleep(0.2)
+    queue = str(max(16, 2 * args.clients))
+    with running_server(HIIKA_WORKERS=str(args.workers), HIIKA_QUEUE_LIMIT=queue) as (base, proc):
         mem_start = memory(proc.pid)
         first = httpx.post(f"{base}/v1/plan", json=doc, timeout=120)
         if first.status_code != 200:
@@ -181,12 +154,6 @@ def main() -> None:
         mem_warm = memory(proc.pid)
         result = load(base, doc, args.clients, args.duration, proc.pid)
         mem_end = memory(proc.pid)
-    finally:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            proc.kill()
 
     lat, probes = result["latencies"], result["probes"]
     ok = result["statuses"].get("200", 0)
