@@ -59,7 +59,12 @@ def solve_analytic(
     cs = np.repeat([0, 1], pidx.size)[keep]
     # Near a tangent line (two elbow points about to merge) t = sqrt(t^2) keeps half the digits;
     # guarded Newton steps on the two elbow conditions restore them.
-    cq1, cq2, _ = polish_q12(robot, tg, cidx, cq1, cq2)
+    # Far from the tangent (|t| well above rounding of t^2) the roots are already at rounding
+    # level: polish only the candidates near it.
+    near = np.nonzero(t[cidx] < 1e-4 * g.d3)[0]
+    if near.size:
+        pq1, pq2, _ = polish_q12(robot, tg, cidx[near], cq1[near], cq2[near])
+        cq1[near], cq2[near] = pq1, pq2
     cand = complete(robot, tg, cidx, cq1, cq2, seed=seed, singular_tol=singular_tol)
     for i in np.unique(pidx[~reach]):
         if not reach[pidx == i].any():

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from .kinematics import fk_errors, forward_kinematics, pose_errors
 from .result import ELBOW, N_SLOTS, SHOULDER, WRIST, IKResult
 from .robot import Robot
-from .subproblems import cross, dot3, norm3, rot_vec, rotation, sp1, sp2
+from .subproblems import cross, dot3, norm3, rot_vec, rotation, sp1, sp1_cs, sp2_cs
 
 FloatArray = NDArray[np.float64]
 TWO_PI = 2.0 * np.pi
@@ -113,17 +113,19 @@ def complete(
     h = g.axis_dirs
     O, E0, W0 = g.shoulder, g.elbow, g.wrist
     k = idx.shape[0]
-    c1, s1, c2, s2 = np.cos(q1), np.sin(q1), np.cos(q2), np.sin(q2)
+    c1, s1 = np.cos(q1), np.sin(q1)
+    c2, s2 = np.cos(q2), np.sin(q2)
     # W moved back through joints 1-2, relative to E0: joints 3 and 4 must carry W0 - E0 onto it.
     r = rot_vec(h[1], c2, -s2, rot_vec(h[0], c1, -s1, tg.w[idx])) + (O - E0)
     p45 = W0 - E0
-    q3, q4, gam, gam2 = sp2(h[2], h[3], p45, r)
+    q3, q4, gam, gam2, (c3, s3, c4, s4) = sp2_cs(h[2], h[3], p45, r)
     ok = gam2 >= -(1e-12 * g.d5) ** 2
     # Arm stretched (W on axis 3): q3 is free, q5 takes up the rest; pick q3 near the seed.
     r_perp = norm3(cross(r, h[2]))
     free3 = r_perp <= 1e-13 * g.d5
     if seed is not None and free3.any():
         q3[free3] = seed[idx[free3], 2][:, None]
+        c3[free3], s3[free3] = np.cos(q3[free3]), np.sin(q3[free3])
     flags = np.zeros((k, 2), dtype=np.int64)
     flags[r_perp <= singular_tol * g.d5] |= ELBOW
     E_rel = rot_vec(h[0], c1, s1, rot_vec(h[1], c2, s2, np.broadcast_to(E0 - O, (k, 3))))
@@ -148,14 +150,11 @@ def complete(
     c1x, s1x, c2x, s2x = (np.concatenate([x, x]) for x in (c1, s1, c2, s2))
     av6 = rot_vec(h[1], c2x, -s2x, rot_vec(h[0], c1x, -s1x, np.concatenate([a6, av])))
     av6 = np.repeat(av6, 2, axis=0)
-    q3f, q4f = q3.reshape(-1), q4.reshape(-1)
-    c3, s3 = np.cos(q3f), np.sin(q3f)
-    c4, s4 = np.cos(q4f), np.sin(q4f)
-    c3x, s3x, c4x, s4x = (np.concatenate([x, x]) for x in (c3, s3, c4, s4))
+    c3x, s3x, c4x, s4x = (np.concatenate([x.reshape(-1)] * 2) for x in (c3, s3, c4, s4))
     mm = rot_vec(h[3], c4x, -s4x, rot_vec(h[2], c3x, -s3x, av6))
     m6, mv = mm[: 2 * k], mm[2 * k :]
-    q5 = sp1(h[4], h[5], m6)
-    q6 = sp1(h[5], v, rot_vec(h[4], np.cos(q5), -np.sin(q5), mv))
+    q5, c5, s5 = sp1_cs(h[4], h[5], m6)
+    q6 = sp1(h[5], v, rot_vec(h[4], c5, -s5, mv))
     q = np.empty((k, 2, 6))
     q[:, :, 0] = q1[:, None]
     q[:, :, 1] = q2[:, None]

@@ -107,6 +107,34 @@ def sp1(h: FloatArray, p: FloatArray, q: FloatArray) -> FloatArray:
     return np.arctan2(cross(pp, qq) @ h, dot3(pp, qq))
 
 
+def sp1_cs(
+    h: FloatArray, p: FloatArray, q: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """:func:`sp1` with the cosine and sine of the angle, each (k,).
+
+    Cosine and sine come from the two arguments of the arctan2 (divided by their length), not
+    from a trigonometric round trip: within a few units of rounding of cos and sin of the angle.
+    Where the angle is undefined (0 returned) they are 1 and 0.
+    """
+    pp = p - outer3(p @ h, h) if p.ndim == 2 else p - (p @ h) * h
+    qq = q - outer3(q @ h, h) if q.ndim == 2 else q - (q @ h) * h
+    y = cross(pp, qq) @ h
+    x = dot3(pp, qq)
+    nrm = np.sqrt(x * x + y * y)
+    zero = nrm == 0.0
+    inv = 1.0 / np.where(zero, 1.0, nrm)
+    c = np.where(zero, 1.0, x * inv)
+    s = y * inv
+    return np.arctan2(y, x), c, s
+
+
+def sp2_cs(
+    ha: FloatArray, hb: FloatArray, p: FloatArray, r: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, tuple[FloatArray, ...]]:
+    """:func:`sp2` plus ``(cos qa, sin qa, cos qb, sin qb)``, each (k, 2) (see :func:`sp1_cs`)."""
+    return _sp2(ha, hb, p, r, True)
+
+
 def sp2(
     ha: FloatArray, hb: FloatArray, p: FloatArray, r: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -123,6 +151,14 @@ def sp2(
         ``gamma2`` (k,), the squared out-of-plane component of the intermediate point (negative
         when there is no solution; the caller decides with its tolerance).
     """
+    qa, qb, gamma, gamma2, _ = _sp2(ha, hb, p, r, False)
+    return qa, qb, gamma, gamma2
+
+
+def _sp2(
+    ha: FloatArray, hb: FloatArray, p: FloatArray, r: FloatArray, with_cs: bool
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, tuple[FloatArray, ...]]:
+    """:func:`sp2`, and the cosines and sines when ``with_cs``."""
     n = cross(ha, hb)
     cth = float(ha @ hb)
     den = 1.0 - cth * cth
@@ -144,8 +180,15 @@ def sp2(
     qa = np.empty((r.shape[0], 2))
     qb = np.empty((r.shape[0], 2))
     base = outer3(alpha, ha) + outer3(beta, hb)
+    if not with_cs:
+        for col, sign in enumerate((1.0, -1.0)):
+            c = base + outer3(sign * gamma, n)
+            qb[:, col] = sp1(hb, p, c)
+            qa[:, col] = sp1(ha, c, r)
+        return qa, qb, gamma, gamma2, ()
+    cs = tuple(np.empty((r.shape[0], 2)) for _ in range(4))
     for col, sign in enumerate((1.0, -1.0)):
         c = base + outer3(sign * gamma, n)
-        qb[:, col] = sp1(hb, p, c)
-        qa[:, col] = sp1(ha, c, r)
-    return qa, qb, gamma, gamma2
+        qb[:, col], cs[2][:, col], cs[3][:, col] = sp1_cs(hb, p, c)
+        qa[:, col], cs[0][:, col], cs[1][:, col] = sp1_cs(ha, c, r)
+    return qa, qb, gamma, gamma2, cs
