@@ -286,17 +286,30 @@ def into_limits(robot: Robot, q: FloatArray, ref: FloatArray | None) -> tuple[Fl
         # range narrower than 2 pi holds an equivalent only if that one is inside (any other is
         # at least pi from mid), a wider range always holds it. Same result as the general
         # branch below, in a third of the operations.
-        mid = 0.5 * (lo + hi)
-        half = 0.5 * (hi - lo) + tol
-        x = q - mid
-        x -= TWO_PI * np.round(x * (1.0 / TWO_PI))
-        fits = np.abs(x) <= np.where(half >= np.pi, np.inf, half)
-        x += mid
-        np.clip(x, lo, hi, out=x)
-        if not fits.all():
-            bad = ~fits
-            x[bad] = wrap(q[bad])
-        return x, np.all(fits, axis=-1)
+        # Joint by joint: numpy broadcasts a short trailing axis row by row, several times
+        # slower than a strided column with a scalar.
+        qf = q.reshape(-1, 6)
+        out = np.empty(qf.shape)
+        ok = np.ones(qf.shape[0], dtype=bool)
+        for j in range(6):
+            m, half = 0.5 * (lo[j] + hi[j]), 0.5 * (hi[j] - lo[j]) + tol
+            qj = qf[:, j]
+            x = qj - m
+            y = x * (1.0 / TWO_PI)
+            np.round(y, out=y)
+            y *= TWO_PI
+            x -= y
+            fit = None
+            if half < np.pi:
+                fit = np.abs(x, out=y) <= half
+                ok &= fit
+            x += m
+            np.clip(x, lo[j], hi[j], out=x)
+            if fit is not None and not fit.all():
+                bad = ~fit
+                x[bad] = wrap(qj[bad])
+            out[:, j] = x
+        return out.reshape(q.shape), ok.reshape(q.shape[:-1])
     mid = ref
     # Equivalent nearest to the reference, then pulled into the range by whole turns if possible.
     near = mid + wrap(q - mid)
