@@ -79,21 +79,55 @@ def rot_vec(h: FloatArray, c: FloatArray, s: FloatArray, v: FloatArray) -> Float
     stacks one component at a time: numpy broadcasts (k, 1) against (k, 3) row by row, three
     times slower; the arithmetic per element is the same, (c v_i + s (h x v)_i) + (1 - c)(h.v) h_i.
     """
-    hv = v @ h
     if v.shape[0] < _LONG:
+        hv = v @ h
         return c[:, None] * v + s[:, None] * cross(h, v) + ((1.0 - c) * hv)[:, None] * h
+    hf = [float(x) for x in h]
+    vc = [v[:, 0], v[:, 1], v[:, 2]]
+    # Terms with an exact 0 or +-1 axis component are skipped or not multiplied: the same
+    # rounding as the full expression (those products and sums are exact), fewer passes.
+    nz = [i for i in range(3) if hf[i] != 0.0]
+    if len(nz) == 1 and abs(hf[nz[0]]) == 1.0:
+        hv = vc[nz[0]] if hf[nz[0]] > 0 else -vc[nz[0]]
+    else:
+        hv = v @ h
     w = (1.0 - c) * hv
     out = np.empty(v.shape)
-    h0, h1, h2 = float(h[0]), float(h[1]), float(h[2])
-    v0, v1, v2 = v[:, 0], v[:, 1], v[:, 2]
-    for i, (hj, vk, hk, vj) in enumerate(((h1, v2, h2, v1), (h2, v0, h0, v2), (h0, v1, h1, v0))):
-        x = hj * vk
-        x -= hk * vj
-        x *= s
-        x += c * v[:, i]
-        x += w * float(h[i])
-        out[:, i] = x
+    for i, (j, k) in enumerate(((1, 2), (2, 0), (0, 1))):
+        # (h_j v_k - h_k v_j) s + c v_i + w h_i
+        x = _scaled(hf[j], vc[k])
+        y = _scaled(hf[k], vc[j])
+        if x is None and y is None:
+            acc = c * vc[i]
+        else:
+            if y is None:
+                assert x is not None
+                t = x
+            elif x is None:
+                t = -y
+            else:
+                t = x - y
+            acc = t * s
+            acc += c * vc[i]
+        if hf[i] == 1.0:
+            acc += w
+        elif hf[i] == -1.0:
+            acc -= w
+        elif hf[i] != 0.0:
+            acc += w * hf[i]
+        out[:, i] = acc
     return out
+
+
+def _scaled(a: float, x: FloatArray) -> FloatArray | None:
+    """a * x, or None for a == 0 (exact for a = +-1)."""
+    if a == 0.0:
+        return None
+    if a == 1.0:
+        return x
+    if a == -1.0:
+        return -x
+    return a * x
 
 
 def sp1(h: FloatArray, p: FloatArray, q: FloatArray) -> FloatArray:
