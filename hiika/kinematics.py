@@ -53,10 +53,21 @@ def check_poses(T: ArrayLike, tol: float = 1e-6) -> FloatArray:
 
     fail(~np.all(np.isfinite(stack), axis=(1, 2)), "values must be finite")
     fail(np.any(np.abs(stack[:, 3] - [0, 0, 0, 1]) > tol, axis=1), "bottom row must be 0 0 0 1")
-    R = stack[:, :3, :3]
-    ortho = np.max(np.abs(np.swapaxes(R, 1, 2) @ R - np.eye(3)), axis=(1, 2))
-    fail(ortho > tol, f"rotation block is not orthonormal (|R^T R - I| > {tol:g})")
-    fail(np.linalg.det(R) < 0, "rotation block is a reflection (det R = -1)")
+    # Columns of R, one component at a time: (R^T R)_ij = c_i . c_j and det R = c_0 . (c_1 x c_2),
+    # without numpy's slow 3x3 stacks.
+    col = [[stack[:, r, c] for r in range(3)] for c in range(3)]
+    ortho = np.zeros(stack.shape[0])
+    for i in range(3):
+        for j in range(i, 3):
+            d = col[i][0] * col[j][0] + col[i][1] * col[j][1] + col[i][2] * col[j][2]
+            if i == j:
+                d -= 1.0
+            np.maximum(ortho, np.abs(d), out=ortho)
+    fail(~(ortho <= tol), f"rotation block is not orthonormal (|R^T R - I| > {tol:g})")
+    a, b, c = col
+    det = (a[0] * (b[1] * c[2] - b[2] * c[1]) + a[1] * (b[2] * c[0] - b[0] * c[2])
+           + a[2] * (b[0] * c[1] - b[1] * c[0]))
+    fail(det < 0, "rotation block is a reflection (det R = -1)")
     return arr
 
 
