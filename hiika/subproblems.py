@@ -136,9 +136,27 @@ def sp1(h: FloatArray, p: FloatArray, q: FloatArray) -> FloatArray:
     ``p`` and ``q`` are (k, 3) or (3,); only their components normal to ``h`` matter. Where both
     are zero the angle is undefined and 0 is returned.
     """
+    return np.arctan2(*_sp1_args(h, p, q))
+
+
+def _sp1_args(h: FloatArray, p: FloatArray, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The arctan2 arguments of :func:`sp1`: ((p' x q') . h, p' . q') for p', q' normal to h."""
+    nz = np.flatnonzero(h)
+    if nz.size == 1 and abs(float(h[nz[0]])) == 1.0 and (p.ndim == 2 or q.ndim == 2):
+        # Axis along a coordinate: the projections drop one component, the triple product is
+        # one component of the cross product; the same rounding as the general form below.
+        m = int(nz[0])
+        j, k = (m + 1) % 3, (m + 2) % 3
+        pj, pk = (p[..., j], p[..., k])
+        qj, qk = (q[..., j], q[..., k])
+        y = pj * qk - pk * qj
+        if float(h[m]) < 0:
+            y = -y
+        x = pj * qj + pk * qk if j < k else pk * qk + pj * qj
+        return y, x
     pp = p - outer3(p @ h, h) if p.ndim == 2 else p - (p @ h) * h
     qq = q - outer3(q @ h, h) if q.ndim == 2 else q - (q @ h) * h
-    return np.arctan2(cross(pp, qq) @ h, dot3(pp, qq))
+    return cross(pp, qq) @ h, dot3(pp, qq)
 
 
 def sp1_cs(
@@ -150,10 +168,7 @@ def sp1_cs(
     from a trigonometric round trip: within a few units of rounding of cos and sin of the angle.
     Where the angle is undefined (0 returned) they are 1 and 0.
     """
-    pp = p - outer3(p @ h, h) if p.ndim == 2 else p - (p @ h) * h
-    qq = q - outer3(q @ h, h) if q.ndim == 2 else q - (q @ h) * h
-    y = cross(pp, qq) @ h
-    x = dot3(pp, qq)
+    y, x = _sp1_args(h, p, q)
     nrm = np.sqrt(x * x + y * y)
     zero = nrm == 0.0
     inv = 1.0 / np.where(zero, 1.0, nrm)
