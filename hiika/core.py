@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from .kinematics import fk_errors, forward_kinematics, pose_errors
 from .result import ELBOW, N_SLOTS, SHOULDER, WRIST, IKResult
 from .robot import Robot
-from .subproblems import cross, dot3, norm3, rot_vec, rotation, sp1, sp1_cs, sp2_cs
+from .subproblems import cross, dot3, norm3, rot_c, rot_vec, rotation, sp1, sp1_cs, sp2_cs
 
 FloatArray = NDArray[np.float64]
 TWO_PI = 2.0 * np.pi
@@ -145,23 +145,26 @@ def complete(
     R06 = np.ascontiguousarray(tg.T06[:, :3, :3])
     a6 = (R06 @ (R0z.T @ h[5]))[idx]
     av = (R06 @ (R0z.T @ v))[idx]
-    # a6 and av stacked (they take the same rotations), and both elbow-axis columns at once,
-    # rows (candidate, column) flattened: the same operations per element, in fewer calls.
+    # As three component arrays: a6 and av stacked (they take the same rotations), then both
+    # elbow-axis columns, index (vector, column, candidate): the same operations per element,
+    # in fewer calls and without packing (k, 3) rows.
     c1x, s1x, c2x, s2x = (np.concatenate([x, x]) for x in (c1, s1, c2, s2))
-    av6 = rot_vec(h[1], c2x, -s2x, rot_vec(h[0], c1x, -s1x, np.concatenate([a6, av])))
-    av6 = np.repeat(av6, 2, axis=0)
-    c3x, s3x, c4x, s4x = (np.concatenate([x.reshape(-1)] * 2) for x in (c3, s3, c4, s4))
-    mm = rot_vec(h[3], c4x, -s4x, rot_vec(h[2], c3x, -s3x, av6))
-    m6, mv = mm[: 2 * k], mm[2 * k :]
+    u = tuple(np.concatenate([a6[:, i], av[:, i]]) for i in range(3))
+    u = rot_c(h[1], c2x, -s2x, rot_c(h[0], c1x, -s1x, (u[0], u[1], u[2])))
+    u4 = tuple(np.concatenate([x[:k], x[:k], x[k:], x[k:]]) for x in u)
+    c3x, s3x, c4x, s4x = (np.concatenate([x.T.reshape(-1)] * 2) for x in (c3, s3, c4, s4))
+    mm = rot_c(h[3], c4x, -s4x, rot_c(h[2], c3x, -s3x, (u4[0], u4[1], u4[2])))
+    m6 = (mm[0][: 2 * k], mm[1][: 2 * k], mm[2][: 2 * k])
+    mv = (mm[0][2 * k :], mm[1][2 * k :], mm[2][2 * k :])
     q5, c5, s5 = sp1_cs(h[4], h[5], m6)
-    q6 = sp1(h[5], v, rot_vec(h[4], c5, -s5, mv))
+    q6 = sp1(h[5], v, rot_c(h[4], c5, -s5, mv))
     q = np.empty((k, 2, 6))
     q[:, :, 0] = q1[:, None]
     q[:, :, 1] = q2[:, None]
     q[:, :, 2] = q3
     q[:, :, 3] = q4
-    q[:, :, 4] = q5.reshape(k, 2)
-    q[:, :, 5] = q6.reshape(k, 2)
+    q[:, :, 4] = q5.reshape(2, k).T
+    q[:, :, 5] = q6.reshape(2, k).T
     return Candidates(idx, q, ok, flags)
 
 

@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
+Comps = tuple[FloatArray, FloatArray, FloatArray]
 
 
 #: Stack length from which the component-wise forms are used (numpy broadcasts a short trailing
@@ -82,17 +83,34 @@ def rot_vec(h: FloatArray, c: FloatArray, s: FloatArray, v: FloatArray) -> Float
     if v.shape[0] < _LONG:
         hv = v @ h
         return c[:, None] * v + s[:, None] * cross(h, v) + ((1.0 - c) * hv)[:, None] * h
+    vc = (v[:, 0], v[:, 1], v[:, 2])
+    nz = np.flatnonzero(h)
+    coord = nz.size == 1 and abs(float(h[nz[0]])) == 1.0
+    out = np.empty(v.shape)
+    for i, x in enumerate(rot_c(h, c, s, vc, None if coord else v @ h)):
+        out[:, i] = x
+    return out
+
+
+def rot_c(
+    h: FloatArray, c: FloatArray, s: FloatArray, vc: Comps, hv: FloatArray | None = None
+) -> Comps:
+    """:func:`rot_vec` on vectors given as their three components, each (k,); the same rounding.
+
+    ``hv`` is h . v if known; else it is summed here over the axis' nonzero components.
+    """
     hf = [float(x) for x in h]
-    vc = [v[:, 0], v[:, 1], v[:, 2]]
     # Terms with an exact 0 or +-1 axis component are skipped or not multiplied: the same
     # rounding as the full expression (those products and sums are exact), fewer passes.
-    nz = [i for i in range(3) if hf[i] != 0.0]
-    if len(nz) == 1 and abs(hf[nz[0]]) == 1.0:
-        hv = vc[nz[0]] if hf[nz[0]] > 0 else -vc[nz[0]]
-    else:
-        hv = v @ h
+    if hv is None:
+        acc_hv: FloatArray | None = None
+        for i in range(3):
+            t = _scaled(hf[i], vc[i])
+            if t is not None:
+                acc_hv = t if acc_hv is None else acc_hv + t
+        hv = acc_hv if acc_hv is not None else np.zeros_like(c)
     w = (1.0 - c) * hv
-    out = np.empty(v.shape)
+    res = []
     for i, (j, k) in enumerate(((1, 2), (2, 0), (0, 1))):
         # (h_j v_k - h_k v_j) s + c v_i + w h_i
         x = _scaled(hf[j], vc[k])
@@ -115,8 +133,8 @@ def rot_vec(h: FloatArray, c: FloatArray, s: FloatArray, v: FloatArray) -> Float
             acc -= w
         elif hf[i] != 0.0:
             acc += w * hf[i]
-        out[:, i] = acc
-    return out
+        res.append(acc)
+    return res[0], res[1], res[2]
 
 
 def _scaled(a: float, x: FloatArray) -> FloatArray | None:
@@ -130,7 +148,7 @@ def _scaled(a: float, x: FloatArray) -> FloatArray | None:
     return a * x
 
 
-def sp1(h: FloatArray, p: FloatArray, q: FloatArray) -> FloatArray:
+def sp1(h: FloatArray, p: FloatArray, q: FloatArray | Comps) -> FloatArray:
     """Angle that rotates ``p`` onto ``q`` about the unit axis ``h`` (3,), shape (k,) [rad].
 
     ``p`` and ``q`` are (k, 3) or (3,); only their components normal to ``h`` matter. Where both
@@ -139,28 +157,39 @@ def sp1(h: FloatArray, p: FloatArray, q: FloatArray) -> FloatArray:
     return np.arctan2(*_sp1_args(h, p, q))
 
 
-def _sp1_args(h: FloatArray, p: FloatArray, q: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """The arctan2 arguments of :func:`sp1`: ((p' x q') . h, p' . q') for p', q' normal to h."""
+def _sp1_args(
+    h: FloatArray, p: FloatArray, q: FloatArray | Comps
+) -> tuple[FloatArray, FloatArray]:
+    """The arctan2 arguments of :func:`sp1`: ((p' x q') . h, p' . q') for p', q' normal to h.
+
+    ``q`` may be given as its three components (each (k,)).
+    """
     nz = np.flatnonzero(h)
-    if nz.size == 1 and abs(float(h[nz[0]])) == 1.0 and (p.ndim == 2 or q.ndim == 2):
+    if isinstance(q, tuple):
+        if not (nz.size == 1 and abs(float(h[nz[0]])) == 1.0):
+            q = np.stack(q, axis=-1)
+    elif p.ndim == 1 and q.ndim == 1:
+        nz = nz[:0]  # two single vectors: the general form
+    if nz.size == 1 and abs(float(h[nz[0]])) == 1.0:
         # Axis along a coordinate: the projections drop one component, the triple product is
         # one component of the cross product; the same rounding as the general form below.
         m = int(nz[0])
         j, k = (m + 1) % 3, (m + 2) % 3
         pj, pk = (p[..., j], p[..., k])
-        qj, qk = (q[..., j], q[..., k])
+        qj, qk = (q[j], q[k]) if isinstance(q, tuple) else (q[..., j], q[..., k])
         y = pj * qk - pk * qj
         if float(h[m]) < 0:
             y = -y
         x = pj * qj + pk * qk if j < k else pk * qk + pj * qj
         return y, x
+    assert not isinstance(q, tuple)
     pp = p - outer3(p @ h, h) if p.ndim == 2 else p - (p @ h) * h
     qq = q - outer3(q @ h, h) if q.ndim == 2 else q - (q @ h) * h
     return cross(pp, qq) @ h, dot3(pp, qq)
 
 
 def sp1_cs(
-    h: FloatArray, p: FloatArray, q: FloatArray
+    h: FloatArray, p: FloatArray, q: FloatArray | Comps
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """:func:`sp1` with the cosine and sine of the angle, each (k,).
 
