@@ -166,7 +166,7 @@ def _sp1_args(
     """
     nz = np.flatnonzero(h)
     if isinstance(q, tuple):
-        if not (nz.size == 1 and abs(float(h[nz[0]])) == 1.0):
+        if not (nz.size == 1 and abs(float(h[nz[0]])) == 1.0) and p.ndim == 2:
             q = np.stack(q, axis=-1)
     elif p.ndim == 1 and q.ndim == 1:
         nz = nz[:0]  # two single vectors: the general form
@@ -182,6 +182,16 @@ def _sp1_args(
             y = -y
         x = pj * qj + pk * qk if j < k else pk * qk + pj * qj
         return y, x
+    if p.ndim == 1 and (isinstance(q, tuple) or q.ndim == 2):
+        # A fixed p: with p' normal to h, (p' x q') . h = q . (h x p') and p' . q' = q . p'
+        # up to rounding (the dropped terms carry the factor p' . h, zero but for rounding):
+        # two dot products with constant vectors.
+        pp = p - (p @ h) * h
+        a = cross(h, pp)
+        if isinstance(q, tuple):
+            return (q[0] * a[0] + q[1] * a[1] + q[2] * a[2],
+                    q[0] * pp[0] + q[1] * pp[1] + q[2] * pp[2])
+        return q @ a, q @ pp
     assert not isinstance(q, tuple)
     pp = p - outer3(p @ h, h) if p.ndim == 2 else p - (p @ h) * h
     qq = q - outer3(q @ h, h) if q.ndim == 2 else q - (q @ h) * h
