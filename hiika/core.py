@@ -142,14 +142,19 @@ def complete(
         v = cross(h[5], np.array([0.0, 1.0, 0.0]))
     v /= np.linalg.norm(v)
     # Per pose, then per candidate (gathering 3-vectors, not 3x3 blocks, costs a quarter).
-    R06 = np.ascontiguousarray(tg.T06[:, :3, :3])
-    a6 = (R06 @ (R0z.T @ h[5]))[idx]
-    av = (R06 @ (R0z.T @ v))[idx]
     # As three component arrays: a6 and av stacked (they take the same rotations), then both
     # elbow-axis columns, index (vector, column, candidate): the same operations per element,
     # in fewer calls and without packing (k, 3) rows.
+    T06 = tg.T06
+    ua, ub = R0z.T @ h[5], R0z.T @ v
+    u = tuple(
+        np.concatenate([
+            (T06[:, i, 0] * ua[0] + T06[:, i, 1] * ua[1] + T06[:, i, 2] * ua[2])[idx],
+            (T06[:, i, 0] * ub[0] + T06[:, i, 1] * ub[1] + T06[:, i, 2] * ub[2])[idx],
+        ])
+        for i in range(3)
+    )
     c1x, s1x, c2x, s2x = (np.concatenate([x, x]) for x in (c1, s1, c2, s2))
-    u = tuple(np.concatenate([a6[:, i], av[:, i]]) for i in range(3))
     u = rot_c(h[1], c2x, -s2x, rot_c(h[0], c1x, -s1x, (u[0], u[1], u[2])))
     u4 = tuple(np.concatenate([x[:k], x[:k], x[k:], x[k:]]) for x in u)
     c3x, s3x, c4x, s4x = (np.concatenate([x.T.reshape(-1)] * 2) for x in (c3, s3, c4, s4))
