@@ -215,7 +215,10 @@ def _frame6(
     two elbow-axis flips of a candidate was measured slower: the gathers cost more than they
     save.)
     """
-    th = np.ascontiguousarray((qs + robot.dh_theta_offset).T)
+    # Joint by joint into a (6, n) array: numpy broadcasts a short trailing axis row by row.
+    th = np.empty((6, qs.shape[0]))
+    for j in range(6):
+        np.add(qs[:, j], robot.dh_theta_offset[j], out=th[j])
     eye: list[list[Entry]] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
     p0: list[Entry] = [0.0, 0.0, 0.0]
     ct, st = cos_sin(th) if fast else (np.cos(th), np.sin(th))
