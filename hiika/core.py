@@ -406,12 +406,15 @@ def assemble(
         flip_first = np.full(cand.idx.shape, 4, dtype=np.int64)
     base = place(cand, np.where(cand.ok, 4 * e_bit + 2 * s_bit + extra, -1), n, flip_first)
     keep = base >= 0
+    # Scatter by flat slot index (one fancy index instead of two).
+    q_flat, flags_flat, filled_flat = q.reshape(-1, 6), flags.reshape(-1), filled.reshape(-1)
     for col in range(2):
         sel = keep if only_col is None else keep & (only_col == col)
         i, sl = cand.idx[sel], (base[sel] + col) if only_col is None else base[sel]
-        q[i, sl] = cand.q[sel, col]
-        flags[i, sl] = cand.flags[sel, col]
-        filled[i, sl] = True
+        flat = i * N_SLOTS + sl
+        q_flat[flat] = cand.q[sel, col]
+        flags_flat[flat] = cand.flags[sel, col]
+        filled_flat[flat] = True
     # Where the two elbow points (or the two shoulder branches) coincide, the partner slot holds
     # the same configuration: fill it rather than leave a branch empty.
     for bit, flag in ((4, WRIST), (2, SHOULDER)):
@@ -442,12 +445,13 @@ def assemble(
             q[miss], within[miss], dp[miss], dr[miss] = qi, wi, dpi, dri
             good = (dp <= POSITION_TOL) & (dr <= ORIENTATION_TOL)
         exists &= good
-    q[~exists] = np.nan
-    dp = np.where(exists, dp, np.nan)
-    dr = np.where(exists, dr, np.nan)
-    within &= exists
-    flags[~exists] = 0
-    count = exists.sum(axis=1)
+    if not exists.all():  # the usual case: every slot holds a verified solution
+        q[~exists] = np.nan
+        dp = np.where(exists, dp, np.nan)
+        dr = np.where(exists, dr, np.nan)
+        within &= exists
+        flags[~exists] = 0
+    count = np.count_nonzero(exists, axis=1)
     # Strings only for the (few) poses with a missing branch.
     lacking = np.nonzero(count < N_SLOTS)[0]
     if lacking.size and reasons is None:
