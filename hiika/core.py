@@ -154,15 +154,22 @@ def complete(
         ])
         for i in range(3)
     )
+    # Axis components at rounding level (cos 90 deg = 6e-17) taken as 0 in this chain: the
+    # coordinate-axis forms of rot_c and sp1 then apply (a change of the order of 1e-16 rad,
+    # and every solution is verified by FK).
+    hs = np.where(np.abs(h) < 1e-15, 0.0, h)
+    hs /= np.sqrt(np.sum(hs * hs, axis=1))[:, None]
+    vs = np.where(np.abs(v) < 1e-15, 0.0, v)
+    vs /= np.linalg.norm(vs)
     c1x, s1x, c2x, s2x = (np.concatenate([x, x]) for x in (c1, s1, c2, s2))
-    u = rot_c(h[1], c2x, -s2x, rot_c(h[0], c1x, -s1x, (u[0], u[1], u[2])))
+    u = rot_c(hs[1], c2x, -s2x, rot_c(hs[0], c1x, -s1x, (u[0], u[1], u[2])))
     u4 = tuple(np.concatenate([x[:k], x[:k], x[k:], x[k:]]) for x in u)
     c3x, s3x, c4x, s4x = (np.concatenate([x.T.reshape(-1)] * 2) for x in (c3, s3, c4, s4))
-    mm = rot_c(h[3], c4x, -s4x, rot_c(h[2], c3x, -s3x, (u4[0], u4[1], u4[2])))
+    mm = rot_c(hs[3], c4x, -s4x, rot_c(hs[2], c3x, -s3x, (u4[0], u4[1], u4[2])))
     m6 = (mm[0][: 2 * k], mm[1][: 2 * k], mm[2][: 2 * k])
     mv = (mm[0][2 * k :], mm[1][2 * k :], mm[2][2 * k :])
-    q5, c5, s5 = sp1_cs(h[4], h[5], m6)
-    q6 = sp1(h[5], v, rot_c(h[4], c5, -s5, mv))
+    q5, c5, s5 = sp1_cs(hs[4], hs[5], m6)
+    q6 = sp1(hs[5], vs, rot_c(hs[4], c5, -s5, mv))
     q = np.empty((k, 2, 6))
     q[:, :, 0] = q1[:, None]
     q[:, :, 1] = q2[:, None]

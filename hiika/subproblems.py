@@ -274,7 +274,9 @@ def _sp2(
             qb[:, col] = sp1(hb, p, c)
             qa[:, col] = sp1(ha, c, r)
         return qa, qb, gamma, gamma2, ()
-    cs = tuple(np.empty((r.shape[0], 2)) for _ in range(4))
+    # Stored column by column ((2, k), returned as (k, 2) views): a caller that wants the
+    # columns one after the other gets them without a copy.
+    cs = tuple(np.empty((2, r.shape[0])).T for _ in range(4))
     for col, sign in enumerate((1.0, -1.0)):
         c = base + outer3(sign * gamma, n)
         qb[:, col], cs[2][:, col], cs[3][:, col] = sp1_cs(hb, p, c)
