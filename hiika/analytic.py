@@ -14,7 +14,7 @@ import numpy as np
 from .core import Targets, assemble, complete, polish_q12, reach_reasons
 from .result import IKResult
 from .robot import Robot
-from .subproblems import dot3, norm3, sp2
+from .subproblems import dot3, norm3, sp2_cs
 
 
 def solve_analytic(
@@ -42,7 +42,8 @@ def solve_analytic(
         exact = plane <= 1e-12 * scale
         E[at[exact]] = Es[exact]
     e_bit = np.repeat([0, 1], idx.size)
-    q1, q2, _, gam2 = sp2(h[0], h[1], g.elbow - g.shoulder, E)
+    q1, q2, _, gam2, cs = sp2_cs(h[0], h[1], g.elbow - g.shoulder, E)
+    cs = tuple(x.copy() for x in cs)
     reach = gam2 >= -(1e-12 * g.d3) ** 2
     # E on axis 1 (shoulder singularity): q1 is free; take it from the seed or mid-range.
     e_perp = norm3(E - np.multiply.outer(E @ h[0], h[0]))
@@ -51,11 +52,13 @@ def solve_analytic(
         ref = (0.5 * (robot.q_min[0] + robot.q_max[0]) if seed is None
                else seed[pidx[free1], 0])
         q1[free1] = np.asarray(ref)[..., None] if np.ndim(ref) else ref
+        cs[0][free1], cs[1][free1] = np.cos(q1[free1]), np.sin(q1[free1])
     keep = np.concatenate([reach, reach])
     cidx = np.concatenate([pidx, pidx])[keep]
     cq1 = np.concatenate([q1[:, 0], q1[:, 1]])[keep]
     cq2 = np.concatenate([q2[:, 0], q2[:, 1]])[keep]
     ce = np.concatenate([e_bit, e_bit])[keep]
+    c12 = [np.concatenate([x[:, 0], x[:, 1]])[keep] for x in cs]
     cs = np.repeat([0, 1], pidx.size)[keep]
     # Near a tangent line (two elbow points about to merge) t = sqrt(t^2) keeps half the digits;
     # guarded Newton steps on the two elbow conditions restore them.
@@ -65,7 +68,10 @@ def solve_analytic(
     if near.size:
         pq1, pq2, _ = polish_q12(robot, tg, cidx[near], cq1[near], cq2[near])
         cq1[near], cq2[near] = pq1, pq2
-    cand = complete(robot, tg, cidx, cq1, cq2, seed=seed, singular_tol=singular_tol)
+        c12[0][near], c12[1][near] = np.cos(pq1), np.sin(pq1)
+        c12[2][near], c12[3][near] = np.cos(pq2), np.sin(pq2)
+    cand = complete(robot, tg, cidx, cq1, cq2, seed=seed, singular_tol=singular_tol,
+                    cs12=(c12[0], c12[1], c12[2], c12[3]))
     for i in np.unique(pidx[~reach]):
         if not reach[pidx == i].any():
             reasons[i] = "elbow point not reachable by the shoulder joints"

@@ -98,6 +98,7 @@ def complete(
     *,
     seed: FloatArray | None,
     singular_tol: float,
+    cs12: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = None,
 ) -> Candidates:
     """Joints 3-6 for each (q1, q2) candidate, both elbow-axis branches.
 
@@ -108,13 +109,17 @@ def complete(
         q1, q2: Joint 1 and 2 per candidate, (k,) [rad].
         seed: Seed joint vectors per pose (n, 6) or None: picks the free joint at a singularity.
         singular_tol: Relative tolerance (times the link length) that flags a singularity.
+        cs12: cos q1, sin q1, cos q2, sin q2 if known (k,) each; else computed here.
     """
     g = robot.geometry
     h = g.axis_dirs
     O, E0, W0 = g.shoulder, g.elbow, g.wrist
     k = idx.shape[0]
-    c1, s1 = np.cos(q1), np.sin(q1)
-    c2, s2 = np.cos(q2), np.sin(q2)
+    if cs12 is None:
+        c1, s1 = np.cos(q1), np.sin(q1)
+        c2, s2 = np.cos(q2), np.sin(q2)
+    else:
+        c1, s1, c2, s2 = cs12
     # W moved back through joints 1-2, relative to E0: joints 3 and 4 must carry W0 - E0 onto it.
     r = rot_vec(h[1], c2, -s2, rot_vec(h[0], c1, -s1, tg.w[idx])) + (O - E0)
     p45 = W0 - E0
