@@ -132,14 +132,7 @@ def _shoulder_singular(
         add_i.append(hit[rows][new])
         add_q1.append(x[new])
         add_q2.append(q2o[new])
-    if not add_i:
-        return idx, q1, q2
-    keep = ~special[idx]
-    return (
-        np.concatenate([idx[keep], *add_i]),
-        np.concatenate([q1[keep], *add_q1]),
-        np.concatenate([q2[keep], *add_q2]),
-    )
+    return _replace_roots(idx, q1, q2, special, add_i, add_q1, add_q2)
 
 
 def _stretched(
@@ -179,14 +172,7 @@ def _stretched(
             add_i.append(hit[ok])
             add_q1.append(a[ok, col])
             add_q2.append(b[ok, col])
-    if not add_i:
-        return idx, q1, q2
-    keep = ~special[idx]
-    return (
-        np.concatenate([idx[keep], *add_i]),
-        np.concatenate([q1[keep], *add_q1]),
-        np.concatenate([q2[keep], *add_q2]),
-    )
+    return _replace_roots(idx, q1, q2, special, add_i, add_q1, add_q2)
 
 
 def _partners(robot, tg, idx, q1, q2, E_rel, t, gam, exact):
@@ -237,3 +223,23 @@ def _partners(robot, tg, idx, q1, q2, E_rel, t, gam, exact):
             )
         )
     return idx, q1, q2, E_rel, t, gam
+
+
+def _replace_roots(
+    idx: np.ndarray,
+    q1: np.ndarray,
+    q2: np.ndarray,
+    special: np.ndarray,
+    add_i: list[np.ndarray],
+    add_q1: list[np.ndarray],
+    add_q2: list[np.ndarray],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The roots of poses not marked ``special`` (n,), then the added (pose, q1, q2) rows."""
+    if not add_i:
+        return idx, q1, q2
+    keep = ~special[idx]
+    return (
+        np.concatenate([idx[keep], *add_i]),
+        np.concatenate([q1[keep], *add_q1]),
+        np.concatenate([q2[keep], *add_q2]),
+    )
