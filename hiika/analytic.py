@@ -11,8 +11,19 @@ from __future__ import annotations
 
 import numpy as np
 
-from .core import Targets, assemble, complete, polish_q12, reach_reasons
-from .result import IKResult
+from .core import (
+    ORIENTATION_TOL,
+    POSITION_TOL,
+    Targets,
+    assemble,
+    chain_constants,
+    complete,
+    dh_constants,
+    polish_q12,
+    reach_reasons,
+)
+from .kernels import analytic_generic
+from .result import N_SLOTS, IKResult
 from .robot import Robot
 from .subproblems import dot3, norm3, sp2_cs
 
@@ -77,3 +88,52 @@ def solve_analytic(
             reasons[i] = "elbow point not reachable by the shoulder joints"
     return assemble(robot, tg, cand, ce, cs, seed=seed, method="analytic", reasons=reasons,
                     q1_estimates=np.empty((n, 0)))
+
+
+def solve_analytic_generic(
+    robot: Robot, T: np.ndarray, *, seed: np.ndarray | None, singular_tol: float
+) -> tuple[IKResult, np.ndarray]:
+    """The closed form for the generic poses of a batch in one compiled pass.
+
+    Generic poses (see :func:`hiika.kernels.analytic_generic`: in reach, away from every
+    singular set and every special case of :func:`solve_analytic`, all 8 solutions meeting the
+    FK bounds) are solved here, with the same subproblems and the same verification as
+    :func:`solve_analytic`; the others are left to it.
+
+    Args:
+        robot: The arm.
+        T: Tool poses (n, 4, 4), checked.
+        seed: Seeds (n, 6) or None.
+        singular_tol: Relative tolerance that flags a singularity.
+
+    Returns:
+        ``(result, special)``: the batch result, valid where ``special`` (n,) is False.
+    """
+    g = robot.geometry
+    n = T.shape[0]
+    q = np.empty((n, N_SLOTS, 6))
+    within = np.empty((n, N_SLOTS), dtype=bool)
+    dp = np.empty((n, N_SLOTS))
+    dr = np.empty((n, N_SLOTS))
+    has_seed = seed is not None
+    special = analytic_generic(
+        *chain_constants(robot), float(g.d3), float(g.d5), float(g.c56), float(singular_tol),
+        np.ascontiguousarray(g.wrist_in_6), np.ascontiguousarray(g.z6_in_6),
+        np.linalg.inv(robot.T_world_base), np.linalg.inv(robot.T_6_tool), *dh_constants(robot),
+        np.ascontiguousarray(robot.T_6_tool[:3, :3].T),
+        robot.q_min, robot.q_max, POSITION_TOL, ORIENTATION_TOL, np.ascontiguousarray(T),
+        np.ascontiguousarray(seed) if has_seed else np.zeros((1, 6)), has_seed,
+        q, within, dp, dr,
+    )
+    res = IKResult(
+        q=q,
+        exists=np.ones((n, N_SLOTS), dtype=bool),
+        within_limits=within,
+        position_error=dp,
+        orientation_error=dr,
+        singular=np.zeros((n, N_SLOTS), dtype=np.int64),
+        reason=("",) * n,
+        method="analytic",
+        q1_estimates=np.empty((n, 0)),
+    )
+    return res, special

@@ -13,10 +13,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .kinematics import fk_errors, forward_kinematics, pose_errors
-from .result import ELBOW, N_SLOTS, SHOULDER, WRIST, IKResult
+from .kernels import complete_batch, limits_and_errors
+from .kinematics import forward_kinematics, pose_errors
+from .result import N_SLOTS, SHOULDER, WRIST, IKResult
 from .robot import Robot
-from .subproblems import cross, dot3, norm3, rot_c, rot_vec, rotation, sp1, sp1_cs, sp2_cs
+from .subproblems import cross, dot3, norm3, rotation
 
 FloatArray = NDArray[np.float64]
 TWO_PI = 2.0 * np.pi
@@ -89,6 +90,67 @@ class Candidates:
     flags: NDArray[np.int64]
 
 
+def chain_constants(robot: Robot) -> tuple[
+    FloatArray, FloatArray, NDArray[np.int64], FloatArray, FloatArray, FloatArray, FloatArray,
+    FloatArray, FloatArray,
+]:
+    """The arm's constants of joints 3-6 for the compiled kernels (see kernels.complete_batch).
+
+    Returns:
+        ``(h, hs, ax, O, E0, p45, ua, ub, vs)``: the axes at q = 0 (6, 3), the same with
+        components at rounding level set to 0, their codes (see kernels._rot), the shoulder and
+        elbow points and W0 - E0 (3,) [m], R0z^T z6 and R0z^T v for a unit v normal to axis 6,
+        and v with rounding-level components set to 0.
+    """
+    g = robot.geometry
+    h = np.ascontiguousarray(g.axis_dirs)
+    # Joints 5 and 6 take (R1 R2 R3 R4)^T R06 R0z^T; only its action on two vectors is needed:
+    # on axis 6 (which joint 5 must turn into place) and on a vector v normal to it (joint 6).
+    R0z = g.T_0_6_zero[:3, :3]
+    v = cross(h[5], np.array([1.0, 0.0, 0.0]))
+    if np.linalg.norm(v) < 0.5:
+        v = cross(h[5], np.array([0.0, 1.0, 0.0]))
+    v /= np.linalg.norm(v)
+    # Axis components at rounding level (cos 90 deg = 6e-17) taken as 0 in this chain: a change
+    # of the order of 1e-16 rad, and every solution is verified by FK.
+    hs = np.where(np.abs(h) < 1e-15, 0.0, h)
+    hs /= np.sqrt(np.sum(hs * hs, axis=1))[:, None]
+    vs = np.where(np.abs(v) < 1e-15, 0.0, v)
+    vs /= np.linalg.norm(vs)
+    # Axis codes of the kernels: m for +e_m, m + 3 for -e_m, -1 for any other axis.
+    ax = np.full(6, -1, dtype=np.int64)
+    for i in range(6):
+        nz = np.flatnonzero(hs[i])
+        if nz.size == 1 and abs(hs[i, nz[0]]) == 1.0:
+            ax[i] = nz[0] + (3 if hs[i, nz[0]] < 0 else 0)
+    return (h, hs, ax, np.ascontiguousarray(g.shoulder), np.ascontiguousarray(g.elbow),
+            g.wrist - g.elbow, R0z.T @ h[5], R0z.T @ v, vs)
+
+
+def dh_constants(robot: Robot) -> tuple[
+    FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
+]:
+    """The arm's FK constants for the compiled kernels (see kernels.limits_and_errors).
+
+    Returns:
+        ``(a, cos alpha, sin alpha, d, theta offset, b)``, b the tool point in frame 6.
+    """
+    return (robot.dh_a, np.cos(robot.dh_alpha), np.sin(robot.dh_alpha), robot.dh_d,
+            robot.dh_theta_offset, np.ascontiguousarray(robot.T_6_tool[:3, 3]))
+
+
+def tool_targets(robot: Robot, T: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The requested tool poses (n, 4, 4) as the kernels' FK check takes them.
+
+    Returns:
+        ``(Tp, TR)``: tool points in frame 0 (n, 3) [m]; tool rotations in frame 0 times the
+        tool rotation's transpose, R_0_tool B^T (n, 3, 3), so that FK's R_0_6 compares with it.
+    """
+    T0 = np.linalg.inv(robot.T_world_base) @ T
+    return (np.ascontiguousarray(T0[:, :3, 3]),
+            np.ascontiguousarray(T0[:, :3, :3] @ robot.T_6_tool[:3, :3].T))
+
+
 def complete(
     robot: Robot,
     tg: Targets,
@@ -112,76 +174,22 @@ def complete(
         cs12: cos q1, sin q1, cos q2, sin q2 if known (k,) each; else computed here.
     """
     g = robot.geometry
-    h = g.axis_dirs
-    O, E0, W0 = g.shoulder, g.elbow, g.wrist
     k = idx.shape[0]
+    cs = np.empty((k, 4))
     if cs12 is None:
-        c1, s1 = np.cos(q1), np.sin(q1)
-        c2, s2 = np.cos(q2), np.sin(q2)
+        cs[:, 0], cs[:, 1] = np.cos(q1), np.sin(q1)
+        cs[:, 2], cs[:, 3] = np.cos(q2), np.sin(q2)
     else:
-        c1, s1, c2, s2 = cs12
-    # W moved back through joints 1-2, relative to E0: joints 3 and 4 must carry W0 - E0 onto it.
-    r = rot_vec(h[1], c2, -s2, rot_vec(h[0], c1, -s1, tg.w[idx])) + (O - E0)
-    p45 = W0 - E0
-    q3, q4, gam, gam2, (c3, s3, c4, s4) = sp2_cs(h[2], h[3], p45, r)
-    ok = gam2 >= -(1e-12 * g.d5) ** 2
-    # Arm stretched (W on axis 3): q3 is free, q5 takes up the rest; pick q3 near the seed.
-    r_perp = norm3(cross(r, h[2]))
-    free3 = r_perp <= 1e-13 * g.d5
-    if seed is not None and free3.any():
-        q3[free3] = seed[idx[free3], 2][:, None]
-        c3[free3], s3[free3] = np.cos(q3[free3]), np.sin(q3[free3])
-    flags = np.zeros((k, 2), dtype=np.int64)
-    flags[r_perp <= singular_tol * g.d5] |= ELBOW
-    E_rel = rot_vec(h[0], c1, s1, rot_vec(h[1], c2, s2, np.broadcast_to(E0 - O, (k, 3))))
-    e_perp = norm3(cross(E_rel, h[0]))
-    flags[e_perp <= singular_tol * g.d3] |= SHOULDER
-    tval = elbow_bit(tg, idx, E_rel)
-    flags[np.abs(tval) <= singular_tol * g.d3] |= WRIST
-
-    # Joints 5 and 6 take (R1 R2 R3 R4)^T R06 R0z^T; only its action on two vectors is needed:
-    # on axis 6 (which joint 5 must turn into place) and on a vector normal to it (joint 6).
-    R0z = g.T_0_6_zero[:3, :3]
-    v = cross(h[5], np.array([1.0, 0.0, 0.0]))
-    if np.linalg.norm(v) < 0.5:
-        v = cross(h[5], np.array([0.0, 1.0, 0.0]))
-    v /= np.linalg.norm(v)
-    # Per pose, then per candidate (gathering 3-vectors, not 3x3 blocks, costs a quarter).
-    # As three component arrays: a6 and av stacked (they take the same rotations), then both
-    # elbow-axis columns, index (vector, column, candidate): the same operations per element,
-    # in fewer calls and without packing (k, 3) rows.
-    T06 = tg.T06
-    ua, ub = R0z.T @ h[5], R0z.T @ v
-    u = tuple(
-        np.concatenate([
-            (T06[:, i, 0] * ua[0] + T06[:, i, 1] * ua[1] + T06[:, i, 2] * ua[2])[idx],
-            (T06[:, i, 0] * ub[0] + T06[:, i, 1] * ub[1] + T06[:, i, 2] * ub[2])[idx],
-        ])
-        for i in range(3)
+        for i in range(4):
+            cs[:, i] = cs12[i]
+    has_seed = seed is not None
+    q, ok, flags = complete_batch(
+        *chain_constants(robot), float(g.d3), float(g.d5), float(singular_tol),
+        np.ascontiguousarray(tg.w), np.ascontiguousarray(tg.T06[:, :3, :3]),
+        np.ascontiguousarray(tg.line_dir), np.ascontiguousarray(idx, dtype=np.int64),
+        np.ascontiguousarray(q1, dtype=np.float64), np.ascontiguousarray(q2, dtype=np.float64),
+        cs, np.ascontiguousarray(seed) if has_seed else np.zeros((1, 6)), has_seed,
     )
-    # Axis components at rounding level (cos 90 deg = 6e-17) taken as 0 in this chain: the
-    # coordinate-axis forms of rot_c and sp1 then apply (a change of the order of 1e-16 rad,
-    # and every solution is verified by FK).
-    hs = np.where(np.abs(h) < 1e-15, 0.0, h)
-    hs /= np.sqrt(np.sum(hs * hs, axis=1))[:, None]
-    vs = np.where(np.abs(v) < 1e-15, 0.0, v)
-    vs /= np.linalg.norm(vs)
-    c1x, s1x, c2x, s2x = (np.concatenate([x, x]) for x in (c1, s1, c2, s2))
-    u = rot_c(hs[1], c2x, -s2x, rot_c(hs[0], c1x, -s1x, (u[0], u[1], u[2])))
-    u4 = tuple(np.concatenate([x[:k], x[:k], x[k:], x[k:]]) for x in u)
-    c3x, s3x, c4x, s4x = (np.concatenate([x.T.reshape(-1)] * 2) for x in (c3, s3, c4, s4))
-    mm = rot_c(hs[3], c4x, -s4x, rot_c(hs[2], c3x, -s3x, (u4[0], u4[1], u4[2])))
-    m6 = (mm[0][: 2 * k], mm[1][: 2 * k], mm[2][: 2 * k])
-    mv = (mm[0][2 * k :], mm[1][2 * k :], mm[2][2 * k :])
-    q5, c5, s5 = sp1_cs(hs[4], hs[5], m6)
-    q6 = sp1(hs[5], vs, rot_c(hs[4], c5, -s5, mv))
-    q = np.empty((k, 2, 6))
-    q[:, :, 0] = q1[:, None]
-    q[:, :, 1] = q2[:, None]
-    q[:, :, 2] = q3
-    q[:, :, 3] = q4
-    q[:, :, 4] = q5.reshape(2, k).T
-    q[:, :, 5] = q6.reshape(2, k).T
     return Candidates(idx, q, ok, flags)
 
 
@@ -438,9 +446,7 @@ def assemble(
             q[copy, s] = q[copy, partner]
             flags[copy, s] = flags[copy, partner]
             filled[copy, s] = True
-    ref = None if seed is None else seed[:, None, :]
-    q, within = into_limits(robot, q, ref)
-    dp, dr = _slot_errors(robot, q, filled, tg.T_world_tool)
+    within, dp, dr = slot_limits_errors(robot, q, filled, tg.T_world_tool, seed)
     exists = filled.copy()
     if accept:
         good = (dp <= POSITION_TOL) & (dr <= ORIENTATION_TOL)
@@ -491,19 +497,29 @@ def assemble(
     )
 
 
-def _slot_errors(
-    robot: Robot, q: FloatArray, filled: NDArray[np.bool_], T: FloatArray
-) -> tuple[FloatArray, FloatArray]:
-    """FK position [m] and orientation [rad] errors of the slots q (n, 8, 6) against T (n, 4, 4).
+def slot_limits_errors(
+    robot: Robot, q: FloatArray, filled: NDArray[np.bool_], T: FloatArray,
+    seed: FloatArray | None,
+) -> tuple[NDArray[np.bool_], FloatArray, FloatArray]:
+    """Map filled slots q (n, 8, 6) into the limits in place (as :func:`into_limits`), measure FK.
 
-    Empty slots are measured at q = 0 and must be ignored.
+    Args:
+        robot: The arm.
+        q: Slot joint vectors (n, 8, 6) [rad], C-contiguous; filled slots are mapped in place.
+        filled: (n, 8) whether a slot holds a candidate.
+        T: Requested tool poses (n, 4, 4).
+        seed: Reference joint vectors (n, 6) for the 2*pi-equivalents, or None for mid-range.
+
+    Returns:
+        ``(within, dp, dr)``, each (n, 8): within the limits, FK position [m] and orientation
+        [rad] error (NaN for empty slots).
     """
-    n = q.shape[0]
-    qf = q.reshape(-1, 6)
-    if not filled.all():
-        qf = np.where(filled.reshape(-1, 1), qf, 0.0)
-    dp, dr = fk_errors(robot, qf, T, per=N_SLOTS)
-    return dp.reshape(n, N_SLOTS), dr.reshape(n, N_SLOTS)
+    has_ref = seed is not None
+    return limits_and_errors(
+        *dh_constants(robot), robot.q_min, robot.q_max, q,
+        np.ascontiguousarray(filled), *tool_targets(robot, T),
+        np.ascontiguousarray(seed) if has_ref else np.zeros((1, 6)), has_ref,
+    )
 
 
 def reach_reasons(robot: Robot, tg: Targets) -> tuple[list[str], FloatArray, FloatArray]:

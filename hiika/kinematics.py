@@ -206,30 +206,21 @@ def cos_sin(x: FloatArray) -> tuple[FloatArray, FloatArray]:
     return c, t
 
 
-def _frame6(
-    robot: Robot, qs: FloatArray, fast: bool = False
-) -> tuple[list[list[Entry]], list[Entry]]:
-    """Frame 6 in frame 0 as entries ``cols[col][row]`` and ``p[row]``, for qs (n, 6) [rad].
-
-    ``fast`` takes the cosines and sines from :func:`cos_sin`. (Sharing joints 1-2 between the
-    two elbow-axis flips of a candidate was measured slower: the gathers cost more than they
-    save.)
-    """
+def _frame6(robot: Robot, qs: FloatArray) -> tuple[list[list[Entry]], list[Entry]]:
+    """Frame 6 in frame 0 as entries ``cols[col][row]`` and ``p[row]``, for qs (n, 6) [rad]."""
     # Joint by joint into a (6, n) array: numpy broadcasts a short trailing axis row by row.
     th = np.empty((6, qs.shape[0]))
     for j in range(6):
         np.add(qs[:, j], robot.dh_theta_offset[j], out=th[j])
     eye: list[list[Entry]] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
     p0: list[Entry] = [0.0, 0.0, 0.0]
-    ct, st = cos_sin(th) if fast else (np.cos(th), np.sin(th))
+    ct, st = np.cos(th), np.sin(th)
     return _links(robot, ct, st, 0, 6, eye, p0)
 
 
-def _tool_entries(
-    robot: Robot, qs: FloatArray, fast: bool = False
-) -> tuple[list[list[Entry]], list[Entry]]:
+def _tool_entries(robot: Robot, qs: FloatArray) -> tuple[list[list[Entry]], list[Entry]]:
     """Tool pose in the world frame as entries ``R[row][col]`` and ``p[row]``."""
-    cols, p = _frame6(robot, qs, fast)
+    cols, p = _frame6(robot, qs)
     T6t, Tb = robot.T_6_tool, robot.T_world_base
     # Frame 6 -> tool: p += R t, columns mixed by B (often a signed permutation).
     for j in range(3):
@@ -274,46 +265,6 @@ def tool_columns(robot: Robot, qs: FloatArray) -> tuple[FloatArray, FloatArray]:
         for c in range(3):
             Rd[r, c] = R[r][c]
     return Rd, pd
-
-
-def fk_errors(
-    robot: Robot, qs: FloatArray, T: FloatArray, *, per: int = 1
-) -> tuple[FloatArray, FloatArray]:
-    """Position [m] and orientation [rad] error of FK(qs) against poses T, each (n * per,).
-
-    Args:
-        robot: The arm.
-        qs: Joint vectors, (n * per, 6) [rad], ``per`` consecutive rows for each pose.
-        T: Target tool poses, (n, 4, 4).
-        per: Joint vectors per pose.
-
-    The orientation error is the angle of R_a^T R_b, as in :func:`pose_errors`, taken from the
-    Frobenius distance |R_a - R_b| = 2 sqrt(2) sin(angle / 2): accurate near zero, and it needs
-    no matrix product.
-    """
-    n = T.shape[0]
-    R, p = _tool_entries(robot, qs, fast=True)
-    Tc = np.ascontiguousarray(np.moveaxis(T[:, :3, :], 0, -1))[..., None]  # (3, 4, n, 1)
-
-    def sq_diff(x: Entry, t: FloatArray) -> FloatArray:
-        d = (x.reshape(n, per) if not _is_const(x) else x) - t
-        return d * d
-
-    e2 = sq_diff(p[0], Tc[0, 3])
-    e2 += sq_diff(p[1], Tc[1, 3])
-    e2 += sq_diff(p[2], Tc[2, 3])
-    f2 = sq_diff(R[0][0], Tc[0, 0])
-    for r in range(3):
-        for c in range(3):
-            if r or c:
-                f2 += sq_diff(R[r][c], Tc[r, c])
-    dp = np.sqrt(e2)
-    s = np.sqrt(f2)
-    s *= 1.0 / (2.0 * math.sqrt(2.0))
-    np.minimum(s, 1.0, out=s)
-    ang = np.arcsin(s)
-    ang *= 2.0
-    return dp.reshape(-1), ang.reshape(-1)
 
 
 def forward_kinematics(robot: Robot, q: ArrayLike) -> FloatArray:

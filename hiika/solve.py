@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .analytic import solve_analytic
+from .analytic import solve_analytic, solve_analytic_generic
 from .core import targets
 from .errors import InvalidJoints
 from .hiika import solve_hiika
@@ -78,13 +79,34 @@ def solve_ik(
     # solvers are many passes of simple element-wise operations, bound by memory traffic on
     # large arrays. Poses are independent, so the result does not depend on the blocking
     # (except HIIKA's level-1 estimates, whose early stop is per block as it was per call).
-    parts = []
-    for i in range(0, n, _BLOCK):
-        tg = targets(robot, stack[i : i + _BLOCK])
-        blk = None if seeds is None else seeds[i : i + _BLOCK]
-        parts.append(solver(robot, tg, seed=blk, singular_tol=singular_tol, **params))
-    res = parts[0] if len(parts) == 1 else _concat(parts)
+    def blocks(poses: np.ndarray, sd: np.ndarray | None) -> IKResult:
+        parts = []
+        for i in range(0, poses.shape[0], _BLOCK):
+            tg = targets(robot, poses[i : i + _BLOCK])
+            blk = None if sd is None else sd[i : i + _BLOCK]
+            parts.append(solver(robot, tg, seed=blk, singular_tol=singular_tol, **params))
+        return parts[0] if len(parts) == 1 else _concat(parts)
+
+    if method == "analytic":
+        # Generic poses in one compiled pass; the special cases by the general path.
+        res, special = solve_analytic_generic(robot, stack, seed=seeds, singular_tol=singular_tol)
+        sp = np.nonzero(special)[0]
+        if sp.size:
+            res = _splice(res, sp, blocks(stack[sp], None if seeds is None else seeds[sp]))
+    else:
+        res = blocks(stack, seeds)
     return res[0] if single else res
+
+
+def _splice(res: IKResult, idx: np.ndarray, part: IKResult) -> IKResult:
+    """``res`` with the poses ``idx`` (k,) replaced by the k poses of ``part``, in place."""
+    for name in ("q", "exists", "within_limits", "position_error", "orientation_error",
+                 "singular"):
+        getattr(res, name)[idx] = getattr(part, name)
+    reason = list(res.reason)
+    for j, i in enumerate(idx):
+        reason[i] = part.reason[j]
+    return replace(res, reason=tuple(reason))
 
 
 def _concat(parts: list[IKResult]) -> IKResult:
