@@ -3,8 +3,14 @@
 Everything here runs in a spawned process, takes and returns picklable values, and never lets a
 domain exception cross the process boundary (their constructors take more than the message, so
 they do not unpickle): failures come back as :class:`api.errors.Problem` values. Results come
-back as JSON bytes already validated against the response model, so that the output check and
-the serialisation cost nothing on the event loop.
+back as JSON bytes already checked against the response model, so that the output check and
+the serialisation cost nothing on the event loop, and one bytes object is all that crosses the
+process boundary.
+
+A plan's samples (about 20,000 floats for the square) are checked as numpy arrays (shape,
+finite, times >= 0: what the response model asks of them) and written by orjson straight from
+the arrays; only the rest of the document goes through the pydantic model. Converting the
+samples to Python floats and through pydantic cost several times the plan's own output stage.
 """
 
 from __future__ import annotations
@@ -19,6 +25,7 @@ from importlib import metadata
 from typing import Any
 
 import numpy as np
+import orjson
 from pydantic import TypeAdapter, ValidationError
 
 import hiika
@@ -27,12 +34,15 @@ from hiika.result import SINGULAR_NAMES, slot_name
 from planner.types import PlanningError
 
 from .errors import Problem, from_domain
-from .schemas import IKResponse, PlanResponse
+from .schemas import IKResponse, PlanResponse, _PlanResult
 
 log = logging.getLogger(__name__)
 
 IK_RESPONSE: TypeAdapter[IKResponse] = TypeAdapter(IKResponse)
 PLAN_RESPONSE: TypeAdapter[Any] = TypeAdapter(PlanResponse)
+#: Everything of a plan response but the layout and the samples.
+_PLAN_HEAD: TypeAdapter[Any] = TypeAdapter(_PlanResult)
+_SAMPLE_KEYS = ("time_from_start", "positions", "velocities", "accelerations")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -111,6 +121,54 @@ def _dump(adapter: TypeAdapter[Any], payload: dict[str, Any]) -> tuple[bytes, st
         return adapter.dump_json(adapter.validate_python(payload)), ""
     except ValidationError as err:
         return b"", f"the response failed its own schema: {err}"
+
+
+def _check_samples(t: np.ndarray, rows: tuple[np.ndarray, ...]) -> str:
+    """What the response model asks of the samples, on the arrays; the reason if it fails.
+
+    Times: one dimension, at least one, finite, >= 0 (``NonNegative``); positions,
+    velocities, accelerations: (n, 6) (``Vec6`` rows), finite. Finite is checked already by
+    :func:`planner.request.trajectory_document`; it is checked again here because orjson
+    would write NaN as null.
+    """
+    if t.ndim != 1 or t.shape[0] < 1:
+        return f"time_from_start has shape {t.shape}"
+    if not (np.isfinite(t).all() and (t >= 0.0).all()):
+        return "time_from_start has a negative or non-finite value"
+    for name, x in zip(_SAMPLE_KEYS[1:], rows, strict=True):
+        if x.shape != (t.shape[0], 6) or x.dtype != np.float64 or not x.flags.c_contiguous:
+            return f"{name} has shape {x.shape} ({x.dtype}) for {t.shape[0]} samples"
+        if not np.isfinite(x).all():
+            return f"{name} has a non-finite value"
+    return ""
+
+
+def _dump_plan(doc: dict[str, Any], layout: str) -> tuple[bytes, str]:
+    """Check a plan document against the response model and serialise it.
+
+    ``doc`` is :func:`planner.request.trajectory_document` plus ``versions``: the samples are
+    checked as arrays (:func:`_check_samples`), the rest by the pydantic model of the head.
+    """
+    if layout == "columns":
+        t = doc["time_from_start"]
+        rows = tuple(doc[k] for k in _SAMPLE_KEYS[1:])
+        head = {k: v for k, v in doc.items() if k not in _SAMPLE_KEYS}
+    else:
+        points = doc["points"]
+        if not points:
+            return b"", "the response failed its own schema: no points"
+        t = np.array([p["time_from_start"] for p in points], dtype=np.float64)
+        rows = tuple(np.stack([p[k] for p in points]) for k in _SAMPLE_KEYS[1:])
+        head = {k: v for k, v in doc.items() if k != "points"}
+    why = _check_samples(t, rows)
+    if why:
+        return b"", f"the response failed its own schema: {why}"
+    try:
+        _PLAN_HEAD.validate_python(head)
+    except ValidationError as err:
+        return b"", f"the response failed its own schema: {err}"
+    body = orjson.dumps({"layout": layout, **doc}, option=orjson.OPT_SERIALIZE_NUMPY)
+    return body, ""
 
 
 def _internal(detail: str) -> JobResult:
@@ -222,7 +280,7 @@ def run_plan(
 
 def _plan(request: dict[str, Any], remaining: float, max_samples: int) -> JobResult:
     from planner import plan
-    from planner.request import parse_request, trajectory_to_dict
+    from planner.request import parse_request, trajectory_document
 
     layout = request.get("layout", "columns")
     # parse_request reads the planner's keys; layout and deadline_s are the service's.
@@ -250,10 +308,9 @@ def _plan(request: dict[str, Any], remaining: float, max_samples: int) -> JobRes
     m = len(request["waypoints"])
     if traj.waypoint_times.shape != (m,) or traj.branches.shape != (m,):
         return _internal(f"planner returned {traj.waypoint_times.shape} waypoint times for {m}")
-    doc = trajectory_to_dict(traj, layout)
-    doc["layout"] = layout
+    doc = trajectory_document(traj, layout)
     doc["versions"] = versions()
-    body, why = _dump(PLAN_RESPONSE, doc)
+    body, why = _dump_plan(doc, layout)
     if not body:
         return _internal(why)
     return JobResult(body=body, stage_times=stage_times)

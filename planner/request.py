@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -168,29 +169,38 @@ def pose_to_dict(T: FloatArray) -> dict[str, dict[str, float]]:
     }
 
 
-def _waypoint(value: Any, i: int) -> FloatArray:
+_WAYPOINT_PARTS = (("position", ("x", "y", "z")), ("orientation", ("w", "x", "y", "z")))
+
+
+def _waypoint(value: Any, i: int) -> tuple[float, ...]:
+    """Checks waypoint i; returns x, y, z and the normalised quaternion w, x, y, z."""
     field = f"waypoints[{i}]"
     if not isinstance(value, dict):
         raise InvalidRequest(field, f"{field} must be an object", index=i)
-    unknown = sorted(set(value) - {"position", "orientation"})
-    if unknown:
-        raise InvalidRequest(f"{field}.{unknown[0]}", f"unknown key {unknown[0]!r}", index=i)
-    T = np.eye(4)
-    for key, names in (("position", ("x", "y", "z")), ("orientation", ("w", "x", "y", "z"))):
+    if len(value) != 2 or "position" not in value or "orientation" not in value:
+        unknown = sorted(set(value) - {"position", "orientation"})
+        if unknown:
+            raise InvalidRequest(f"{field}.{unknown[0]}", f"unknown key {unknown[0]!r}", index=i)
+    out: list[float] = []
+    for key, names in _WAYPOINT_PARTS:
         sub = value.get(key)
         if not isinstance(sub, dict):
             raise InvalidRequest(f"{field}.{key}", f"{field}.{key} is required (an object)",
                                  index=i)  # fmt: skip
-        extra = sorted(set(sub) - set(names))
-        if extra:
-            raise InvalidRequest(f"{field}.{key}.{extra[0]}", f"unknown key {extra[0]!r}", index=i)
-        for name in names:
-            if name not in sub:
-                raise InvalidRequest(f"{field}.{key}.{name}", f"{field}.{key}.{name} is required",
+        if len(sub) != len(names) or any(name not in sub for name in names):
+            extra = sorted(set(sub) - set(names))
+            if extra:
+                raise InvalidRequest(f"{field}.{key}.{extra[0]}", f"unknown key {extra[0]!r}",
                                      index=i)  # fmt: skip
-        nums = [_number(sub[name], f"{field}.{key}.{name}", index=i) for name in names]
+            for name in names:
+                if name not in sub:
+                    raise InvalidRequest(f"{field}.{key}.{name}",
+                                         f"{field}.{key}.{name} is required", index=i)  # fmt: skip
+        nums = [sub[name] for name in names]
+        if not all(type(v) is float and math.isfinite(v) for v in nums):
+            nums = [_number(sub[name], f"{field}.{key}.{name}", index=i) for name in names]
         if key == "position":
-            T[:3, 3] = nums
+            out += nums
         else:
             norm = math.sqrt(sum(v * v for v in nums))
             if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
@@ -200,14 +210,44 @@ def _waypoint(value: Any, i: int) -> FloatArray:
                     f"|norm - 1| <= {QUATERNION_NORM_TOLERANCE:g})",
                     index=i,
                 )
-            T[:3, :3] = quaternion_to_matrix(*(v / norm for v in nums))
+            out += [v / norm for v in nums]
+    return tuple(out)
+
+
+def _waypoint_matrices(values: list[tuple[float, ...]]) -> FloatArray:
+    """Poses (m, 4, 4) from rows of x, y, z, w, qx, qy, qz (see :func:`_waypoint`).
+
+    The same arithmetic as :func:`quaternion_to_matrix`, element by element on arrays, so the
+    matrices are bit for bit those of the scalar function.
+    """
+    if not values:
+        return np.zeros((0, 4, 4))
+    px, py, pz, w, x, y, z = np.array(values, dtype=np.float64).T
+    T = np.zeros((len(values), 4, 4))
+    T[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    T[:, 0, 1] = 2 * (x * y - w * z)
+    T[:, 0, 2] = 2 * (x * z + w * y)
+    T[:, 1, 0] = 2 * (x * y + w * z)
+    T[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    T[:, 1, 2] = 2 * (y * z - w * x)
+    T[:, 2, 0] = 2 * (x * z - w * y)
+    T[:, 2, 1] = 2 * (y * z + w * x)
+    T[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    T[:, 0, 3], T[:, 1, 3], T[:, 2, 3] = px, py, pz
+    T[:, 3, 3] = 1.0
     return T
+
+
+@lru_cache(maxsize=32)
+def _preset(name: str) -> Robot:
+    """A preset, loaded once per process (a Robot is immutable: frozen, read-only arrays)."""
+    return load_robot(name)
 
 
 def _robot(value: Any) -> Robot:
     if isinstance(value, str):
         try:
-            return load_robot(value)
+            return _preset(value)
         except UnknownRobot as err:
             raise InvalidRequest("robot", str(err)) from err
     data = _object(value, "robot", _ROBOT_KEYS, ("dh", "flange", "limits"))
@@ -265,9 +305,7 @@ def parse_request(data: Any) -> PlanRequest:
     wps = req["waypoints"]
     if not isinstance(wps, list):
         raise InvalidRequest("waypoints", "waypoints must be a list")
-    waypoints = (
-        np.stack([_waypoint(w, i) for i, w in enumerate(wps)]) if wps else np.zeros((0, 4, 4))
-    )
+    waypoints = _waypoint_matrices([_waypoint(w, i) for i, w in enumerate(wps)])
     start = None
     if "start" in req and req["start"] is not None:
         s = _object(req["start"], "start", {"positions"}, ("positions",))
@@ -354,6 +392,50 @@ def diagnostics_to_dict(traj: Trajectory) -> dict[str, Any]:
     }  # fmt: skip
 
 
+def _finite_array(a: Any, field: str) -> FloatArray:
+    """``a`` as a C-contiguous float64 array, checked finite."""
+    arr = np.ascontiguousarray(a, dtype=np.float64)
+    if not np.isfinite(arr).all():
+        raise PlanningError(f"non-finite value in output field {field}", field=field,
+                            reason="non_finite_output")  # fmt: skip
+    return arr
+
+
+def trajectory_document(traj: Trajectory, layout: str = "columns") -> dict[str, Any]:
+    """The trajectory as JSON-ready values, its sample arrays kept as numpy arrays.
+
+    The same document as :func:`trajectory_to_dict`, except that ``time_from_start`` (n,),
+    ``positions``, ``velocities``, ``accelerations`` (n, 6) (in the points layout, each
+    point's three vectors) are C-contiguous float64 arrays
+    instead of lists of floats, for a serialiser that writes numpy arrays directly (orjson's
+    ``OPT_SERIALIZE_NUMPY``): building ~20,000 Python floats costs more than the JSON itself.
+
+    Raises:
+        ValueError: unknown layout.
+        PlanningError: a non-finite number in the output (a bug: it is never serialised).
+    """
+    if layout not in ("columns", "points"):
+        raise ValueError(f"unknown layout {layout!r}; expected 'columns' or 'points'")
+    t = _finite_array(traj.times, "time_from_start")
+    q = _finite_array(traj.positions, "positions")
+    v = _finite_array(traj.velocities, "velocities")
+    a = _finite_array(traj.accelerations, "accelerations")
+    out: dict[str, Any] = {"joint_names": list(traj.joint_names)}
+    if layout == "columns":
+        out.update(time_from_start=t, positions=q, velocities=v, accelerations=a)
+    else:
+        out["points"] = [
+            {"positions": qi, "velocities": vi, "accelerations": ai, "time_from_start": ti}
+            for ti, qi, vi, ai in zip(t.tolist(), q, v, a, strict=True)
+        ]
+    out["waypoint_times"] = _finite_list(traj.waypoint_times, "waypoint_times")
+    out["waypoint_positions"] = _finite_list(traj.waypoint_positions, "waypoint_positions")
+    out["branches"] = [int(b) for b in traj.branches]
+    out["start"] = q[0].tolist() if q.shape[0] else None
+    out["diagnostics"] = diagnostics_to_dict(traj)
+    return out
+
+
 def trajectory_to_dict(traj: Trajectory, layout: str = "columns") -> dict[str, Any]:
     """The trajectory as JSON-ready values.
 
@@ -366,29 +448,19 @@ def trajectory_to_dict(traj: Trajectory, layout: str = "columns") -> dict[str, A
 
     Returns:
         A dict with ``joint_names``, the samples, ``waypoint_times``, ``waypoint_positions``,
-        ``branches``, ``start`` (the configuration it starts from) and ``diagnostics``.
+        ``branches``, ``start`` (the configuration it starts from) and ``diagnostics``: the
+        document of :func:`trajectory_document` with every array as (nested) lists.
 
     Raises:
         ValueError: unknown layout.
         PlanningError: a non-finite number in the output (a bug: it is never serialised).
     """
-    if layout not in ("columns", "points"):
-        raise ValueError(f"unknown layout {layout!r}; expected 'columns' or 'points'")
-    t = _finite_list(traj.times, "time_from_start")
-    q = _finite_list(traj.positions, "positions")
-    v = _finite_list(traj.velocities, "velocities")
-    a = _finite_list(traj.accelerations, "accelerations")
-    out: dict[str, Any] = {"joint_names": list(traj.joint_names)}
+    out = trajectory_document(traj, layout)
     if layout == "columns":
-        out.update(time_from_start=t, positions=q, velocities=v, accelerations=a)
+        for key in ("time_from_start", "positions", "velocities", "accelerations"):
+            out[key] = out[key].tolist()
     else:
-        out["points"] = [
-            {"positions": qi, "velocities": vi, "accelerations": ai, "time_from_start": ti}
-            for ti, qi, vi, ai in zip(t, q, v, a, strict=True)
-        ]
-    out["waypoint_times"] = _finite_list(traj.waypoint_times, "waypoint_times")
-    out["waypoint_positions"] = _finite_list(traj.waypoint_positions, "waypoint_positions")
-    out["branches"] = [int(b) for b in traj.branches]
-    out["start"] = q[0] if q else None
-    out["diagnostics"] = diagnostics_to_dict(traj)
+        for point in out["points"]:
+            for key in ("positions", "velocities", "accelerations"):
+                point[key] = point[key].tolist()
     return out

@@ -171,3 +171,50 @@ def test_readyz_is_503_while_starting(bare_client: TestClient) -> None:
 
     bare_client.app.state.pool = WorkerPool(1, 0, 1, Metrics())  # type: ignore[attr-defined]
     assert_problem(bare_client.get("/readyz"), 503, ["server"], "starting")
+
+
+@pytest.mark.parametrize("layout", ["columns", "points"])
+def test_plan_body_is_the_response_model_of_the_trajectory(layout: str) -> None:
+    """The worker writes the samples straight from numpy: the body must be exactly the document
+    the pydantic response model gives for the same trajectory (same values, same floats)."""
+    import json
+    import time
+
+    from pydantic import TypeAdapter
+
+    from api import worker
+    from api.schemas import PlanRequest, PlanResponse
+    from planner import parse_request, plan, trajectory_to_dict
+
+    doc = PlanRequest.model_validate(square() or TWO_POINTS).model_dump(
+        mode="json", exclude_none=True
+    )
+    doc["layout"] = layout
+    result = worker.run_plan(doc, 20.0, time.time(), 100_000)
+    assert result.problem is None, result.log_detail
+    adapter: TypeAdapter = TypeAdapter(PlanResponse)
+    adapter.validate_json(result.body)  # the whole document, samples included
+    args = parse_request({k: v for k, v in doc.items() if k not in ("layout", "deadline_s")})
+    traj = plan(args.robot, args.waypoints, start=args.start, options=args.options,
+                limits=args.limits)  # fmt: skip
+    expected = {**trajectory_to_dict(traj, layout), "layout": layout,
+                "versions": worker.versions()}  # fmt: skip
+    expected = json.loads(adapter.dump_json(adapter.validate_python(expected)))
+    got = json.loads(result.body)
+    for d in (got, expected):
+        d["diagnostics"].pop("stage_times")  # wall times differ between the two runs
+    assert got == expected
+
+
+def test_plan_body_refuses_samples_the_model_would_refuse() -> None:
+    from api import worker
+
+    t = np.array([0.0, 0.004])
+    ok = np.zeros((2, 6))
+    assert worker._check_samples(t, (ok, ok, ok)) == ""
+    assert "negative" in worker._check_samples(np.array([0.0, -1e-3]), (ok, ok, ok))
+    assert "shape" in worker._check_samples(t, (np.zeros((2, 5)), ok, ok))
+    assert "shape" in worker._check_samples(np.zeros(0), (ok[:0], ok[:0], ok[:0]))
+    bad = ok.copy()
+    bad[1, 3] = np.nan
+    assert "non-finite" in worker._check_samples(t, (ok, ok, bad))
