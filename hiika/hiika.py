@@ -16,6 +16,7 @@ from .core import (
 from .fabrik import estimate_q1
 from .result import IKResult
 from .robot import Robot
+from .roots import find_roots_fast
 from .search import Coeffs, _periodic_roots, branch, coefficients, find_roots
 from .subproblems import dot3, norm3, rotation, sp1, sp2
 
@@ -46,8 +47,14 @@ def solve_hiika(
     if seed is not None:
         est = np.concatenate([seed[:, :1], est], axis=1)
     cf = coefficients(robot, tg)
-    roots = find_roots(cf, est, grid=grid)
-    idx, q1, q2 = _shoulder_singular(robot, tg, cf, roots.idx, roots.q1, roots.q2, est, grid)
+    anchor = est[:, 0] if est.shape[1] else np.zeros(est.shape[0])
+    idx, q1, q2, full = find_roots_fast(cf.M, cf.d5, anchor, grid)
+    if full.any():  # more roots than the compiled search holds: the vectorised search
+        rows = np.nonzero(full)[0]
+        more = find_roots(cf.take(rows), est[rows], grid=grid)
+        idx = np.concatenate([idx, rows[more.idx]])
+        q1, q2 = np.concatenate([q1, more.q1]), np.concatenate([q2, more.q2])
+    idx, q1, q2 = _shoulder_singular(robot, tg, cf, idx, q1, q2, est, grid)
     idx, q1, q2 = _stretched(robot, tg, idx, q1, q2)
     q1, q2, res = polish_q12(robot, tg, idx, q1, q2)
     # Best first: where candidates compete for a slot, the exact one must win it.

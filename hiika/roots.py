@@ -1,0 +1,382 @@
+"""HIIKA level 2 compiled: every root of g over the joint-1 circle, one pose at a time.
+
+The same search as :func:`hiika.search.find_roots` (see the module docstring there): the branch
+points are the roots of D(q1); each interval where D >= 0 (or the whole circle, twice) becomes a
+smooth periodic loop in u; each loop is scanned on a grid anchored at the level-1 estimate, every
+sampled local minimum of |f| is refined by golden section (splitting close root pairs), and every
+bracket is polished by Illinois steps with a bisection tail. Compiled, each pose's search runs in
+registers with no per-step array passes, so the scan, the refinement and the polish cost what
+their arithmetic costs.
+
+Functions of the search are told apart by a kind code (numba compiles no closures):
+``_DOMAIN`` D(q1) / scale, ``_CIRCLE`` g on a whole-circle loop (q1 = lo + u, fixed sigma),
+``_INTERVAL`` g on an interval loop (q1 = lo + hs (1 - cos u), sigma = sign(sin u)).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from .kernels import _cos_sin, atan2
+
+TWO_PI = 2.0 * math.pi
+_DOMAIN, _CIRCLE, _INTERVAL = 0, 1, 2
+_GOLD = 0.5 * (math.sqrt(5.0) - 1.0)
+
+_kernel = njit(cache=True, nogil=True, error_model="numpy")
+_helper = njit(cache=True, nogil=True, error_model="numpy", forceinline=True)
+
+
+@_helper
+def _trig(x, fast):
+    """cos x, sin x: the fast polynomial forms on the scan grid (which only places brackets),
+    libm where roots are polished (whose rounding the search was tuned on)."""
+    return _cos_sin(x)
+
+
+@_helper
+def _branch(m, d5, q1, sigma, fast):
+    """(cos q2, sin q2, g) on branch sigma at q1 for one pose's coefficients m (20,)."""
+    c, s = _trig(q1, fast)
+    a = (m[1] * c + m[0]) + m[2] * s
+    A = (m[4] * c + m[3]) + m[5] * s
+    B = (m[7] * c + m[6]) + m[8] * s
+    az = (m[10] * c + m[9]) + m[11] * s
+    Az = (m[13] * c + m[12]) + m[14] * s
+    Bz = (m[16] * c + m[15]) + m[17] * s
+    km = m[18] - a
+    rho2 = A * A + B * B
+    root = rho2 - km * km
+    if not (root >= 0.0 or root != root):
+        root = 0.0
+    root = math.sqrt(root) * sigma
+    if not rho2 > 0.0:
+        rho2 = 1.0
+    inv = 1.0 / rho2
+    c2 = (A * km - B * root) * inv
+    s2 = (B * km + A * root) * inv
+    return c2, s2, (((az + m[19]) + Az * c2) + Bz * s2) / d5
+
+
+@_helper
+def _domain(m, scale, q1, fast):
+    """D(q1) / scale."""
+    c, s = _trig(q1, fast)
+    a = (m[1] * c + m[0]) + m[2] * s
+    A = (m[4] * c + m[3]) + m[5] * s
+    B = (m[7] * c + m[6]) + m[8] * s
+    km = m[18] - a
+    return (A * A + B * B - km * km) / scale
+
+
+@_helper
+def _loop_q1(kind, lo, par, u, fast):
+    """q1 and the branch sign at u of a loop (par: hs of an interval, sigma of a circle)."""
+    if kind == _CIRCLE:
+        return lo + u, par
+    cu, su = _trig(u, fast)
+    return (1.0 - cu) * par + lo, 1.0 if su >= 0.0 else -1.0
+
+
+@_helper
+def _f(kind, m, d5, scale, lo, par, x, fast):
+    """The search function of the given kind at x."""
+    if kind == _DOMAIN:
+        return _domain(m, scale, x, fast)
+    q1, sg = _loop_q1(kind, lo, par, x, fast)
+    return _branch(m, d5, q1, sg, fast)[2]
+
+
+@_helper
+def _signbit(x):
+    return math.copysign(1.0, x) < 0.0
+
+
+@_helper
+def _slope(m, q1):
+    """dD/dq1 (unscaled)."""
+    c, s = math.cos(q1), math.sin(q1)
+    a = (m[1] * c + m[0]) + m[2] * s
+    A = (m[4] * c + m[3]) + m[5] * s
+    B = (m[7] * c + m[6]) + m[8] * s
+    km = m[18] - a
+    da, dA, dB = m[2] * c - m[1] * s, m[5] * c - m[4] * s, m[8] * c - m[7] * s
+    return 2.0 * ((A * dA + B * dB) + km * da)
+
+
+@_helper
+def _refine_touch(m, q1, iters):
+    """Secant steps on dD/dq1 = 0 from a golden-section estimate of a double root of D."""
+    x0, x1 = q1 - 1e-6, q1 + 1e-6
+    f0, f1 = _slope(m, x0), _slope(m, x1)
+    for _ in range(iters):
+        den = f1 - f0
+        x2 = x1 - f1 * (x1 - x0) / den if den != 0 else x1
+        if not abs(x2 - q1) < 1e-4:
+            x2 = x1
+        x0, f0, x1 = x1, f1, x2
+        f1 = _slope(m, x1)
+    return x1
+
+
+@_helper
+def _golden(kind, m, d5, scale, lo, par, sgn, a, b, iters):
+    """Golden-section minimum of sgn f on [a, b]: (x*, sgn f(x*))."""
+    x1, x2 = b - _GOLD * (b - a), a + _GOLD * (b - a)
+    f1 = sgn * _f(kind, m, d5, scale, lo, par, x1, False)
+    f2 = sgn * _f(kind, m, d5, scale, lo, par, x2, False)
+    for _ in range(iters):
+        if f1 < f2:  # the minimum lies in [a, x2]
+            b = x2
+            x1, x2 = b - _GOLD * (b - a), x1
+            f2 = f1
+            f1 = sgn * _f(kind, m, d5, scale, lo, par, x1, False)
+        else:
+            a = x1
+            x1, x2 = x2, a + _GOLD * (b - a)
+            f1 = f2
+            f2 = sgn * _f(kind, m, d5, scale, lo, par, x2, False)
+    x = x1 if f1 < f2 else x2
+    fmin = f1 if (f1 != f1 or not f2 < f1) and f2 == f2 else f2
+    return x, fmin
+
+
+@_helper
+def _illinois(kind, m, d5, scale, lo, par, a, b, iters):
+    """Illinois (modified regula falsi) on a sign-changing bracket [a, b], then bisection."""
+    fa = _f(kind, m, d5, scale, lo, par, a, False)
+    fb = _f(kind, m, d5, scale, lo, par, b, False)
+    xa = a if abs(fa) < abs(fb) else b
+    prev = -1  # which end the previous step replaced: -1 none, 1 a, 0 b
+    for _ in range(iters):
+        mid = (a + b) * 0.5
+        den = fb - fa
+        xn = (a * fb - b * fa) / den if den != 0 else math.nan
+        if not (xn > a and xn < b):
+            xn = mid
+        fx = _f(kind, m, d5, scale, lo, par, xn, False)
+        if _signbit(fx) == _signbit(fa):
+            if prev == 1:
+                fb = 0.5 * fb
+            fa, a = fx, xn
+            prev = 1
+        else:
+            if prev == 0:
+                fa = 0.5 * fa
+            fb, b = fx, xn
+            prev = 0
+        tol = (abs(xn) + 1.0) * 1e-15
+        if abs(xn - xa) <= tol or fx == 0 or abs(b - a) <= tol:
+            return xn
+        xa = xn
+    # The slow brackets: bisection, which halves them every step whatever the shape.
+    for _ in range(60):
+        mid = 0.5 * (a + b)
+        fm = _f(kind, m, d5, scale, lo, par, mid, False)
+        if _signbit(fm) == _signbit(fa):
+            a, fa = mid, fm
+        else:
+            b = mid
+        if abs(b - a) <= 1e-15 * (1.0 + abs(a)):
+            break
+    return 0.5 * (a + b)
+
+
+@_helper
+def _periodic_roots(kind, m, d5, scale, lo, par, anchor, grid, double_tol, iters, refine,
+                    F, out_x, out_dbl, start):
+    """All roots of one periodic function on [anchor, anchor + 2 pi), appended to ``out_x``.
+
+    Roots go first (sign changes of the grid in order, then the halves of split extrema), then
+    double roots (refined extrema that touch zero), from index ``start``; ``out_dbl`` marks the
+    doubles. ``F`` is a scratch array of ``grid`` values. Returns the new end index, or -1 when
+    ``out_x`` is full.
+    """
+    step = TWO_PI / grid
+    for j in range(grid):
+        F[j] = _f(kind, m, d5, scale, lo, par, anchor + step * j, True)
+    cap = out_x.shape[0]
+    n = start
+    for j in range(grid):
+        x = anchor + step * j
+        if _signbit(F[j]) != _signbit(F[(j + 1) % grid]):
+            if n >= cap:
+                return -1
+            out_x[n] = _illinois(kind, m, d5, scale, lo, par, x, x + step, iters)
+            out_dbl[n] = False
+            n += 1
+    # Local minima of |f| between same-signed neighbours: refine; a crossing splits the cell
+    # pair into two brackets, a touch within double_tol is a double root.
+    n_dbl = 0
+    for j in range(grid):
+        fj, fp, fn = F[j], F[(j - 1) % grid], F[(j + 1) % grid]
+        if not (abs(fj) <= abs(fp) and abs(fj) <= abs(fn) and _signbit(fn) == _signbit(fj)
+                and _signbit(fp) == _signbit(fj)):
+            continue
+        x = anchor + step * j
+        sgn = -1.0 if _signbit(fj) else 1.0
+        a, b = x - step, x + step
+        xs, fs = _golden(kind, m, d5, scale, lo, par, sgn, a, b, 30)
+        if refine:
+            xr = _refine_touch(m, xs, 8)
+            fr = sgn * _domain(m, scale, xr, False)
+            if fr < fs and xr > a and xr < b:
+                xs, fs = xr, fr
+        if fs < 0:
+            if n + 2 > cap:
+                return -1
+            out_x[n] = _illinois(kind, m, d5, scale, lo, par, a, xs, iters)
+            out_x[n + 1] = _illinois(kind, m, d5, scale, lo, par, xs, b, iters)
+            out_dbl[n] = False
+            out_dbl[n + 1] = False
+            n += 2
+        elif fs <= double_tol:
+            # Kept aside at the end of the buffer until the simple roots are all in.
+            n_dbl += 1
+            if n + n_dbl > cap:
+                return -1
+            out_x[cap - n_dbl] = xs
+    for t in range(n_dbl):
+        out_x[n + t] = out_x[cap - 1 - t]
+        out_dbl[n + t] = True
+    return n + n_dbl
+
+
+@_kernel
+def find_roots_compiled(M, d5, anchor, grid, domain_grid, iters, max_roots):
+    """Every root of g over the joint-1 circle for each pose (see the module docstring).
+
+    Args:
+        M: Level-2 coefficients (20, n) (see :class:`hiika.search.Coeffs`).
+        d5: Wrist link length [m].
+        anchor: Where each pose's scans start (its first estimate of q1), (n,) [rad].
+        grid, domain_grid: Samples per loop of g and of D.
+        iters: Illinois steps before the bisection tail.
+        max_roots: Capacity per pose.
+
+    Returns:
+        ``(count, q1, q2, full)``: roots per pose (n,), q1 and q2 of each (n, max_roots) [rad],
+        and whether a pose had more roots than the capacity (its list is then incomplete).
+    """
+    n = M.shape[1]
+    count = np.zeros(n, dtype=np.int64)
+    q1s = np.empty((n, max_roots))
+    q2s = np.empty((n, max_roots))
+    full = np.zeros(n, dtype=np.bool_)
+    m = np.empty(20)
+    F = np.empty(max(grid, domain_grid))
+    cap = 4 * max(grid, domain_grid) + 8
+    xb = np.empty(cap)
+    dbl = np.empty(cap, dtype=np.bool_)
+    srt = np.empty(cap)
+    xl = np.empty((4, cap))
+    dl = np.empty((4, cap), dtype=np.bool_)
+    loops = np.empty((4, 3))  # lo, hi, sigma (NaN: interval)
+    kinds = np.empty(4, dtype=np.int64)
+    pars = np.empty(4)
+    nroot = np.zeros(4, dtype=np.int64)
+    for i in range(n):
+        for r in range(20):
+            m[r] = M[r, i]
+        scale = max(m[18] * m[18], 1e-300)
+        anc = anchor[i]
+        # 1. Branch points: the roots of D (at most 4 simple ones), sorted.
+        nb = _periodic_roots(_DOMAIN, m, d5, scale, 0.0, 0.0, anc, domain_grid, 1e-15, iters,
+                             True, F, xb, dbl, 0)
+        if nb < 0:
+            full[i] = True
+            continue
+        ns = 0
+        for j in range(nb):
+            if not dbl[j]:
+                srt[ns] = xb[j]
+                ns += 1
+        srt[:ns].sort()
+        # 2. Loops: the whole circle twice (sigma = +-1), or the intervals where D >= 0.
+        nl = 0
+        if ns == 0 and _domain(m, scale, anc, False) > 0:
+            loops[0, 0], loops[0, 1], loops[0, 2] = anc, anc + TWO_PI, 1.0
+            loops[1, 0], loops[1, 1], loops[1, 2] = anc, anc + TWO_PI, -1.0
+            nl = 2
+        elif ns == 2 or ns == 4:
+            first_pos = _domain(m, scale, 0.5 * (srt[0] + srt[1]), False) > 0
+            for j in range(0, ns, 2):
+                lo_ = srt[j] if first_pos else srt[(j + 1) % ns]
+                hi_ = srt[j + 1] if first_pos else srt[(j + 2) % ns]
+                if hi_ < lo_:
+                    hi_ += TWO_PI
+                loops[nl, 0], loops[nl, 1], loops[nl, 2] = lo_, hi_, math.nan
+                nl += 1
+        # 3. Roots of g on each loop; listed as the simple roots of every loop, then doubles.
+        over = False
+        for li in range(nl):
+            lo_, hi_, sg = loops[li, 0], loops[li, 1], loops[li, 2]
+            if sg == sg:
+                kind, par, u0 = _CIRCLE, sg, 0.0
+            else:
+                kind, par = _INTERVAL, (hi_ - lo_) * 0.5
+                frac = min(max((anc - lo_) / (hi_ - lo_ if hi_ > lo_ else 1.0), 0.0), 1.0)
+                u0 = math.acos(min(max(1.0 - 2.0 * frac, -1.0), 1.0))
+            kinds[li], pars[li] = kind, par
+            nr = _periodic_roots(kind, m, d5, scale, lo_, par, u0, grid, 1e-6, iters,
+                                 False, F, xl[li], dl[li], 0)
+            if nr < 0:
+                over = True
+                break
+            nroot[li] = nr
+        k = 0
+        for pass_dbl in range(2 if not over else 0):
+            for li in range(nl):
+                for j in range(nroot[li]):
+                    if dl[li, j] != (pass_dbl == 1):
+                        continue
+                    if k >= max_roots:
+                        over = True
+                        break
+                    q1, sgn = _loop_q1(kinds[li], loops[li, 0], pars[li], xl[li, j], False)
+                    c2, s2, _ = _branch(m, d5, q1, sgn, False)
+                    q1s[i, k], q2s[i, k] = q1, atan2(s2, c2)
+                    k += 1
+        # 4. A double root of D only touches zero: the single q1 there may be a solution (the
+        # wrist at full stretch makes the elbow circle a point); Newton and FK decide.
+        for j in range(nb):
+            if over or not dbl[j]:
+                continue
+            qt = _refine_touch(m, xb[j], 8)
+            c2, s2, gt = _branch(m, d5, qt, 0.0, False)
+            if abs(gt) <= 1e-5:
+                if k >= max_roots:
+                    over = True
+                    break
+                q1s[i, k], q2s[i, k] = qt, atan2(s2, c2)
+                k += 1
+        count[i] = k
+        full[i] = over
+    return count, q1s, q2s, full
+
+
+#: Root capacity per pose of the compiled search (a generic pose has at most 8 roots; a pose
+#: with more goes to the vectorised search of :mod:`hiika.search`).
+MAX_ROOTS = 32
+
+
+def find_roots_fast(
+    M: NDArray[np.float64], d5: float, anchor: NDArray[np.float64], grid: int,
+    domain_grid: int = 24, iters: int = 12,
+) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+    """:func:`find_roots_compiled` as flat arrays: ``(idx, q1, q2, full)``.
+
+    ``idx``, ``q1``, ``q2`` (k,) list the roots pose by pose; ``full`` (n,) marks the poses
+    whose roots exceeded the capacity (their roots are not listed).
+    """
+    count, q1s, q2s, full = find_roots_compiled(
+        np.ascontiguousarray(M), float(d5), np.ascontiguousarray(anchor, dtype=np.float64),
+        int(grid), int(domain_grid), int(iters), MAX_ROOTS)
+    count[full] = 0
+    mask = np.arange(MAX_ROOTS) < count[:, None]
+    idx = np.nonzero(mask)[0]
+    return idx, q1s[mask], q2s[mask], full
