@@ -17,6 +17,7 @@ $(BIN)/python:
 $(STAMP): pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q -e '.[dev]'
+	$(BIN)/python -c "import hiika; hiika.warm_up()"  # compile the IK kernels once (cached)
 	touch $(STAMP)
 
 install: $(STAMP)

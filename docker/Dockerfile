@@ -37,7 +37,8 @@ ENV PATH=/opt/venv/bin:$PATH \
     HIIKA_HOST=0.0.0.0 \
     HIIKA_PORT=8000 \
     HIIKA_WORKERS=2 \
-    HIIKA_LOG_JSON=true
+    HIIKA_LOG_JSON=true \
+    NUMBA_CACHE_DIR=/tmp/numba-cache
 RUN groupadd --system --gid 10001 hiika \
  && useradd --system --uid 10001 --gid hiika --no-create-home --home-dir /nonexistent \
     --shell /usr/sbin/nologin hiika
@@ -46,6 +47,9 @@ WORKDIR /app
 USER 10001:10001
 EXPOSE 8000
 
+# The IK kernels are compiled by numba on first use (about 10 s) and cached in NUMBA_CACHE_DIR:
+# the root file system is read-only under compose, /tmp a tmpfs. Each pool process warms up
+# (and so compiles, or loads the cache) before /readyz says ready.
 # Ready = every pool process has imported the planner (GET /readyz answers 200). Slim images
 # have no curl: urllib raises on a 503 or a refused connection, and python exits 1.
 HEALTHCHECK --interval=10s --timeout=3s --start-period=60s --retries=3 \

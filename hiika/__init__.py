@@ -2,14 +2,15 @@
 
 Public names: :func:`load_robot`, :func:`robot_names`, :func:`robot_from_dict`,
 :func:`forward_kinematics`, :func:`solve_ik` (alias :func:`solve`), :class:`Robot`,
-:class:`IKResult` and the errors. See the README for conventions (modified DH, frames, SI units).
+:class:`IKResult`, :func:`warm_up` and the errors. See the README for conventions (modified
+DH, frames, SI units).
 """
 
 from .errors import HiikaError, InvalidJoints, InvalidPose, InvalidRobot, UnknownRobot
 from .kinematics import forward_kinematics, pose_errors
 from .result import ELBOW, N_SLOTS, SHOULDER, WRIST, IKResult, slot_name
 from .robot import Robot, load_robot, robot_from_dict, robot_names
-from .solve import METHODS, solve_ik
+from .solve import METHODS, solve_ik, warm_up
 
 solve = solve_ik
 
@@ -34,4 +35,5 @@ __all__ = [
     "slot_name",
     "solve",
     "solve_ik",
+    "warm_up",
 ]

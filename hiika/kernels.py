@@ -14,15 +14,36 @@ fresh environment takes a few seconds.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any
 
+import numba
 import numpy as np
-from numba import njit
 
 TWO_PI = 2.0 * math.pi
-# Compiled once, cached beside the source; IEEE arithmetic (no fast-math). Helpers are inlined
-# into the kernels at the LLVM level (measured: a third less time per pose).
-_kernel = njit(cache=True, nogil=True, error_model="numpy")
-_helper = njit(cache=True, nogil=True, error_model="numpy", forceinline=True)
+
+
+def compiled(*, inline: bool = False) -> Callable[[Callable[..., Any]], Any]:
+    """numba's njit for this package: IEEE arithmetic (no fast-math), no GIL, cached on disk.
+
+    ``inline`` marks a helper that LLVM inlines into its callers (measured: a third less time
+    per pose than calls). Where no cache location is writable (a read-only install with no
+    NUMBA_CACHE_DIR), numba refuses ``cache=True``; the function is then compiled in every
+    process instead of failing at import.
+    """
+
+    def deco(fn: Callable[..., Any]) -> Any:
+        opts: dict[str, Any] = {"nogil": True, "error_model": "numpy", "forceinline": inline}
+        try:
+            return numba.njit(cache=True, **opts)(fn)
+        except RuntimeError:
+            return numba.njit(cache=False, **opts)(fn)
+
+    return deco
+
+
+_kernel = compiled()
+_helper = compiled(inline=True)
 
 # Singularity bits, as in hiika.result (numba compiles these as constants).
 _SHOULDER, _ELBOW, _WRIST = 1, 2, 4

@@ -18,17 +18,16 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 
-from .kernels import _cos_sin, atan2
+from .kernels import _cos_sin, atan2, compiled
 
 TWO_PI = 2.0 * math.pi
 _DOMAIN, _CIRCLE, _INTERVAL = 0, 1, 2
 _GOLD = 0.5 * (math.sqrt(5.0) - 1.0)
 
-_kernel = njit(cache=True, nogil=True, error_model="numpy")
-_helper = njit(cache=True, nogil=True, error_model="numpy", forceinline=True)
+_kernel = compiled()
+_helper = compiled(inline=True)
 
 
 @_helper

@@ -61,7 +61,9 @@ def solve_ik(
         raise ValueError(f"unknown IK method {method!r}; choose one of {', '.join(METHODS)}")
     arr = check_poses(T)
     single = arr.ndim == 2
-    stack = arr.reshape(-1, 4, 4)
+    # C-contiguous and writable: the compiled kernels are specialised (and cached) per array
+    # layout, and a read-only or strided input would compile a second version.
+    stack = np.require(arr.reshape(-1, 4, 4), np.float64, ["C", "W"])
     n = stack.shape[0]
     seeds = None
     if seed is not None:
@@ -70,7 +72,7 @@ def solve_ik(
             s = np.broadcast_to(s, (n, 6))
         elif s.shape[0] != n:
             raise InvalidJoints(None, f"seed has {s.shape[0]} rows for {n} poses")
-        seeds = np.ascontiguousarray(s, dtype=np.float64)
+        seeds = np.require(s, np.float64, ["C", "W"])
     solvers: dict[str, Callable[..., IKResult]] = {
         "hiika": solve_hiika, "paper": solve_paper, "analytic": solve_analytic,
     }
@@ -122,3 +124,26 @@ def _concat(parts: list[IKResult]) -> IKResult:
         method=parts[0].method,
         q1_estimates=np.concatenate([r.q1_estimates for r in parts]),
     )
+
+
+def warm_up(robot: Robot | None = None) -> None:
+    """Compile the solvers' kernels now (or load them from numba's cache), not at first use.
+
+    The first call in a fresh environment compiles for some seconds (about 10-20 s on 2 cores);
+    afterwards the cache on disk makes this about a second. Call it where a slow first request
+    would hurt: a service's start-up, a benchmark's set-up.
+
+    Args:
+        robot: An arm to solve for; the built-in paper-arm by default (the kernels do not depend
+            on the arm).
+    """
+    from .kinematics import forward_kinematics
+    from .robot import load_robot
+
+    robot = load_robot("paper-arm") if robot is None else robot
+    mid = 0.5 * (robot.q_min + robot.q_max)
+    q = np.stack([mid + 0.3, mid - 0.2])
+    T = forward_kinematics(robot, q)
+    for method in ("hiika", "analytic"):
+        for seed in (None, q):
+            solve_ik(robot, T, method=method, seed=seed)

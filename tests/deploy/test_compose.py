@@ -4,6 +4,7 @@ installed), which validates the file against the Compose schema without a Docker
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -17,6 +18,7 @@ yaml = pytest.importorskip("yaml", reason="PyYAML is not installed: compose file
 
 ROOT = Path(__file__).resolve().parents[2]
 COMPOSE = ROOT / "docker" / "compose.yaml"
+DOCKERFILE = ROOT / "docker" / "Dockerfile"
 
 
 @pytest.fixture(scope="module")
@@ -73,3 +75,12 @@ def test_docker_compose_accepts_the_file() -> None:
     out = proc.stdout
     resolved = yaml.safe_load(out)
     assert resolved["services"]["planner"]["environment"]["HIIKA_WORKERS"] == "2"
+
+
+def test_compiled_kernels_cache_on_a_writable_tmpfs(compose: dict[str, Any]) -> None:
+    # The root file system is read-only: numba's cache must be on the planner's tmpfs.
+    text = re.sub(r"\\\n", " ", DOCKERFILE.read_text())
+    m = re.search(r"NUMBA_CACHE_DIR=(\S+)", text)
+    assert m, "the Dockerfile sets no NUMBA_CACHE_DIR"
+    mounts = [t.split(":")[0] for t in compose["services"]["planner"]["tmpfs"]]
+    assert any(m.group(1).startswith(mount.rstrip("/") + "/") for mount in mounts)

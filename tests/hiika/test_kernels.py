@@ -103,3 +103,27 @@ def test_generic_pass_agrees_with_the_general_path_and_leaves_it_every_special_p
     np.testing.assert_array_equal(res.singular, general.singular)
     assert res.reason == general.reason
     assert math.isclose(np.nanmax(np.abs(wrapped(res.q - general.q))), d.max())
+
+
+def test_compiled_falls_back_to_no_cache_where_numba_has_no_cache_location(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import numba
+
+    real = numba.njit
+    calls = []
+
+    def njit(*args: object, cache: bool = False, **kw: object) -> object:
+        calls.append(cache)
+        if cache:  # what numba raises when no cache directory is writable
+            raise RuntimeError("cannot cache function 'f': no locator available for file 'x'")
+        return real(*args, cache=cache, **kw)
+
+    monkeypatch.setattr(numba, "njit", njit)
+
+    @kernels.compiled()
+    def twice(x: float) -> float:
+        return 2.0 * x
+
+    assert twice(1.5) == 3.0
+    assert calls == [True, False]
