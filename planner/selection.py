@@ -196,13 +196,36 @@ def step_cost(
         weights: Per-joint weights of "l2", shape (6,); ones if None.
     """
     d = np.abs(np.asarray(dq, dtype=np.float64))
+    if cost not in ("time", "l2"):
+        raise ValueError(f"unknown cost {cost!r}; expected 'time' or 'l2'")
     if cost == "time":
-        t = d / np.asarray(v_max, dtype=np.float64)
-        return t.max(axis=-1) + TIE_BREAK * t.sum(axis=-1)
-    if cost == "l2":
+        scale = np.broadcast_to(np.asarray(v_max, dtype=np.float64), (d.shape[-1],))
+    else:
         w = np.ones(6) if weights is None else np.asarray(weights, dtype=np.float64)
-        return np.sqrt(np.sum(w * d * d, axis=-1))
-    raise ValueError(f"unknown cost {cost!r}; expected 'time' or 'l2'")
+        scale = np.broadcast_to(w, (d.shape[-1],))
+    return _joint_cost([d[..., j] for j in range(d.shape[-1])], scale, cost)
+
+
+def _joint_cost(d: list[FloatArray], scale: FloatArray, cost: str) -> FloatArray:
+    """:func:`step_cost` from the joints' |dq_j| as separate arrays (v_max or the weights in
+    ``scale``).
+
+    Joint by joint, so that no reduction runs along a short last axis (numpy's slowest case);
+    the sum is accumulated in joint order, as numpy's reduction over six values does, so the
+    costs are bit for bit those of the reduction.
+    """
+    if cost == "time":
+        t = d[0] / scale[0]
+        top, total = t, t
+        for j in range(1, len(d)):
+            t = d[j] / scale[j]
+            top = np.maximum(top, t)
+            total = total + t
+        return top + TIE_BREAK * total
+    total = scale[0] * d[0] * d[0]
+    for j in range(1, len(d)):
+        total = total + scale[j] * d[j] * d[j]
+    return np.sqrt(total)
 
 
 def path_cost(
@@ -239,10 +262,16 @@ def _edges(
     """Edge costs from rung k to k + 1 for k in [k0, k1), shape (k1 - k0, C, C); inf = no edge."""
     a = ladder.q[k0:k1]
     b = ladder.q[k0 + 1 : k1 + 1]
-    dq = b[:, None, :, :] - a[:, :, None, :]  # (k, C_prev, C_next, 6)
+    scale = v_max if cost == "time" else (np.ones(6) if weights is None else
+                                           np.asarray(weights, dtype=np.float64))  # fmt: skip
     with np.errstate(invalid="ignore"):
-        e = step_cost(dq, v_max, cost=cost, weights=weights)
-        bad = np.any(np.abs(dq) > thr, axis=-1) | np.isnan(e)
+        # Per joint j: |dq_j| of every pair (k, C_prev, C_next) from two contiguous columns.
+        d = [np.abs(b[:, None, :, j] - a[:, :, None, j]) for j in range(6)]
+        bad = d[0] > thr[0]
+        for j in range(1, 6):
+            bad |= d[j] > thr[j]
+        e = _joint_cost(d, np.broadcast_to(scale, (6,)), cost)
+        bad |= np.isnan(e)
     e[bad] = np.inf
     return e
 
