@@ -57,6 +57,7 @@ def main() -> None:
     from eaik.IK_Homogeneous import HomogeneousRobot
 
     robot = hiika.load_robot("paper-arm")
+    hiika.warm_up(robot)  # compiled kernels loaded (or compiled) before anything is timed
     rng = np.random.default_rng(2026)
     q = rng.uniform(robot.q_min, robot.q_max, size=(args.n, 6))
     T = hiika.forward_kinematics(robot, q)
