@@ -106,10 +106,11 @@ def robot_label(spec: str | dict[str, Any]) -> str:
 
 
 def warm() -> int:
-    """Import the planner and its solvers and load the default preset; return the pid."""
+    """Import the planner and its solvers, load the default preset and the compiled IK kernels
+    (from numba's cache, or compiled on a first start); return the pid."""
     import planner.request  # noqa: F401  (imports toppra and ruckig)
 
-    _preset("paper-arm")
+    hiika.warm_up(_preset("paper-arm"))
     versions()
     time.sleep(0.05)  # keep this process busy so that the pool spawns the next one
     return os.getpid()
