@@ -5,20 +5,25 @@ from __future__ import annotations
 import numpy as np
 
 from .core import (
+    ORIENTATION_TOL,
+    POSITION_TOL,
     Targets,
     assemble,
+    chain_constants,
     complete,
+    dh_constants,
     elbow_bit,
     polish_q12,
     shoulder_gamma,
     wrap,
 )
-from .fabrik import estimate_q1
-from .result import IKResult
+from .fabrik import _elbow_at, estimate_q1
+from .generic import hiika_generic
+from .result import N_SLOTS, IKResult
 from .robot import Robot
 from .roots import find_roots_fast
 from .search import Coeffs, _periodic_roots, branch, coefficients, find_roots
-from .subproblems import dot3, norm3, rotation, sp1, sp2
+from .subproblems import cross, dot3, norm3, rotation, sp1, sp2
 
 
 def solve_hiika(
@@ -250,3 +255,65 @@ def _replace_roots(
         np.concatenate([q1[keep], *add_q1]),
         np.concatenate([q2[keep], *add_q2]),
     )
+
+
+def solve_hiika_generic(
+    robot: Robot,
+    T: np.ndarray,
+    *,
+    seed: np.ndarray | None,
+    singular_tol: float,
+    delta: float = 1e-7,
+    tau: int = 5,
+    grid: int = 24,
+) -> tuple[IKResult, np.ndarray]:
+    """HIIKA for the generic poses of a batch in one compiled pass (see :mod:`hiika.generic`).
+
+    Args:
+        robot: The arm.
+        T: Tool poses (n, 4, 4), checked, C-contiguous.
+        seed: Seeds (n, 6) or None.
+        singular_tol, delta, tau, grid: As :func:`solve_hiika`.
+
+    Returns:
+        ``(result, special)``: the batch result, valid where ``special`` (n,) is False.
+    """
+    g = robot.geometry
+    n = T.shape[0]
+    h1, h2 = g.axis_dirs[0], g.axis_dirs[1]
+    p = g.elbow - g.shoulder
+    m_a = (p @ h2) * h2
+    cm = np.array([m_a, p - m_a, cross(h2, p)])
+    cmx = np.array([cross(mj, h1) for mj in cm])
+    starts = np.array([robot.q_min[0], robot.q_max[0]])
+    E_start = np.array([_elbow_at(robot, float(s)) for s in starts])
+    q4_lim = float(np.max(np.abs([robot.q_min[3], robot.q_max[3]])))
+    half = min(q4_lim, float(np.deg2rad(89.0)))
+    radial = float(np.sqrt(max(g.d5**2 - g.c56**2, 0.0)))
+    q = np.empty((n, N_SLOTS, 6))
+    within = np.empty((n, N_SLOTS), dtype=bool)
+    dp = np.empty((n, N_SLOTS))
+    dr = np.empty((n, N_SLOTS))
+    has_seed = seed is not None
+    est = np.empty((n, 3 if has_seed else 2))
+    special = hiika_generic(
+        *chain_constants(robot), float(g.d3), float(g.d5), float(g.c56), float(singular_tol),
+        np.ascontiguousarray(g.wrist_in_6), np.ascontiguousarray(g.z6_in_6),
+        np.linalg.inv(robot.T_world_base), np.linalg.inv(robot.T_6_tool), *dh_constants(robot),
+        np.ascontiguousarray(robot.T_6_tool[:3, :3].T), robot.q_min, robot.q_max,
+        POSITION_TOL, ORIENTATION_TOL, E_start, starts, radial, half, float(delta), int(tau),
+        cm, cm @ h1, cmx, int(grid), 24, 12, T,
+        seed if has_seed else np.zeros((1, 6)), has_seed, q, within, dp, dr, est,
+    )
+    res = IKResult(
+        q=q,
+        exists=np.ones((n, N_SLOTS), dtype=bool),
+        within_limits=within,
+        position_error=dp,
+        orientation_error=dr,
+        singular=np.zeros((n, N_SLOTS), dtype=np.int64),
+        reason=("",) * n,
+        method="hiika",
+        q1_estimates=est,
+    )
+    return res, special

@@ -448,6 +448,61 @@ def _into_limits(x, mid, lo, hi):
     return _wrap(x), False
 
 
+@_helper
+def pose_frame(Ti, Tbi, Bi, BRt, wrist6, z6, O, A, R06, w, z, ld, Tp, TR):
+    """One tool pose Ti (4, 4) as the solvers' targets, written into the (3,)/(3, 3) arrays.
+
+    ``R06`` frame 6's rotation in frame 0 (Tb^-1 Ti B^-1), ``w`` = W - O, ``z`` axis 6, ``ld`` the
+    unit direction of the line of elbow points (w x z), ``Tp``, ``TR`` the FK check's target
+    (see :func:`_fk_error`); ``A`` (3, 4) is scratch. Returns False where w x z = 0 (no line).
+    """
+    for r in range(3):
+        for c in range(4):
+            A[r, c] = Tbi[r, 0] * Ti[0, c] + Tbi[r, 1] * Ti[1, c] + (
+                Tbi[r, 2] * Ti[2, c]) + Tbi[r, 3] * Ti[3, c]
+    for r in range(3):
+        Tp[r] = A[r, 3]
+        for c in range(3):
+            R06[r, c] = A[r, 0] * Bi[0, c] + A[r, 1] * Bi[1, c] + A[r, 2] * Bi[2, c]
+            TR[r, c] = A[r, 0] * BRt[0, c] + A[r, 1] * BRt[1, c] + A[r, 2] * BRt[2, c]
+        p = A[r, 0] * Bi[0, 3] + A[r, 1] * Bi[1, 3] + A[r, 2] * Bi[2, 3] + A[r, 3]
+        w[r] = R06[r, 0] * wrist6[0] + R06[r, 1] * wrist6[1] + R06[r, 2] * wrist6[2] + p - O[r]
+    for r in range(3):
+        z[r] = R06[r, 0] * z6[0] + R06[r, 1] * z6[1] + R06[r, 2] * z6[2]
+    L0 = w[1] * z[2] - w[2] * z[1]
+    L1 = w[2] * z[0] - w[0] * z[2]
+    L2 = w[0] * z[1] - w[1] * z[0]
+    nL = math.sqrt(L0 * L0 + L1 * L1 + L2 * L2)
+    if not nL > 0.0:
+        return False
+    ld[0], ld[1], ld[2] = L0 / nL, L1 / nL, L2 / nL
+    return True
+
+
+@_helper
+def fill_slots(q, within, dp, dr, seed, has_seed, lo, hi, a, ca, sa, d, off, b, Tp, TR, S,
+               pos_tol, ori_tol):
+    """Map a pose's 8 slots q (8, 6) into the limits and measure them by FK, in place.
+
+    ``seed`` (6,) picks the 2*pi-equivalents when ``has_seed`` (else mid-range). Returns
+    whether every slot meets the bounds ``pos_tol`` [m] and ``ori_tol`` [rad].
+    """
+    good = True
+    for s in range(8):
+        fit_all = True
+        for j in range(6):
+            mid = seed[j] if has_seed else 0.5 * (lo[j] + hi[j])
+            x, fit = _into_limits(q[s, j], mid, lo[j], hi[j])
+            q[s, j] = x
+            fit_all &= fit
+        within[s] = fit_all
+        ep, er = _fk_error(a, ca, sa, d, off, b, q[s], Tp, TR, S)
+        dp[s], dr[s] = ep, er
+        if not (ep <= pos_tol and er <= ori_tol):
+            good = False
+    return good
+
+
 @_kernel
 def analytic_generic(h, hs, ax, O, E0, p45, ua, ub, vs, d3, d5, c56, singular_tol, wrist6, z6,
                      Tbi, Bi, a, ca, sa, d, off, b, BRt, lo, hi, pos_tol, ori_tol,
@@ -491,30 +546,12 @@ def analytic_generic(h, hs, ax, O, E0, p45, ua, ub, vs, d3, d5, c56, singular_to
         pel[r] = E0[r] - O[r]
     scale = d3 + d5
     tol = 1e-9 * scale
+    z = np.empty(3)
     for i in range(n):
-        # Frame 6 in frame 0: Tb^-1 T B^-1.
-        for r in range(3):
-            for c in range(4):
-                A[r, c] = Tbi[r, 0] * T[i, 0, c] + Tbi[r, 1] * T[i, 1, c] + (
-                    Tbi[r, 2] * T[i, 2, c]) + Tbi[r, 3] * T[i, 3, c]
-        for r in range(3):
-            Tp[r] = A[r, 3]
-            for c in range(3):
-                R06[r, c] = A[r, 0] * Bi[0, c] + A[r, 1] * Bi[1, c] + A[r, 2] * Bi[2, c]
-                TR[r, c] = A[r, 0] * BRt[0, c] + A[r, 1] * BRt[1, c] + A[r, 2] * BRt[2, c]
-            p = A[r, 0] * Bi[0, 3] + A[r, 1] * Bi[1, 3] + A[r, 2] * Bi[2, 3] + A[r, 3]
-            w[r] = R06[r, 0] * wrist6[0] + R06[r, 1] * wrist6[1] + R06[r, 2] * wrist6[2] + p - O[r]
-        z0 = R06[0, 0] * z6[0] + R06[0, 1] * z6[1] + R06[0, 2] * z6[2]
-        z1 = R06[1, 0] * z6[0] + R06[1, 1] * z6[1] + R06[1, 2] * z6[2]
-        z2 = R06[2, 0] * z6[0] + R06[2, 1] * z6[1] + R06[2, 2] * z6[2]
-        L0 = w[1] * z2 - w[2] * z1
-        L1 = w[2] * z0 - w[0] * z2
-        L2 = w[0] * z1 - w[1] * z0
-        nL = math.sqrt(L0 * L0 + L1 * L1 + L2 * L2)
-        if not nL > 0.0:
+        if not pose_frame(T[i], Tbi, Bi, BRt, wrist6, z6, O, A, R06, w, z, ld, Tp, TR):
             special[i] = True
             continue
-        ld[0], ld[1], ld[2] = L0 / nL, L1 / nL, L2 / nL
+        z0, z1, z2 = z[0], z[1], z[2]
         # The line of elbow points and the sphere |E - O| = d3 (see core.reach_reasons).
         ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
         nw = math.sqrt(ww)
@@ -562,17 +599,7 @@ def analytic_generic(h, hs, ax, O, E0, p45, ua, ub, vs, d3, d5, c56, singular_to
         if bad:
             special[i] = True
             continue
-        for s in range(8):
-            fit_all = True
-            for j in range(6):
-                mid = seed[i, j] if has_seed else 0.5 * (lo[j] + hi[j])
-                x, fit = _into_limits(q[i, s, j], mid, lo[j], hi[j])
-                q[i, s, j] = x
-                fit_all &= fit
-            within[i, s] = fit_all
-            ep, er = _fk_error(a, ca, sa, d, off, b, q[i, s], Tp, TR, S)
-            dp[i, s], dr[i, s] = ep, er
-            if not (ep <= pos_tol and er <= ori_tol):
-                bad = True
+        bad = not fill_slots(q[i], within[i], dp[i], dr[i], seed[i] if has_seed else seed[0],
+                             has_seed, lo, hi, a, ca, sa, d, off, b, Tp, TR, S, pos_tol, ori_tol)
         special[i] = bad
     return special

@@ -245,6 +245,106 @@ def _periodic_roots(kind, m, d5, scale, lo, par, anchor, grid, double_tol, iters
     return n + n_dbl
 
 
+@_helper
+def scratch(grid, domain_grid):
+    """Scratch arrays of :func:`pose_roots` for scans of the given sizes."""
+    cap = 4 * max(grid, domain_grid) + 8
+    return (np.empty(max(grid, domain_grid)), np.empty(cap), np.empty(cap, dtype=np.bool_),
+            np.empty(cap), np.empty((4, cap)), np.empty((4, cap), dtype=np.bool_),
+            np.empty((4, 3)), np.empty(4, dtype=np.int64), np.empty(4),
+            np.zeros(4, dtype=np.int64))
+
+
+@_helper
+def pose_roots(m, d5, anc, grid, domain_grid, iters, out_q1, out_q2, S):
+    """Every root of g over the joint-1 circle for one pose, into ``out_q1``, ``out_q2``.
+
+    Args:
+        m: The pose's level-2 coefficients (20,) (a column of :class:`hiika.search.Coeffs`).
+        d5: Wrist link length [m].
+        anc: Where the scans start (the first estimate of q1) [rad].
+        grid, domain_grid: Samples per loop of g and of D.
+        iters: Illinois steps before the bisection tail.
+        out_q1, out_q2: Output (capacity,) [rad].
+        S: :func:`scratch` arrays.
+
+    Returns:
+        ``(count, over)``: roots written, and whether there were more than the capacity.
+    """
+    F, xb, dbl, srt, xl, dl, loops, kinds, pars, nroot = S
+    scale = max(m[18] * m[18], 1e-300)
+    # 1. Branch points: the roots of D (at most 4 simple ones), sorted.
+    nb = _periodic_roots(_DOMAIN, m, d5, scale, 0.0, 0.0, anc, domain_grid, 1e-15, iters,
+                         True, F, xb, dbl, 0)
+    if nb < 0:
+        return 0, True
+    ns = 0
+    for j in range(nb):
+        if not dbl[j]:
+            srt[ns] = xb[j]
+            ns += 1
+    srt[:ns].sort()
+    # 2. Loops: the whole circle twice (sigma = +-1), or the intervals where D >= 0.
+    nl = 0
+    if ns == 0 and _domain(m, scale, anc, False) > 0:
+        loops[0, 0], loops[0, 1], loops[0, 2] = anc, anc + TWO_PI, 1.0
+        loops[1, 0], loops[1, 1], loops[1, 2] = anc, anc + TWO_PI, -1.0
+        nl = 2
+    elif ns == 2 or ns == 4:
+        first_pos = _domain(m, scale, 0.5 * (srt[0] + srt[1]), False) > 0
+        for j in range(0, ns, 2):
+            lo_ = srt[j] if first_pos else srt[(j + 1) % ns]
+            hi_ = srt[j + 1] if first_pos else srt[(j + 2) % ns]
+            if hi_ < lo_:
+                hi_ += TWO_PI
+            loops[nl, 0], loops[nl, 1], loops[nl, 2] = lo_, hi_, math.nan
+            nl += 1
+    # 3. Roots of g on each loop; listed as the simple roots of every loop, then doubles.
+    over = False
+    for li in range(nl):
+        lo_, hi_, sg = loops[li, 0], loops[li, 1], loops[li, 2]
+        if sg == sg:
+            kind, par, u0 = _CIRCLE, sg, 0.0
+        else:
+            kind, par = _INTERVAL, (hi_ - lo_) * 0.5
+            frac = min(max((anc - lo_) / (hi_ - lo_ if hi_ > lo_ else 1.0), 0.0), 1.0)
+            u0 = math.acos(min(max(1.0 - 2.0 * frac, -1.0), 1.0))
+        kinds[li], pars[li] = kind, par
+        nr = _periodic_roots(kind, m, d5, scale, lo_, par, u0, grid, 1e-6, iters,
+                             False, F, xl[li], dl[li], 0)
+        if nr < 0:
+            over = True
+            break
+        nroot[li] = nr
+    k = 0
+    for pass_dbl in range(2 if not over else 0):
+        for li in range(nl):
+            for j in range(nroot[li]):
+                if dl[li, j] != (pass_dbl == 1):
+                    continue
+                if k >= out_q1.shape[0]:
+                    over = True
+                    break
+                q1, sgn = _loop_q1(kinds[li], loops[li, 0], pars[li], xl[li, j], False)
+                c2, s2, _ = _branch(m, d5, q1, sgn, False)
+                out_q1[k], out_q2[k] = q1, atan2(s2, c2)
+                k += 1
+    # 4. A double root of D only touches zero: the single q1 there may be a solution (the
+    # wrist at full stretch makes the elbow circle a point); Newton and FK decide.
+    for j in range(nb):
+        if over or not dbl[j]:
+            continue
+        qt = _refine_touch(m, xb[j], 8)
+        c2, s2, gt = _branch(m, d5, qt, 0.0, False)
+        if abs(gt) <= 1e-5:
+            if k >= out_q1.shape[0]:
+                over = True
+                break
+            out_q1[k], out_q2[k] = qt, atan2(s2, c2)
+            k += 1
+    return k, over
+
+
 @_kernel
 def find_roots_compiled(M, d5, anchor, grid, domain_grid, iters, max_roots):
     """Every root of g over the joint-1 circle for each pose (see the module docstring).
@@ -267,94 +367,12 @@ def find_roots_compiled(M, d5, anchor, grid, domain_grid, iters, max_roots):
     q2s = np.empty((n, max_roots))
     full = np.zeros(n, dtype=np.bool_)
     m = np.empty(20)
-    F = np.empty(max(grid, domain_grid))
-    cap = 4 * max(grid, domain_grid) + 8
-    xb = np.empty(cap)
-    dbl = np.empty(cap, dtype=np.bool_)
-    srt = np.empty(cap)
-    xl = np.empty((4, cap))
-    dl = np.empty((4, cap), dtype=np.bool_)
-    loops = np.empty((4, 3))  # lo, hi, sigma (NaN: interval)
-    kinds = np.empty(4, dtype=np.int64)
-    pars = np.empty(4)
-    nroot = np.zeros(4, dtype=np.int64)
+    S = scratch(grid, domain_grid)
     for i in range(n):
         for r in range(20):
             m[r] = M[r, i]
-        scale = max(m[18] * m[18], 1e-300)
-        anc = anchor[i]
-        # 1. Branch points: the roots of D (at most 4 simple ones), sorted.
-        nb = _periodic_roots(_DOMAIN, m, d5, scale, 0.0, 0.0, anc, domain_grid, 1e-15, iters,
-                             True, F, xb, dbl, 0)
-        if nb < 0:
-            full[i] = True
-            continue
-        ns = 0
-        for j in range(nb):
-            if not dbl[j]:
-                srt[ns] = xb[j]
-                ns += 1
-        srt[:ns].sort()
-        # 2. Loops: the whole circle twice (sigma = +-1), or the intervals where D >= 0.
-        nl = 0
-        if ns == 0 and _domain(m, scale, anc, False) > 0:
-            loops[0, 0], loops[0, 1], loops[0, 2] = anc, anc + TWO_PI, 1.0
-            loops[1, 0], loops[1, 1], loops[1, 2] = anc, anc + TWO_PI, -1.0
-            nl = 2
-        elif ns == 2 or ns == 4:
-            first_pos = _domain(m, scale, 0.5 * (srt[0] + srt[1]), False) > 0
-            for j in range(0, ns, 2):
-                lo_ = srt[j] if first_pos else srt[(j + 1) % ns]
-                hi_ = srt[j + 1] if first_pos else srt[(j + 2) % ns]
-                if hi_ < lo_:
-                    hi_ += TWO_PI
-                loops[nl, 0], loops[nl, 1], loops[nl, 2] = lo_, hi_, math.nan
-                nl += 1
-        # 3. Roots of g on each loop; listed as the simple roots of every loop, then doubles.
-        over = False
-        for li in range(nl):
-            lo_, hi_, sg = loops[li, 0], loops[li, 1], loops[li, 2]
-            if sg == sg:
-                kind, par, u0 = _CIRCLE, sg, 0.0
-            else:
-                kind, par = _INTERVAL, (hi_ - lo_) * 0.5
-                frac = min(max((anc - lo_) / (hi_ - lo_ if hi_ > lo_ else 1.0), 0.0), 1.0)
-                u0 = math.acos(min(max(1.0 - 2.0 * frac, -1.0), 1.0))
-            kinds[li], pars[li] = kind, par
-            nr = _periodic_roots(kind, m, d5, scale, lo_, par, u0, grid, 1e-6, iters,
-                                 False, F, xl[li], dl[li], 0)
-            if nr < 0:
-                over = True
-                break
-            nroot[li] = nr
-        k = 0
-        for pass_dbl in range(2 if not over else 0):
-            for li in range(nl):
-                for j in range(nroot[li]):
-                    if dl[li, j] != (pass_dbl == 1):
-                        continue
-                    if k >= max_roots:
-                        over = True
-                        break
-                    q1, sgn = _loop_q1(kinds[li], loops[li, 0], pars[li], xl[li, j], False)
-                    c2, s2, _ = _branch(m, d5, q1, sgn, False)
-                    q1s[i, k], q2s[i, k] = q1, atan2(s2, c2)
-                    k += 1
-        # 4. A double root of D only touches zero: the single q1 there may be a solution (the
-        # wrist at full stretch makes the elbow circle a point); Newton and FK decide.
-        for j in range(nb):
-            if over or not dbl[j]:
-                continue
-            qt = _refine_touch(m, xb[j], 8)
-            c2, s2, gt = _branch(m, d5, qt, 0.0, False)
-            if abs(gt) <= 1e-5:
-                if k >= max_roots:
-                    over = True
-                    break
-                q1s[i, k], q2s[i, k] = qt, atan2(s2, c2)
-                k += 1
-        count[i] = k
-        full[i] = over
+        count[i], full[i] = pose_roots(m, d5, anchor[i], grid, domain_grid, iters, q1s[i],
+                                       q2s[i], S)
     return count, q1s, q2s, full
 
 

@@ -12,7 +12,7 @@ from numpy.typing import ArrayLike
 from .analytic import solve_analytic, solve_analytic_generic
 from .core import targets
 from .errors import InvalidJoints
-from .hiika import solve_hiika
+from .hiika import solve_hiika, solve_hiika_generic
 from .kinematics import check_joints, check_poses
 from .paper import solve_paper
 from .result import IKResult
@@ -89,9 +89,10 @@ def solve_ik(
             parts.append(solver(robot, tg, seed=blk, singular_tol=singular_tol, **params))
         return parts[0] if len(parts) == 1 else _concat(parts)
 
-    if method == "analytic":
+    if method in ("analytic", "hiika"):
         # Generic poses in one compiled pass; the special cases by the general path.
-        res, special = solve_analytic_generic(robot, stack, seed=seeds, singular_tol=singular_tol)
+        generic = solve_analytic_generic if method == "analytic" else solve_hiika_generic
+        res, special = generic(robot, stack, seed=seeds, singular_tol=singular_tol, **params)
         sp = np.nonzero(special)[0]
         if sp.size:
             res = _splice(res, sp, blocks(stack[sp], None if seeds is None else seeds[sp]))
@@ -103,7 +104,7 @@ def solve_ik(
 def _splice(res: IKResult, idx: np.ndarray, part: IKResult) -> IKResult:
     """``res`` with the poses ``idx`` (k,) replaced by the k poses of ``part``, in place."""
     for name in ("q", "exists", "within_limits", "position_error", "orientation_error",
-                 "singular"):
+                 "singular", "q1_estimates"):
         getattr(res, name)[idx] = getattr(part, name)
     reason = list(res.reason)
     for j, i in enumerate(idx):
