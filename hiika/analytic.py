@@ -20,6 +20,7 @@ from .core import (
     complete,
     dh_constants,
     polish_q12,
+    pose_constants,
     reach_reasons,
 )
 from .kernels import analytic_generic
@@ -109,18 +110,16 @@ def solve_analytic_generic(
     Returns:
         ``(result, special)``: the batch result, valid where ``special`` (n,) is False.
     """
-    g = robot.geometry
     n = T.shape[0]
     q = np.empty((n, N_SLOTS, 6))
     within = np.empty((n, N_SLOTS), dtype=bool)
     dp = np.empty((n, N_SLOTS))
     dr = np.empty((n, N_SLOTS))
     has_seed = seed is not None
+    d3, d5, c56, wrist6, z6, Tbi, Bi, BRt = pose_constants(robot)
     special = analytic_generic(
-        *chain_constants(robot), float(g.d3), float(g.d5), float(g.c56), float(singular_tol),
-        np.ascontiguousarray(g.wrist_in_6), np.ascontiguousarray(g.z6_in_6),
-        np.linalg.inv(robot.T_world_base), np.linalg.inv(robot.T_6_tool), *dh_constants(robot),
-        np.ascontiguousarray(robot.T_6_tool[:3, :3].T),
+        *chain_constants(robot), d3, d5, c56, float(singular_tol), wrist6, z6, Tbi, Bi,
+        *dh_constants(robot), BRt,
         robot.q_min, robot.q_max, POSITION_TOL, ORIENTATION_TOL, np.ascontiguousarray(T),
         np.ascontiguousarray(seed) if has_seed else np.zeros((1, 6)), has_seed,
         q, within, dp, dr,

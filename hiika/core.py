@@ -8,7 +8,10 @@ two branches, the elbow-axis flip) and joints 5 and 6 the orientation (one branc
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -90,6 +93,35 @@ class Candidates:
     flags: NDArray[np.int64]
 
 
+_T = TypeVar("_T")
+
+#: Values computed once per arm: ``(function name, id(robot)) -> (robot, value)`` (the arm is
+#: frozen; it is kept in the entry so that its id is not reused while the entry lives).
+_PER_ROBOT: dict[tuple[str, int], tuple[Robot, Any]] = {}
+
+
+def per_robot(fn: Callable[[Robot], _T]) -> Callable[[Robot], _T]:
+    """Memoise a function of the (frozen) arm alone: the kernels' constants, computed once.
+
+    Its value must not be modified by callers (the kernels only read them).
+    """
+
+    @functools.wraps(fn)
+    def wrapper(robot: Robot) -> _T:
+        key = (fn.__qualname__, id(robot))
+        hit = _PER_ROBOT.get(key)
+        if hit is not None and hit[0] is robot:
+            return hit[1]  # type: ignore[no-any-return]
+        if len(_PER_ROBOT) > 256:
+            _PER_ROBOT.clear()
+        value = fn(robot)
+        _PER_ROBOT[key] = (robot, value)
+        return value
+
+    return wrapper
+
+
+@per_robot
 def chain_constants(robot: Robot) -> tuple[
     FloatArray, FloatArray, NDArray[np.int64], FloatArray, FloatArray, FloatArray, FloatArray,
     FloatArray, FloatArray,
@@ -127,6 +159,7 @@ def chain_constants(robot: Robot) -> tuple[
             g.wrist - g.elbow, R0z.T @ h[5], R0z.T @ v, vs)
 
 
+@per_robot
 def dh_constants(robot: Robot) -> tuple[
     FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
 ]:
@@ -137,6 +170,23 @@ def dh_constants(robot: Robot) -> tuple[
     """
     return (robot.dh_a, np.cos(robot.dh_alpha), np.sin(robot.dh_alpha), robot.dh_d,
             robot.dh_theta_offset, np.ascontiguousarray(robot.T_6_tool[:3, 3]))
+
+
+@per_robot
+def pose_constants(robot: Robot) -> tuple[
+    float, float, float, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
+]:
+    """The arm's constants of :func:`hiika.kernels.pose_frame` and the generic passes.
+
+    Returns:
+        ``(d3, d5, c56, wrist_in_6, z6_in_6, T_world_base^-1, T_6_tool^-1, R_6_tool^T)``.
+    """
+    g = robot.geometry
+    return (float(g.d3), float(g.d5), float(g.c56), np.ascontiguousarray(g.wrist_in_6),
+            np.ascontiguousarray(g.z6_in_6),
+            np.linalg.inv(robot.T_world_base).astype(np.float64),
+            np.linalg.inv(robot.T_6_tool).astype(np.float64),
+            np.ascontiguousarray(robot.T_6_tool[:3, :3].T))
 
 
 def tool_targets(robot: Robot, T: FloatArray) -> tuple[FloatArray, FloatArray]:

@@ -13,7 +13,9 @@ from .core import (
     complete,
     dh_constants,
     elbow_bit,
+    per_robot,
     polish_q12,
+    pose_constants,
     shoulder_gamma,
     wrap,
 )
@@ -278,31 +280,19 @@ def solve_hiika_generic(
     Returns:
         ``(result, special)``: the batch result, valid where ``special`` (n,) is False.
     """
-    g = robot.geometry
     n = T.shape[0]
-    h1, h2 = g.axis_dirs[0], g.axis_dirs[1]
-    p = g.elbow - g.shoulder
-    m_a = (p @ h2) * h2
-    cm = np.array([m_a, p - m_a, cross(h2, p)])
-    cmx = np.array([cross(mj, h1) for mj in cm])
-    starts = np.array([robot.q_min[0], robot.q_max[0]])
-    E_start = np.array([_elbow_at(robot, float(s)) for s in starts])
-    q4_lim = float(np.max(np.abs([robot.q_min[3], robot.q_max[3]])))
-    half = min(q4_lim, float(np.deg2rad(89.0)))
-    radial = float(np.sqrt(max(g.d5**2 - g.c56**2, 0.0)))
     q = np.empty((n, N_SLOTS, 6))
     within = np.empty((n, N_SLOTS), dtype=bool)
     dp = np.empty((n, N_SLOTS))
     dr = np.empty((n, N_SLOTS))
     has_seed = seed is not None
     est = np.empty((n, 3 if has_seed else 2))
+    d3, d5, c56, wrist6, z6, Tbi, Bi, BRt = pose_constants(robot)
+    E_start, starts, radial, half, cm, cmh, cmx = _generic_constants(robot)
     special = hiika_generic(
-        *chain_constants(robot), float(g.d3), float(g.d5), float(g.c56), float(singular_tol),
-        np.ascontiguousarray(g.wrist_in_6), np.ascontiguousarray(g.z6_in_6),
-        np.linalg.inv(robot.T_world_base), np.linalg.inv(robot.T_6_tool), *dh_constants(robot),
-        np.ascontiguousarray(robot.T_6_tool[:3, :3].T), robot.q_min, robot.q_max,
-        POSITION_TOL, ORIENTATION_TOL, E_start, starts, radial, half, float(delta), int(tau),
-        cm, cm @ h1, cmx, int(grid), 24, 12, T,
+        *chain_constants(robot), d3, d5, c56, float(singular_tol), wrist6, z6, Tbi, Bi,
+        *dh_constants(robot), BRt, robot.q_min, robot.q_max, POSITION_TOL, ORIENTATION_TOL,
+        E_start, starts, radial, half, float(delta), int(tau), cm, cmh, cmx, int(grid), 24, 12, T,
         seed if has_seed else np.zeros((1, 6)), has_seed, q, within, dp, dr, est,
     )
     res = IKResult(
@@ -317,3 +307,26 @@ def solve_hiika_generic(
         q1_estimates=est,
     )
     return res, special
+
+
+@per_robot
+def _generic_constants(robot: Robot) -> tuple[
+    np.ndarray, np.ndarray, float, float, np.ndarray, np.ndarray, np.ndarray,
+]:
+    """Level 1's starts and the level-2 coefficient vectors of :func:`hiika_generic`.
+
+    Returns:
+        ``(E_start, q1_start, radial, half, cm, cmh, cmx)``, see :func:`hiika_generic`.
+    """
+    g = robot.geometry
+    h1, h2 = g.axis_dirs[0], g.axis_dirs[1]
+    p = g.elbow - g.shoulder
+    m_a = (p @ h2) * h2
+    cm = np.array([m_a, p - m_a, cross(h2, p)])
+    cmx = np.array([cross(mj, h1) for mj in cm])
+    starts = np.array([robot.q_min[0], robot.q_max[0]])
+    E_start = np.array([_elbow_at(robot, float(s)) for s in starts])
+    q4_lim = float(np.max(np.abs([robot.q_min[3], robot.q_max[3]])))
+    half = min(q4_lim, float(np.deg2rad(89.0)))
+    radial = float(np.sqrt(max(g.d5**2 - g.c56**2, 0.0)))
+    return E_start, starts, radial, half, cm, cm @ h1, cmx

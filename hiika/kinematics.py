@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import InvalidJoints, InvalidPose
+from .kernels import pose_faults
 from .robot import Robot
 
 FloatArray = NDArray[np.float64]
@@ -47,27 +48,16 @@ def check_poses(T: ArrayLike, tol: float = 1e-6) -> FloatArray:
     stack = arr.reshape(-1, 4, 4)
     single = arr.ndim == 2
 
-    def fail(mask: NDArray[np.bool_], reason: str) -> None:
-        if mask.any():
-            raise InvalidPose(None if single else int(np.argmax(mask)), reason)
-
-    fail(~np.all(np.isfinite(stack), axis=(1, 2)), "values must be finite")
-    fail(np.any(np.abs(stack[:, 3] - [0, 0, 0, 1]) > tol, axis=1), "bottom row must be 0 0 0 1")
-    # Columns of R, one component at a time: (R^T R)_ij = c_i . c_j and det R = c_0 . (c_1 x c_2),
-    # without numpy's slow 3x3 stacks.
-    col = [[stack[:, r, c] for r in range(3)] for c in range(3)]
-    ortho = np.zeros(stack.shape[0])
-    for i in range(3):
-        for j in range(i, 3):
-            d = col[i][0] * col[j][0] + col[i][1] * col[j][1] + col[i][2] * col[j][2]
-            if i == j:
-                d -= 1.0
-            np.maximum(ortho, np.abs(d), out=ortho)
-    fail(~(ortho <= tol), f"rotation block is not orthonormal (|R^T R - I| > {tol:g})")
-    a, b, c = col
-    det = (a[0] * (b[1] * c[2] - b[2] * c[1]) + a[1] * (b[2] * c[0] - b[0] * c[2])
-           + a[2] * (b[0] * c[1] - b[1] * c[0]))
-    fail(det < 0, "rotation block is a reflection (det R = -1)")
+    first = pose_faults(np.require(stack, np.float64, ["C", "W"]), float(tol))
+    reasons = (
+        "values must be finite",
+        "bottom row must be 0 0 0 1",
+        f"rotation block is not orthonormal (|R^T R - I| > {tol:g})",
+        "rotation block is a reflection (det R = -1)",
+    )
+    for idx, reason in zip(first.tolist(), reasons, strict=True):
+        if idx >= 0:
+            raise InvalidPose(None if single else idx, reason)
     return arr
 
 
