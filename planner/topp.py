@@ -15,6 +15,8 @@ import toppra
 import toppra.algorithm
 import toppra.constraint
 import toppra.interpolator
+from toppra.constants import MAX_TRIES, SMALL, TINY
+from toppra.solverwrapper.cy_seidel_solverwrapper import seidelWrapper
 
 from planner.types import FloatArray, TimingError
 
@@ -88,11 +90,16 @@ def max_path_speed_squared(
     path = _CallablePath(evaluate, float(gridpoints[-1]), v_max.shape[0])
     try:
         constraints = list(_constraints(tuple(v_max.tolist()), tuple(a_max.tolist())))
-        instance = toppra.algorithm.TOPPRA(
-            constraints, path, gridpoints=gridpoints, solver_wrapper="seidel",
-            parametrizer="ParametrizeConstAccel",
-        )
-        _, sd, _ = instance.compute_parameterization(0.0, 0.0)[:3]
+        grid = np.array(gridpoints, dtype=float)
+        # toppra's checks of the gridpoints (ParameterizationAlgorithm.__init__).
+        if grid[0] != 0.0:
+            raise ValueError("Invalid manually supplied gridpoints.")
+        if np.any(np.diff(grid) <= 0.0):
+            raise ValueError("Bad input gridpoints.")
+        # What toppra.algorithm.TOPPRA(..., solver_wrapper="seidel") builds; the passes below
+        # are its compute_parameterization(0, 0) (see _time_optimal_speed).
+        solver = seidelWrapper(constraints, path, grid, solve_lp1d=True)
+        sd = _time_optimal_speed(solver, grid.shape[0] - 1)
     except (ValueError, ArithmeticError, AssertionError, toppra.exceptions.ToppraError) as err:
         raise TimingError("toppra", f"toppra rejected the path: {err}") from err
     if sd is None or not np.all(np.isfinite(sd)):
@@ -103,3 +110,70 @@ def max_path_speed_squared(
         # A stop inside the path: only reachable with a zero (or non-finite) limit.
         raise TimingError("toppra", "the time-optimal path speed vanishes inside the path")
     return np.maximum(sd, 0.0) ** 2
+
+
+def _time_optimal_speed(solver: seidelWrapper, N: int) -> FloatArray | None:
+    """toppra's ``TOPPRA.compute_parameterization(0.0, 0.0)``, returning its path speeds sd.
+
+    The same solver calls with the same arguments in the same order, and the same arithmetic
+    between them, as toppra 0.6.10's ``ReachabilityAlgorithm.compute_controllable_sets``,
+    ``compute_parameterization`` and ``TOPPRA._forward_step`` (pinned in pyproject.toml), so
+    the result is bit for bit toppra's (``tests/planner/test_timing.py`` compares them); only
+    toppra's per-stage Python overhead (array allocations, NaN checks, logging calls), about
+    two thirds of its run time on 300 gridpoints, is left out.
+
+    Returns:
+        sd, shape (N + 1,), or None where toppra returns None (the path is not controllable
+        from rest to rest, or the controllable sets could not be computed).
+    """
+    solve = solver.solve_stagewise_optim
+    nan = np.nan
+    # Controllable sets, backwards from K[N] = [0, 0] (rest at the end).
+    K = np.zeros((N + 1, 2))
+    g_upper = np.array([1e-9, -1.0])
+    g_lower = -g_upper
+    solver.setup_solver()
+    lo, hi = 0.0, 0.0
+    for i in range(N - 1, -1, -1):
+        x_upper = solve(i, None, g_upper, nan, nan, lo, hi)[1]
+        x_lower = solve(i, None, g_lower, nan, nan, lo, hi)[1]
+        if x_lower < 0:
+            x_lower = 0.0
+        K[i, 0], K[i, 1] = x_lower, x_upper
+        lo, hi = K[i, 0], K[i, 1]
+        if lo != lo or hi != hi:  # NaN: toppra logs and returns K, then fails
+            return None
+    solver.close_solver()
+    x_start = 0.0
+    if x_start + SMALL < K[0, 0] or K[0, 1] + SMALL < x_start:
+        return None
+    deltas = solver.get_deltas()
+    xs = np.zeros(N + 1)
+    xs[0] = x_start
+    tries = 0
+    solver.setup_solver()
+    g = np.array([0.0, -1.0])
+    i = 0
+    while i < N:
+        x = xs[i]
+        if x != x:
+            optim_u = nan
+        else:
+            g[0] = -2 * deltas[i]
+            optim_u = solve(i, None, g, x, x, K[i + 1, 0], K[i + 1, 1])[0]
+        if optim_u != optim_u:
+            # toppra: the next set became slightly infeasible numerically; lower x[i] a little.
+            if tries < MAX_TRIES:
+                xs[i] = max(xs[i] - TINY, 0.999 * xs[i])
+                tries += 1
+            else:
+                xs[i + 1 :] = nan
+                break
+        else:
+            tries = 0
+            x_next = xs[i] + 2 * deltas[i] * optim_u
+            x_next = max(x_next - TINY, 0.9999 * x_next)
+            xs[i + 1] = min(K[i + 1, 1], max(K[i + 1, 0], x_next))
+            i += 1
+    solver.close_solver()
+    return np.sqrt(xs)

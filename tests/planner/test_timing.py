@@ -389,3 +389,34 @@ def test_only_exact_waypoints_are_passed(limits):
     np.testing.assert_array_equal(same.waypoint_times, every.waypoint_times)
     with pytest.raises(TimingError):
         time_parameterize(qs, limits, exact=exact[:-1])
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_time_optimal_speed_is_toppras_own(seed):
+    """planner.topp drives toppra's seidel solver itself: the speeds must be bit for bit those
+    of toppra's TOPPRA.compute_parameterization on the same path and gridpoints."""
+    import toppra
+    import toppra.algorithm
+
+    from planner import topp
+    from planner.timing import TOPP_GRIDPOINTS, _build_path
+
+    rng = np.random.default_rng(seed)
+    qs = smooth_path(int(rng.integers(8, 120)), seed, amplitude=float(rng.uniform(0.2, 2.0)))
+    limits = make_limits()
+    if seed % 2:
+        limits = replace(limits, v_max=V_MAX * rng.uniform(0.1, 1.0, 6),
+                         a_max=A_MAX * rng.uniform(0.05, 1.0, 6))  # fmt: skip
+    path = _build_path(qs, limits, lambda k: k)
+    n_sub = max(1, int(np.ceil(TOPP_GRIDPOINTS / (qs.shape[0] - 1))))
+    grid = np.linspace(path.s[:-1], path.s[1:], n_sub + 1, axis=1)[:, :-1].ravel()
+    grid = np.append(grid, path.s[-1])
+    x = topp.max_path_speed_squared(grid, path, limits.v_max, limits.a_max)
+    instance = toppra.algorithm.TOPPRA(
+        [toppra.constraint.JointVelocityConstraint(limits.v_max),
+         toppra.constraint.JointAccelerationConstraint(limits.a_max)],
+        topp._CallablePath(path, float(grid[-1]), 6), gridpoints=grid,
+        solver_wrapper="seidel", parametrizer="ParametrizeConstAccel",
+    )  # fmt: skip
+    _, sd, _ = instance.compute_parameterization(0.0, 0.0)[:3]
+    assert np.array_equal(x, np.maximum(sd, 0.0) ** 2)
