@@ -143,7 +143,11 @@ def warm_up(robot: Robot | None = None) -> None:
 
     robot = load_robot("paper-arm") if robot is None else robot
     mid = 0.5 * (robot.q_min + robot.q_max)
-    q = np.stack([mid + 0.3, mid - 0.2])
+    # Two generic poses (the compiled passes) and one at full stretch, q4 = 0 (the general
+    # path, which compiles the other kernels).
+    stretched = mid.copy()
+    stretched[3] = 0.0
+    q = np.stack([mid + 0.3, mid - 0.2, stretched])
     T = forward_kinematics(robot, q)
     for method in ("hiika", "analytic"):
         for seed in (None, q):

@@ -140,3 +140,32 @@ def test_compiled_falls_back_to_no_cache_where_numba_has_no_cache_location(
 
     assert twice(1.5) == 3.0
     assert calls == [True, False]
+
+
+def test_warm_up_compiles_every_kernel_that_solving_uses(robot: hiika.Robot) -> None:
+    # After warm_up, no solve (generic or special poses, any method, with or without a seed)
+    # may compile a kernel again: a compile in a request would cost seconds.
+    from numba.core.registry import CPUDispatcher
+
+    from hiika import generic, roots
+
+    def signatures() -> dict[str, int]:
+        return {
+            f"{mod.__name__}.{name}": len(f.signatures)
+            for mod in (kernels, roots, generic)
+            for name, f in vars(mod).items()
+            if isinstance(f, CPUDispatcher) and not f.targetoptions.get("forceinline")
+        }
+
+    hiika.warm_up(robot)
+    before = signatures()
+    assert before and all(before.values()), before
+    Q = np.concatenate(list(near_singular(robot, 5, 3).values()))
+    T = hiika.forward_kinematics(robot, Q)
+    for method in ("hiika", "analytic", "paper"):
+        rows = slice(0, 2) if method == "paper" else slice(None)
+        hiika.solve_ik(robot, T[rows], method=method)
+        hiika.solve_ik(robot, T[rows], method=method, seed=Q[rows])
+        hiika.solve_ik(robot, T[0], method=method, seed=Q[0])
+    hiika.solve_ik(robot, np.asarray(T[:4], order="F"))  # a strided input is made contiguous
+    assert signatures() == before
