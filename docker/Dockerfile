@@ -47,12 +47,12 @@ WORKDIR /app
 USER 10001:10001
 EXPOSE 8000
 
-# The IK kernels are compiled by numba on first use (about 10 s) and cached in NUMBA_CACHE_DIR:
-# the root file system is read-only under compose, /tmp a tmpfs. Each pool process warms up
-# (and so compiles, or loads the cache) before /readyz says ready.
+# The IK kernels are compiled by numba on first use (10-20 s on 2 cores, hence the start period)
+# and cached in NUMBA_CACHE_DIR: the root file system is read-only under compose, /tmp a tmpfs.
+# Each pool process warms up (so compiles, or loads the cache) before /readyz says ready.
 # Ready = every pool process has imported the planner (GET /readyz answers 200). Slim images
 # have no curl: urllib raises on a 503 or a refused connection, and python exits 1.
-HEALTHCHECK --interval=10s --timeout=3s --start-period=60s --retries=3 \
+HEALTHCHECK --interval=10s --timeout=3s --start-period=120s --retries=3 \
   CMD ["python", "-c", "import os, urllib.request as u; u.urlopen('http://127.0.0.1:' + os.environ.get('HIIKA_PORT', '8000') + '/readyz', timeout=2)"]
 
 # Exec form: python is PID 1 and gets SIGTERM itself; uvicorn drains, then the pool shuts down.
