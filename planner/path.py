@@ -14,7 +14,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import CubicSpline, make_interp_spline
-from scipy.spatial.transform import Rotation
 
 from hiika.kinematics import forward_kinematics, pose_errors
 from hiika.robot import Robot
@@ -98,6 +97,60 @@ def check_waypoints(waypoints: ArrayLike, *, field: str = "waypoints") -> FloatA
     return arr
 
 
+def rotation_log(R: ArrayLike) -> FloatArray:
+    """Rotation vectors (axis times angle in [0, pi]) of rotation matrices, (k, 3, 3) -> (k, 3).
+
+    Through the unit quaternion by Shepperd's method (the largest of the four squared
+    components decides the formula, so it is accurate at every angle, 0 and pi included), then
+    ``2 atan2(|v|, w)`` along ``v``: to rounding the same as scipy's
+    ``Rotation.from_matrix(R).as_rotvec()``, whose per-call overhead dominated on a few
+    thousand matrices.
+    """
+    M = np.asarray(R, dtype=np.float64)
+    r00, r01, r02 = M[:, 0, 0], M[:, 0, 1], M[:, 0, 2]
+    r10, r11, r12 = M[:, 1, 0], M[:, 1, 1], M[:, 1, 2]
+    r20, r21, r22 = M[:, 2, 0], M[:, 2, 1], M[:, 2, 2]
+    trace = r00 + r11 + r22
+    choice = np.argmax(np.stack([r00, r11, r22, trace]), axis=0)
+    # Unnormalised (x, y, z, w) for each choice; row c is used where choice == c.
+    q = np.empty((4, 4, M.shape[0]))
+    q[0] = [1.0 - trace + 2.0 * r00, r10 + r01, r20 + r02, r21 - r12]
+    q[1] = [r01 + r10, 1.0 - trace + 2.0 * r11, r21 + r12, r02 - r20]
+    q[2] = [r02 + r20, r12 + r21, 1.0 - trace + 2.0 * r22, r10 - r01]
+    q[3] = [r21 - r12, r02 - r20, r10 - r01, 1.0 + trace]
+    x, y, z, w = np.take_along_axis(q, choice[None, None, :], axis=0)[0]
+    sign = np.where(w < 0.0, -1.0, 1.0)  # w >= 0: the angle in [0, pi]
+    norm = np.sqrt(x * x + y * y + z * z + w * w) * sign
+    x, y, z, w = x / norm, y / norm, z / norm, w / norm
+    nv = np.sqrt(x * x + y * y + z * z)
+    angle = 2.0 * np.arctan2(nv, w)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        scale = np.where(nv > 0.0, angle / nv, 2.0)
+    return np.stack([x * scale, y * scale, z * scale], axis=-1)
+
+
+def rotation_exp(rotvec: ArrayLike) -> FloatArray:
+    """Rotation matrices of rotation vectors, (k, 3) -> (k, 3, 3) (scipy's
+    ``Rotation.from_rotvec(v).as_matrix()`` to rounding), through the unit quaternion."""
+    v = np.asarray(rotvec, dtype=np.float64)
+    angle = np.sqrt(np.einsum("ij,ij->i", v, v))
+    w = np.cos(0.5 * angle)
+    # sin(angle / 2) / angle, exact at 0 (numpy's sinc is sin(pi x) / (pi x)).
+    half = 0.5 * np.sinc(angle / (2.0 * np.pi))
+    x, y, z = v[:, 0] * half, v[:, 1] * half, v[:, 2] * half
+    out = np.empty((v.shape[0], 3, 3))
+    out[:, 0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    out[:, 0, 1] = 2.0 * (x * y - w * z)
+    out[:, 0, 2] = 2.0 * (x * z + w * y)
+    out[:, 1, 0] = 2.0 * (x * y + w * z)
+    out[:, 1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    out[:, 1, 2] = 2.0 * (y * z - w * x)
+    out[:, 2, 0] = 2.0 * (x * z - w * y)
+    out[:, 2, 1] = 2.0 * (y * z + w * x)
+    out[:, 2, 2] = 1.0 - 2.0 * (x * x + y * y)
+    return out
+
+
 def interpolate_poses(T_a: ArrayLike, T_b: ArrayLike, s: ArrayLike) -> FloatArray:
     """Poses along the straight line / slerp from ``T_a`` to ``T_b``.
 
@@ -117,11 +170,14 @@ def interpolate_poses(T_a: ArrayLike, T_b: ArrayLike, s: ArrayLike) -> FloatArra
     A = np.broadcast_to(A.reshape(-1, 4, 4), (k, 4, 4))
     B = np.broadcast_to(B.reshape(-1, 4, 4), (k, 4, 4))
     s = np.broadcast_to(s.reshape(-1), (k,))
-    Ra, Rb = A[:, :3, :3], B[:, :3, :3]
-    rel = Rotation.from_matrix(np.swapaxes(Ra, 1, 2) @ Rb).as_rotvec()
-    step = Rotation.from_rotvec(rel * s[:, None]).as_matrix()
-    out = np.zeros((k, 4, 4))
-    out[:, :3, :3] = Ra @ step
+    rel = rotation_log(np.swapaxes(A[:, :3, :3], 1, 2) @ B[:, :3, :3])
+    return _along(A, B, rel, s)
+
+
+def _along(A: FloatArray, B: FloatArray, rel: FloatArray, s: FloatArray) -> FloatArray:
+    """:func:`interpolate_poses` given ``rel = log(R_a^T R_b)``, shape (k, 3)."""
+    out = np.zeros((s.shape[0], 4, 4))
+    out[:, :3, :3] = A[:, :3, :3] @ rotation_exp(rel * s[:, None])
     # p_a + s (p_b - p_a) rather than (1 - s) p_a + s p_b: exact when the position is constant.
     out[:, :3, 3] = A[:, :3, 3] + s[:, None] * (B[:, :3, 3] - A[:, :3, 3])
     out[:, 3, 3] = 1.0
@@ -292,16 +348,22 @@ def deviation_from_path(
     j = np.clip(np.asarray(segment, dtype=np.int64), 0, max(P.shape[0] - 2, 0))
     if P.shape[0] == 1:
         return pose_errors(np.broadcast_to(P[0], X.shape), X)
+    # Per path step (many output poses share one): its translation and log(R_a^T R_b).
+    steps = np.unique(j)
+    rel_steps = np.zeros((P.shape[0] - 1, 3))
+    rel_steps[steps] = rotation_log(
+        np.swapaxes(P[steps, :3, :3], 1, 2) @ P[steps + 1, :3, :3]
+    )
     A, B = P[j], P[j + 1]
+    rel_ab = rel_steps[j]
     d = B[:, :3, 3] - A[:, :3, 3]
     dd = np.einsum("ij,ij->i", d, d)
-    rel_ab = Rotation.from_matrix(np.swapaxes(A[:, :3, :3], 1, 2) @ B[:, :3, :3]).as_rotvec()
-    rel_ax = Rotation.from_matrix(np.swapaxes(A[:, :3, :3], 1, 2) @ X[:, :3, :3]).as_rotvec()
+    rel_ax = rotation_log(np.swapaxes(A[:, :3, :3], 1, 2) @ X[:, :3, :3])
     rr = np.einsum("ij,ij->i", rel_ab, rel_ab)
     with np.errstate(invalid="ignore", divide="ignore"):
         u_pos = np.einsum("ij,ij->i", X[:, :3, 3] - A[:, :3, 3], d) / dd
         u_rot = np.einsum("ij,ij->i", rel_ax, rel_ab) / rr
     u = np.where(dd > 1e-18, u_pos, np.where(rr > 1e-18, u_rot, 0.0))
     u = np.clip(np.nan_to_num(u), 0.0, 1.0)
-    ref = interpolate_poses(A, B, u)
+    ref = _along(A, B, rel_ab, u)
     return pose_errors(ref, X)

@@ -147,3 +147,21 @@ def test_deviation_from_path_is_the_distance_to_the_segment():
     dp, dr = deviation_from_path(np.stack([A, B]), X, np.array([0, 0]))
     np.testing.assert_allclose(dp, [0.01, 0.02], atol=1e-12)
     np.testing.assert_allclose(dr, 0.0, atol=1e-12)
+
+
+def test_rotation_log_and_exp_agree_with_scipy_at_every_angle():
+    from planner.path import rotation_exp, rotation_log
+
+    rng = np.random.default_rng(7)
+    axes = rng.normal(size=(3000, 3))
+    axes /= np.linalg.norm(axes, axis=1)[:, None]
+    angles = np.concatenate([10 ** rng.uniform(-16, -1, 1000),
+                             np.pi - 10 ** rng.uniform(-6, -1, 1000),
+                             rng.uniform(0.0, np.pi, 1000)])  # fmt: skip
+    rv = np.concatenate([axes * angles[:, None], np.zeros((1, 3))])
+    M = Rotation.from_rotvec(rv).as_matrix()
+    assert np.abs(rotation_exp(rv) - M).max() < 1e-14
+    assert np.abs(rotation_log(M) - Rotation.from_matrix(M).as_rotvec()).max() < 1e-14
+    # At pi both signs are the same rotation: the angle is what must agree.
+    half_turns = Rotation.from_rotvec(np.pi * np.eye(3)).as_matrix()
+    assert np.allclose(np.linalg.norm(rotation_log(half_turns), axis=1), np.pi, atol=1e-15)
