@@ -1,7 +1,9 @@
 """Benchmark of planner.plan: stage times, duration ratio, DP vs greedy, the paper's method.
 
 Run: ``.venv/bin/python benchmarks/bench_plan.py [--repeats N]``. Prints one table with the CPU,
-Python and library versions. Asserts nothing about time.
+Python and library versions. Asserts nothing about time. Stage times are wall times (the
+planner's diagnostics); the total is given in CPU time too, which varies less on a shared
+machine.
 
 Rows:
 - the paper's 100-point square (examples/square.json) and a 1,000-point path (1,000 waypoints
@@ -44,12 +46,13 @@ def stats(xs: list[float]) -> str:
 def bench_plan(name: str, req, repeats: int) -> list[str]:
     """Stage times and totals of repeated plans."""
     plan(req.robot, req.waypoints, start=req.start, options=req.options)  # warm up
-    totals, stages = [], {}
+    totals, cpu, stages = [], [], {}
     traj = None
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         traj = plan(req.robot, req.waypoints, start=req.start, options=req.options)
         totals.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
         for k, v in traj.diagnostics.stage_times.items():
             stages.setdefault(k, []).append(v)
     d = traj.diagnostics
@@ -58,6 +61,7 @@ def bench_plan(name: str, req, repeats: int) -> list[str]:
     rows += [f"  {k:<10} {stats(v)}" for k, v in stages.items()]
     rows.append(f"  {'total':<10} {stats(totals)}   (per waypoint "
                 f"{1e6 * np.median(totals) / req.waypoints.shape[0]:.0f} us)")  # fmt: skip
+    rows.append(f"  {'total CPU':<10} {stats(cpu)}   (time.process_time; the stages are wall)")
     rows.append(
         f"  duration {d.duration:.3f} s, TOPP-RA only {d.time_optimal_duration:.3f} s, "
         f"ratio {d.duration_ratio:.3f}; deviation {1e3 * d.max_deviation_position:.3f} mm"

@@ -179,6 +179,10 @@ _POWER_TO_BERNSTEIN = np.array(
 
 def _dedupe(qs: FloatArray) -> tuple[FloatArray, np.ndarray]:
     """Returns the kept waypoints (k, dof) and, per input waypoint, its kept index (m,)."""
+    if qs.shape[0] < 2 or np.all(np.max(np.abs(np.diff(qs, axis=0)), axis=1) > DUPLICATE_TOLERANCE):
+        # No consecutive pair within the tolerance: the loop below would keep every waypoint
+        # (each is compared with its predecessor, the last one kept).
+        return qs, np.arange(qs.shape[0], dtype=np.int64)
     kept = [0]
     index = np.zeros(qs.shape[0], dtype=np.int64)
     for i in range(1, qs.shape[0]):
