@@ -304,40 +304,94 @@ def polish_q12(
 
 
 def newton_refine(
-    robot: Robot, q: FloatArray, T: FloatArray, iters: int = 4
-) -> FloatArray:
+    robot: Robot, q: FloatArray, T: FloatArray, *, ref: FloatArray | None = None,
+    iters: int = 40, project: bool = True,
+) -> tuple[FloatArray, NDArray[np.bool_]]:
     """Gauss-Newton steps on the full FK residual for solutions that miss the bounds.
 
-    Used only for the few closed-form solutions that lose digits at a doubly singular pose
-    (rounding amplified by the near-singular Jacobian); the caller keeps a refined solution only
-    if FK then meets the accuracy bounds, so it never passes off a least-squares answer.
+    Used only for the few solutions that lose digits near two singular sets at once (rounding
+    amplified by the near-singular Jacobian), or that the clip into the limits moved off the
+    solution; the caller keeps a refined solution only if FK then meets the accuracy bounds, so
+    it never passes off a least-squares answer. Near a singular root Newton converges only
+    linearly, and its first steps may even raise the error: up to ``iters`` steps, a row
+    stopping once FK is at rounding level or after 12 steps without a better iterate; each row's
+    best iterate is returned, measured as returned (mapped into the limits).
+
+    ``project``: the iterates stay within the limits (a joint with a 2*pi-equivalent within them
+    is clipped to them and, while at a limit, held there if its step points out). An exact
+    solution a hair outside a limit, which the clip spoils, is so replaced by one on the limit
+    where the (singular) pose admits one. Otherwise the steps are free and each iterate is
+    mapped into the limits only to be measured (a path out of the limits and back).
 
     Args:
         robot: The arm.
         q: Joint vectors (m, 6) [rad].
         T: Target tool poses (m, 4, 4).
+        ref: Reference vectors (m, 6) for the 2*pi-equivalents (None: mid-range).
+        iters: Most steps per row.
+        project: Projected (True) or free steps.
+
+    Returns:
+        ``(q, within)``: the refined vectors mapped into the limits (m, 6) and whether all six
+        joints are within them, as :func:`into_limits` returns them.
     """
     from .kinematics import link_frames
 
-    Tb_inv = np.linalg.inv(robot.T_world_base)
-    T0 = Tb_inv @ T  # targets in frame 0
+    lo, hi = robot.q_min, robot.q_max
+    q = into_limits(robot, q, ref)[0]
+    keep_in = (q >= lo) & (q <= hi)  # joints with an in-limit equivalent
+    T0 = np.linalg.inv(robot.T_world_base) @ T  # targets in frame 0
+    m = q.shape[0]
+
+    def errors(qq: FloatArray, rows: NDArray[np.int64]) -> FloatArray:
+        dp, dr = pose_errors(forward_kinematics(robot, qq), T[rows])
+        return np.maximum(dp / POSITION_TOL, dr / ORIENTATION_TOL)
+
+    best = q.copy()
+    best_err = errors(q, np.arange(m))
+    act = np.nonzero(best_err > 1e-4)[0]  # rounding level: nothing to gain
+    cur = q[act]
+    stall = np.zeros(act.size, dtype=np.int64)
     for _ in range(iters):
-        F = link_frames(robot, q)
+        if act.size == 0:
+            break
+        F = link_frames(robot, cur)
         Tt = F[:, 5] @ robot.T_6_tool
         p = Tt[:, :3, 3]
-        z = F[:, :, :3, 2]  # (m, 6, 3) joint axes
+        z = F[:, :, :3, 2]  # (k, 6, 3) joint axes
         o = F[:, :, :3, 3]
-        J = np.concatenate([cross(z, p[:, None, :] - o), z], axis=2)  # (m, 6, 6) rows=joints
-        dp = T0[:, :3, 3] - p
-        Re = T0[:, :3, :3] @ np.swapaxes(Tt[:, :3, :3], 1, 2)
+        J = np.concatenate([cross(z, p[:, None, :] - o), z], axis=2)  # (k, 6, 6) rows=joints
+        dp = T0[act, :3, 3] - p
+        Re = T0[act, :3, :3] @ np.swapaxes(Tt[:, :3, :3], 1, 2)
         w = 0.5 * np.stack([Re[:, 2, 1] - Re[:, 1, 2], Re[:, 0, 2] - Re[:, 2, 0],
                             Re[:, 1, 0] - Re[:, 0, 1]], axis=1)
         e = np.concatenate([dp, w], axis=1)
-        dq = (
-            np.einsum("kij,kj->ki", np.linalg.pinv(np.swapaxes(J, 1, 2), rcond=1e-12), e)
-        )
-        q = q + dq
-    return q
+        if project:
+            ka = keep_in[act]
+            held = np.zeros(cur.shape, dtype=bool)
+            for _pass in range(3):  # a joint at a limit whose step points out is held there
+                Jf = np.where(held[:, :, None], 0.0, J)
+                dq = np.einsum("kij,kj->ki",
+                               np.linalg.pinv(np.swapaxes(Jf, 1, 2), rcond=1e-12), e)
+                out = ka & ~held & (((cur <= lo) & (dq < 0)) | ((cur >= hi) & (dq > 0)))
+                if not out.any():
+                    break
+                held |= out
+            new = cur + np.where(held, 0.0, dq)
+            new = mapped = np.where(ka, np.clip(new, lo, hi), new)
+        else:
+            new = cur + np.einsum("kij,kj->ki",
+                                  np.linalg.pinv(np.swapaxes(J, 1, 2), rcond=1e-12), e)
+            # Measured as returned: mapped into the limits (a clip there may cost digits).
+            mapped = into_limits(robot, new, None if ref is None else ref[act])[0]
+        err = errors(mapped, act)
+        better = err < best_err[act]
+        best[act[better]] = mapped[better]
+        best_err[act[better]] = err[better]
+        stall = np.where(better, 0, stall + 1)
+        go = (best_err[act] > 1e-4) & (stall < 12) & np.all(np.isfinite(new), axis=1)
+        act, cur, stall = act[go], new[go], stall[go]
+    return into_limits(robot, best, ref)
 
 
 def wrap(q: FloatArray) -> FloatArray:
@@ -496,23 +550,44 @@ def assemble(
             q[copy, s] = q[copy, partner]
             flags[copy, s] = flags[copy, partner]
             filled[copy, s] = True
+    raw = q.copy() if accept else q  # the candidates before the limits' clip
     within, dp, dr = slot_limits_errors(robot, q, filled, tg.T_world_tool, seed)
     exists = filled.copy()
     if accept:
         good = (dp <= POSITION_TOL) & (dr <= ORIENTATION_TOL)
         miss = filled & ~good
         if miss.any():
-            # Last digits lost near a doubly singular pose: refine, keep only what then meets
-            # the bounds (it is an exact solution, not a least-squares one).
-            qi = newton_refine(robot, q[miss], np.broadcast_to(tg.T_world_tool[:, None],
-                                                               (n, N_SLOTS, 4, 4))[miss])
-            qi, wi = into_limits(robot, qi, None if seed is None else
-                                 np.broadcast_to(seed[:, None], (n, N_SLOTS, 6))[miss])
-            dpi, dri = pose_errors(forward_kinematics(robot, qi), tg.T_world_tool[
-                np.nonzero(miss)[0]])
+            # Last digits lost near two singular sets at once, or an exact solution a hair
+            # outside a limit that the clip into the limits spoilt (near a singular set the
+            # solutions are determined only to ~1e-10 rad, q2 = pi is a limit of the paper arm):
+            # refine from the candidate, keep only what then meets the bounds (it is an exact
+            # solution, not a least-squares one).
+            Tm = np.broadcast_to(tg.T_world_tool[:, None], (n, N_SLOTS, 4, 4))[miss]
+            ref = None if seed is None else np.broadcast_to(seed[:, None], (n, N_SLOTS, 6))[miss]
+            qi, wi = newton_refine(robot, raw[miss], Tm, ref=ref, project=True)
+            dpi, dri = pose_errors(forward_kinematics(robot, qi), Tm)
+            bad = np.nonzero((dpi > POSITION_TOL) | (dri > ORIENTATION_TOL))[0]
+            if bad.size:
+                # Unconstrained steps (out of the limits and back) where held joints are stuck.
+                qb, wb = newton_refine(robot, raw[miss][bad], Tm[bad],
+                                       ref=None if ref is None else ref[bad], project=False)
+                qi[bad], wi[bad] = qb, wb
+                dpi[bad], dri[bad] = pose_errors(forward_kinematics(robot, qb), Tm[bad])
             q[miss], within[miss], dp[miss], dr[miss] = qi, wi, dpi, dri
             good = (dp <= POSITION_TOL) & (dr <= ORIENTATION_TOL)
         exists &= good
+        if not exists.all():
+            # A slot whose own candidate failed, where its branch coincides with the partner
+            # slot's (flagged as above), holds the partner's verified solution.
+            for bit, flag in ((4, WRIST), (2, SHOULDER)):
+                for s in range(N_SLOTS):
+                    partner = s ^ bit
+                    copy = ~exists[:, s] & exists[:, partner] & (
+                        (flags[:, partner] & flag) > 0)
+                    if copy.any():
+                        for arr in (q, within, dp, dr, flags):
+                            arr[copy, s] = arr[copy, partner]
+                        exists[copy, s] = True
     if not exists.all():  # the usual case: every slot holds a verified solution
         q[~exists] = np.nan
         dp = np.where(exists, dp, np.nan)

@@ -24,19 +24,32 @@ def poses(robot, random_q):
     return q, hiika.forward_kinematics(robot, q)
 
 
+DOUBLE = ("q4=0,q5=-pi/2", "q2=pi,q5=-pi/2", "q2=pi,q4=0")
+
+
 @pytest.mark.parametrize("method", EXACT)
-def test_near_two_singular_sets_at_once_almost_all_branches_and_a_reason(robot, method):
-    # Within 1e-8..1e-1 rad of two singular sets at once. Every returned solution is exact; a
-    # missing branch is rare and the result says so.
-    sets = near_singular(robot, 300, seed=8)
-    q = np.concatenate([v for k, v in sets.items() if k not in SINGLE])
-    res = hiika.solve_ik(robot, hiika.forward_kinematics(robot, q), method=method)
-    assert np.nanmax(res.position_error) <= POSITION_TOL
-    assert np.nanmax(res.orientation_error) <= ORIENTATION_TOL
-    assert res.exists.mean() >= (0.9995 if method == "hiika" else 0.99)
-    partial = np.nonzero(~res.exists.all(axis=1))[0]
-    assert all("not resolved" in res.reason[i] for i in partial)
-    assert res.exists.any(axis=1).all()
+@pytest.mark.parametrize("seed", [8, 21, 22])
+def test_near_two_singular_sets_at_once_every_branch_is_exact(robot, method, seed):
+    # Within 1e-8..1e-1 rad of two singular sets at once (q2 often exactly at its limit, pi).
+    # Seeds 21 and 22 are the completeness sweep's: 12 + 337 of these poses used to lose slots,
+    # exact solutions a hair outside a limit that the clip into the limits spoilt, candidates
+    # whose Newton refinement stopped before its (linear, near a singular root) convergence, and
+    # slots whose own candidate failed although the partner branch coincides with them.
+    sets = near_singular(robot, 300 if seed == 8 else 2000, seed=seed)
+    q = np.concatenate([sets[k] for k in DOUBLE])
+    T = hiika.forward_kinematics(robot, q)
+    res = hiika.solve_ik(robot, T, method=method)
+    assert res.exists.all(), f"{method}: {np.count_nonzero(~res.exists)} empty slots"
+    assert all(r == "" for r in res.reason)
+    assert np.max(res.position_error) <= POSITION_TOL
+    assert np.max(res.orientation_error) <= ORIENTATION_TOL
+    # Independently of the solvers' own check (compiled FK, the in-place mapping).
+    fk = hiika.forward_kinematics(robot, res.q.reshape(-1, 6))
+    dp, dr = hiika.pose_errors(fk, np.repeat(T, 8, axis=0))
+    assert np.max(dp) <= POSITION_TOL and np.max(dr) <= ORIENTATION_TOL
+    # In-limit solutions lie inside the limits themselves, not only within the tolerance band.
+    inside = (res.q >= robot.q_min) & (res.q <= robot.q_max)
+    assert inside.all(axis=2)[res.within_limits].all()
 
 
 @pytest.fixture(scope="module", params=EXACT)
