@@ -13,12 +13,15 @@ from __future__ import annotations
 
 import argparse
 import collections
+import http.client
+import json
 import os
 import platform
 import sys
 import threading
 import time
 from pathlib import Path
+from urllib.parse import urlsplit
 
 import httpx
 import numpy as np
@@ -82,21 +85,33 @@ def load(base: str, doc: dict, clients: int, duration: float, server_pid: int) -
     probes: list[float] = []
     mem_samples: list[tuple[float, float]] = []
 
+    url = urlsplit(base)
+    body = json.dumps(doc).encode()
+
     def client(i: int) -> None:
+        # Lean on purpose (it shares the cores with the server): http.client, one keep-alive
+        # connection, the body encoded once, the response read as bytes and not parsed.
         n = 0
-        with httpx.Client(base_url=base, timeout=120) as c:
+        conn = http.client.HTTPConnection(url.hostname, url.port, timeout=120)
+        try:
             while time.monotonic() < stop:
                 n += 1
+                headers = {"content-type": "application/json", "x-request-id": f"load-{i}-{n}"}
                 t0 = time.perf_counter()
                 try:
-                    r = c.post("/v1/plan", json=doc, headers={"x-request-id": f"load-{i}-{n}"})
-                    key = str(r.status_code)
-                except httpx.HTTPError as err:
+                    conn.request("POST", "/v1/plan", body=body, headers=headers)
+                    resp = conn.getresponse()
+                    resp.read()
+                    key = str(resp.status)
+                except (OSError, http.client.HTTPException) as err:
+                    conn.close()  # reconnects on the next request
                     key = type(err).__name__
                 dt = (time.perf_counter() - t0) * 1e3
                 with lock:
                     latencies.append(dt)
                     statuses[key] += 1
+        finally:
+            conn.close()
 
     def probe() -> None:
         with httpx.Client(base_url=base, timeout=30) as c:
@@ -110,13 +125,15 @@ def load(base: str, doc: dict, clients: int, duration: float, server_pid: int) -
 
     threads = [threading.Thread(target=client, args=(i,)) for i in range(clients)]
     threads.append(threading.Thread(target=probe))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for t in threads:
         t.start()
     for t in threads:
         t.join()
     wall = time.perf_counter() - t0
+    client_cpu = time.process_time() - c0
     return {
+        "client_cpu": client_cpu,
         "latencies": np.array(latencies),
         "statuses": statuses,
         "wall": wall,
@@ -173,6 +190,9 @@ def main() -> None:
         f"{np.percentile(lat, 50):.1f} | {np.percentile(lat, 95):.1f} | "
         f"{np.percentile(lat, 99):.1f} | {lat.max():.1f} | {ok / result['wall']:.1f} |"
     )
+    print()
+    print(f"load generator CPU: {1e3 * result['client_cpu'] / max(lat.size, 1):.2f} ms per request "
+          f"(this process, the health probe included)")  # fmt: skip
     print()
     print(
         f"/healthz under load: n={probes.size}, p50 {np.percentile(probes, 50):.1f} ms, "
