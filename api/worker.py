@@ -34,12 +34,11 @@ from hiika.result import SINGULAR_NAMES, slot_name
 from planner.types import PlanningError
 
 from .errors import Problem, from_domain
-from .schemas import IKResponse, PlanResponse, _PlanResult
+from .schemas import IKResponse, _PlanResult
 
 log = logging.getLogger(__name__)
 
 IK_RESPONSE: TypeAdapter[IKResponse] = TypeAdapter(IKResponse)
-PLAN_RESPONSE: TypeAdapter[Any] = TypeAdapter(PlanResponse)
 #: Everything of a plan response but the layout and the samples.
 _PLAN_HEAD: TypeAdapter[Any] = TypeAdapter(_PlanResult)
 _SAMPLE_KEYS = ("time_from_start", "positions", "velocities", "accelerations")
