@@ -49,13 +49,23 @@ def dh_transform(a: float, alpha: float, d: float, theta: float) -> FloatArray:
     )
 
 
+#: Largest magnitudes accepted per field (translations of the transforms: their last column).
+_BOUNDS = (
+    ("dh_a", 1e3, "m"), ("dh_d", 1e3, "m"), ("dh_alpha", 1e3, "rad"),
+    ("dh_theta_offset", 1e3, "rad"), ("T_6_flange", 1e3, "m"), ("T_world_base", 1e3, "m"),
+    ("T_flange_tool", 1e3, "m"), ("q_min", 1e3, "rad"), ("q_max", 1e3, "rad"),
+    ("v_max", 1e6, "rad/s"), ("a_max", 1e9, "rad/s^2"), ("j_max", 1e12, "rad/s^3"),
+)
+
+
 def _is_rigid(T: FloatArray, tol: float = 1e-9) -> bool:
     R = T[:3, :3]
-    return bool(
-        np.allclose(R.T @ R, np.eye(3), atol=tol)
-        and abs(np.linalg.det(R) - 1.0) < tol
-        and np.allclose(T[3], [0, 0, 0, 1], atol=tol)
-    )
+    with np.errstate(over="ignore", invalid="ignore"):  # huge entries: inf or NaN, not rigid
+        return bool(
+            np.allclose(R.T @ R, np.eye(3), atol=tol)
+            and abs(np.linalg.det(R) - 1.0) < tol
+            and np.allclose(T[3], [0, 0, 0, 1], atol=tol)
+        )
 
 
 @dataclass(frozen=True)
@@ -206,6 +216,16 @@ class Robot:
         }  # fmt: skip
         for key, shape in fix.items():
             object.__setattr__(self, key, _frozen(getattr(self, key), shape, key))
+        # Magnitudes of an arm in SI units: beyond these the geometry overflows in float64
+        # (and no arm is kilometres long or turns through thousands of radians).
+        for key, bound, unit in _BOUNDS:
+            arr = getattr(self, key)
+            if arr.shape == (4, 4):
+                arr = arr[:3, 3]
+            bad = np.nonzero(np.abs(arr) > bound)[0]
+            if bad.size:
+                raise InvalidRobot(key, f"entry {int(bad[0]) + 1} is {float(arr[bad[0]]):g}: "
+                                        f"at most {bound:g} {unit} in magnitude")
         for key in ("T_6_flange", "T_world_base", "T_flange_tool"):
             if not _is_rigid(getattr(self, key)):
                 raise InvalidRobot(key, "not a rigid transform (orthonormal rotation, det +1)")

@@ -59,6 +59,12 @@ def test_unknown_preset_lists_the_known_ones():
         (lambda d: d["limits"].__setitem__("position_deg", [[0, 135], [90, 90]] + [[0, 1]] * 4),
          "q_min"),
         (lambda d: d.__setitem__("T_flange_tool", np.diag([2.0, 1, 1, 1]).tolist()), "rigid"),
+        # Magnitudes that overflow the geometry in float64: refused, saying which and where.
+        (lambda d: d["dh"].__setitem__("d", [0, 0, 1e300, 0, 0.2828, 0]),
+         r"dh_d.*entry 3 is 1e\+300: at most 1000 m"),
+        (lambda d: d.__setitem__("T_world_base", np.diag([1e200, 1, 1, 1]).tolist()), "rigid"),
+        (lambda d: d["limits"].__setitem__("position_deg", [[-1e9, 1e9]] * 6),
+         r"q_min.*at most 1000 rad"),
     ],
 )
 def test_tables_outside_the_family_say_which_condition_fails(edit, match):
