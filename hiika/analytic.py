@@ -19,6 +19,7 @@ from .core import (
     chain_constants,
     complete,
     dh_constants,
+    generic_result,
     polish_q12,
     pose_constants,
     reach_reasons,
@@ -124,15 +125,4 @@ def solve_analytic_generic(
         np.ascontiguousarray(seed) if has_seed else np.zeros((1, 6)), has_seed,
         q, within, dp, dr,
     )
-    res = IKResult(
-        q=q,
-        exists=np.ones((n, N_SLOTS), dtype=bool),
-        within_limits=within,
-        position_error=dp,
-        orientation_error=dr,
-        singular=np.zeros((n, N_SLOTS), dtype=np.int64),
-        reason=("",) * n,
-        method="analytic",
-        q1_estimates=np.empty((n, 0)),
-    )
-    return res, special
+    return generic_result(q, within, dp, dr, "analytic", np.empty((n, 0))), special

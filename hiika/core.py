@@ -622,6 +622,28 @@ def assemble(
     )
 
 
+def generic_result(
+    q: FloatArray, within: NDArray[np.bool_], dp: FloatArray, dr: FloatArray, method: str,
+    q1_estimates: FloatArray,
+) -> IKResult:
+    """The batch result of a generic pass: every slot exact, nothing singular, no reason.
+
+    Rows of the poses the pass left special are filled in later (see ``solve._splice``).
+    """
+    n = q.shape[0]
+    return IKResult(
+        q=q,
+        exists=np.ones((n, N_SLOTS), dtype=bool),
+        within_limits=within,
+        position_error=dp,
+        orientation_error=dr,
+        singular=np.zeros((n, N_SLOTS), dtype=np.int64),
+        reason=("",) * n,
+        method=method,
+        q1_estimates=q1_estimates,
+    )
+
+
 def slot_limits_errors(
     robot: Robot, q: FloatArray, filled: NDArray[np.bool_], T: FloatArray,
     seed: FloatArray | None,

@@ -10,9 +10,6 @@ A pose is generic when the search gives exactly 4 roots, each exact after the po
 filling its own (elbow point, shoulder flip) pair, with no singular flag and all 8 slots meeting
 the bounds; any other pose is returned as special, for the general path.
 
-Level 1 stops per pose here (the vectorised reaching stops when every pose of a block has
-converged): the estimates can differ in the last iterations; they only anchor the scan, which
-covers the whole circle either way.
 """
 
 from __future__ import annotations
@@ -21,48 +18,12 @@ import math
 
 import numpy as np
 
+from .fabrik import reach
 from .kernels import _complete_one, _rot, _sp2, compiled, fill_slots, pose_frame
 from .roots import pose_roots, scratch
 
 _kernel = compiled()
 _helper = compiled(inline=True)
-
-
-@_helper
-def _unit(x, y, w):
-    n = math.sqrt((x * x + y * y) + w * w)
-    if n == 0:
-        n = 1.0
-    return x / n, y / n, w / n
-
-
-@_helper
-def _reach(e0, e1, e2, W, z, O, c56, radial, d3, d5, ch, sh, delta, tau):
-    """Level 1 for one pose from one start: the final elbow point (see fabrik._reach_floats)."""
-    w0, w1, w2 = W[0], W[1], W[2]
-    z0, z1, z2 = z[0], z[1], z[2]
-    o0, o1, o2 = O[0], O[1], O[2]
-    for _ in range(tau):
-        v0, v1, v2 = e0 - w0, e1 - w1, e2 - w2
-        vz = (v0 * z0 + v1 * z1) + v2 * z2
-        p0, p1, p2 = _unit(v0 - vz * z0, v1 - vz * z1, v2 - vz * z2)
-        f0 = (w0 + c56 * z0) + radial * p0
-        f1 = (w1 + c56 * z1) + radial * p1
-        f2 = (w2 + c56 * z2) + radial * p2
-        a0, a1, a2 = _unit(f0 - w0, f1 - w1, f2 - w2)
-        d0, d1, d2 = _unit(o0 - f0, o1 - f1, o2 - f2)
-        c = (d0 * a0 + d1 * a1) + d2 * a2
-        if not c >= ch:
-            q0, q1, q2 = _unit(d0 - c * a0, d1 - c * a1, d2 - c * a2)
-            d0, d1, d2 = ch * a0 + sh * q0, ch * a1 + sh * q1, ch * a2 + sh * q2
-        s0, s1, s2 = o0 - (f0 + d3 * d0), o1 - (f1 + d3 * d1), o2 - (f2 + d3 * d2)
-        u0, u1, u2 = _unit((f0 + s0) - o0, (f1 + s1) - o1, (f2 + s2) - o2)
-        e0, e1, e2 = o0 + d3 * u0, o1 + d3 * u1, o2 + d3 * u2
-        b0, b1, b2 = _unit(w0 - e0, w1 - e1, w2 - e2)
-        r0, r1, r2 = (e0 + d5 * b0) - w0, (e1 + d5 * b1) - w1, (e2 + d5 * b2) - w2
-        if math.sqrt((r0 * r0 + r1 * r1) + r2 * r2) <= delta:
-            break
-    return e0, e1, e2
 
 
 @_helper
@@ -197,7 +158,7 @@ def hiika_generic(h, hs, ax, O, E0, p45, ua, ub, vs, d3, d5, c56, singular_tol, 
         for r in range(3):
             W[r] = w[r] + O[r]
         for col in range(2):
-            e0, e1, e2 = _reach(E_start[col, 0], E_start[col, 1], E_start[col, 2], W, z, O,
+            e0, e1, e2 = reach(E_start[col, 0], E_start[col, 1], E_start[col, 2], W, z, O,
                                 c56, radial, d3, d5, ch, sh, delta, tau)
             _sp2(hs, ax, 0, 1, pel, e0 - O[0], e1 - O[1], e2 - O[2], q12, cs12, 0)
             ok0 = lo[1] <= q12[0, 0, 1] <= hi[1]

@@ -13,6 +13,7 @@ from .core import (
     complete,
     dh_constants,
     elbow_bit,
+    generic_result,
     per_robot,
     polish_q12,
     pose_constants,
@@ -24,7 +25,7 @@ from .generic import hiika_generic
 from .result import N_SLOTS, IKResult
 from .robot import Robot
 from .roots import find_roots_fast
-from .search import Coeffs, _periodic_roots, branch, coefficients, find_roots
+from .search import Coeffs, _periodic_roots, branch, coefficients
 from .subproblems import cross, dot3, norm3, rotation, sp1, sp2
 
 
@@ -55,12 +56,7 @@ def solve_hiika(
         est = np.concatenate([seed[:, :1], est], axis=1)
     cf = coefficients(robot, tg)
     anchor = est[:, 0] if est.shape[1] else np.zeros(est.shape[0])
-    idx, q1, q2, full = find_roots_fast(cf.M, cf.d5, anchor, grid)
-    if full.any():  # more roots than the compiled search holds: the vectorised search
-        rows = np.nonzero(full)[0]
-        more = find_roots(cf.take(rows), est[rows], grid=grid)
-        idx = np.concatenate([idx, rows[more.idx]])
-        q1, q2 = np.concatenate([q1, more.q1]), np.concatenate([q2, more.q2])
+    idx, q1, q2 = find_roots_fast(cf.M, cf.d5, anchor, grid)
     idx, q1, q2 = _shoulder_singular(robot, tg, cf, idx, q1, q2, est, grid)
     idx, q1, q2 = _stretched(robot, tg, idx, q1, q2)
     q1, q2, res = polish_q12(robot, tg, idx, q1, q2)
@@ -295,18 +291,7 @@ def solve_hiika_generic(
         E_start, starts, radial, half, float(delta), int(tau), cm, cmh, cmx, int(grid), 24, 12, T,
         seed if has_seed else np.zeros((1, 6)), has_seed, q, within, dp, dr, est,
     )
-    res = IKResult(
-        q=q,
-        exists=np.ones((n, N_SLOTS), dtype=bool),
-        within_limits=within,
-        position_error=dp,
-        orientation_error=dr,
-        singular=np.zeros((n, N_SLOTS), dtype=np.int64),
-        reason=("",) * n,
-        method="hiika",
-        q1_estimates=est,
-    )
-    return res, special
+    return generic_result(q, within, dp, dr, "hiika", est), special
 
 
 @per_robot

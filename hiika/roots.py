@@ -1,10 +1,12 @@
 """HIIKA level 2 compiled: every root of g over the joint-1 circle, one pose at a time.
 
-The same search as :func:`hiika.search.find_roots` (see the module docstring there): the branch
-points are the roots of D(q1); each interval where D >= 0 (or the whole circle, twice) becomes a
-smooth periodic loop in u; each loop is scanned on a grid anchored at the level-1 estimate, every
-sampled local minimum of |f| is refined by golden section (splitting close root pairs), and every
-bracket is polished by Illinois steps with a bisection tail. Compiled, each pose's search runs in
+The functions are those of :mod:`hiika.search` (see its docstring: the residual g, the domain D
+of the two q2 branches, the loops). The branch points are the roots of D(q1); each interval
+where D >= 0 (or the whole circle, twice) becomes a smooth periodic loop in u; each loop is
+scanned on a grid anchored at the level-1 estimate, every sampled local minimum of |f| is
+refined by golden section (splitting close root pairs), and every bracket is polished by
+Illinois steps with a bisection tail (then a guarded Newton step on (q1, q2),
+:func:`hiika.core.polish_q12`). Compiled, each pose's search runs in
 registers with no per-step array passes, so the scan, the refinement and the polish cost what
 their arithmetic costs.
 
@@ -376,24 +378,46 @@ def find_roots_compiled(M, d5, anchor, grid, domain_grid, iters, max_roots):
     return count, q1s, q2s, full
 
 
-#: Root capacity per pose of the compiled search (a generic pose has at most 8 roots; a pose
-#: with more goes to the vectorised search of :mod:`hiika.search`).
+#: Root capacity per pose of the compiled search (a generic pose has 4 roots); a pose with more
+#: is searched again with room for every root the scans can give (:func:`_most_roots`).
 MAX_ROOTS = 32
+
+
+def _most_roots(grid: int, domain_grid: int) -> int:
+    """A bound on the roots of one pose: two loops, each with at most one sign change per grid
+    cell and two roots per sampled extremum (3 per cell, within :func:`scratch`'s buffers),
+    and at most 4 touch points of D."""
+    return 2 * 3 * max(grid, domain_grid) + 4
 
 
 def find_roots_fast(
     M: NDArray[np.float64], d5: float, anchor: NDArray[np.float64], grid: int,
     domain_grid: int = 24, iters: int = 12,
-) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
-    """:func:`find_roots_compiled` as flat arrays: ``(idx, q1, q2, full)``.
+) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
+    """Every root of g for each pose, as flat arrays ``(idx, q1, q2)`` (k,) pose by pose.
 
-    ``idx``, ``q1``, ``q2`` (k,) list the roots pose by pose; ``full`` (n,) marks the poses
-    whose roots exceeded the capacity (their roots are not listed).
+    Args:
+        M: Level-2 coefficients (20, n) (see :class:`hiika.search.Coeffs`).
+        d5: Wrist link length [m].
+        anchor: Where each pose's scans start, (n,) [rad].
+        grid, domain_grid, iters: See :func:`find_roots_compiled`.
     """
+    M = np.ascontiguousarray(M)
+    anchor = np.ascontiguousarray(anchor, dtype=np.float64)
     count, q1s, q2s, full = find_roots_compiled(
-        np.ascontiguousarray(M), float(d5), np.ascontiguousarray(anchor, dtype=np.float64),
-        int(grid), int(domain_grid), int(iters), MAX_ROOTS)
-    count[full] = 0
+        M, float(d5), anchor, int(grid), int(domain_grid), int(iters), MAX_ROOTS)
     mask = np.arange(MAX_ROOTS) < count[:, None]
-    idx = np.nonzero(mask)[0]
-    return idx, q1s[mask], q2s[mask], full
+    idx, q1, q2 = np.nonzero(mask)[0], q1s[mask], q2s[mask]
+    if full.any():  # rare: more roots than the usual capacity
+        rows = np.nonzero(full)[0]
+        cap = _most_roots(grid, domain_grid)
+        c2, a2, b2, full2 = find_roots_compiled(
+            np.ascontiguousarray(M[:, rows]), float(d5), anchor[rows], int(grid),
+            int(domain_grid), int(iters), cap)
+        assert not full2.any(), "the bound on the roots of a pose does not hold"
+        m2 = np.arange(cap) < c2[:, None]
+        keep = ~full[idx]
+        idx = np.concatenate([idx[keep], rows[np.nonzero(m2)[0]]])
+        q1 = np.concatenate([q1[keep], a2[m2]])
+        q2 = np.concatenate([q2[keep], b2[m2]])
+    return idx, q1, q2

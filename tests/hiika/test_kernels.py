@@ -169,3 +169,38 @@ def test_warm_up_compiles_every_kernel_that_solving_uses(robot: hiika.Robot) -> 
         hiika.solve_ik(robot, T[0], method=method, seed=Q[0])
     hiika.solve_ik(robot, np.asarray(T[:4], order="F"))  # a strided input is made contiguous
     assert signatures() == before
+
+
+def test_level_one_estimates_lie_near_an_in_limit_root(robot: hiika.Robot) -> None:
+    # The constrained reaching (Sec. IV.A) estimates q1 within a few degrees of a solution that
+    # respects the limits (measured: median 2.2 deg; the research notes report 8.3 deg for the
+    # paper's version), from both starts; and a seed's q1 comes first.
+    rng = np.random.default_rng(11)
+    q = rng.uniform(robot.q_min, robot.q_max, (1000, 6))
+    res = hiika.solve_ik(robot, hiika.forward_kinematics(robot, q))
+    assert res.q1_estimates.shape == (1000, 2)
+    err = []
+    for i in range(1000):
+        sol = res.q[i][res.exists[i] & res.within_limits[i], 0]
+        err.append(np.abs(wrapped(res.q1_estimates[i][:, None] - sol[None, :])).min())
+    assert np.degrees(np.median(err)) < 5.0
+    seeded = hiika.solve_ik(robot, hiika.forward_kinematics(robot, q[:5]), seed=q[:5])
+    np.testing.assert_array_equal(seeded.q1_estimates[:, 0], q[:5, 0])
+
+
+def test_a_pose_with_more_roots_than_the_first_capacity_is_searched_again(
+    robot: hiika.Robot, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from hiika import roots
+    from hiika.search import coefficients
+
+    T = _poses(robot)[:400]
+    cf = coefficients(robot, targets(robot, T))
+    anchor = np.zeros(T.shape[0])
+    ref = roots.find_roots_fast(cf.M, cf.d5, anchor, 24)
+    monkeypatch.setattr(roots, "MAX_ROOTS", 2)  # every pose with 3 or more roots overflows
+    again = roots.find_roots_fast(cf.M, cf.d5, anchor, 24)
+    assert np.bincount(ref[0]).max() > 2
+    order_ref, order_again = np.lexsort((ref[1], ref[0])), np.lexsort((again[1], again[0]))
+    for a, b in zip(ref, again, strict=True):
+        np.testing.assert_array_equal(a[order_ref], b[order_again])
