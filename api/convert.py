@@ -8,6 +8,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from planner.path import quaternions_to_matrices
+
 from .schemas import Pose
 
 FloatArray = NDArray[np.float64]
@@ -28,15 +30,7 @@ def poses_to_matrices(poses: Sequence[Pose]) -> FloatArray:
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     w, x, y, z = q.T
     T = np.zeros((n, 4, 4))
-    T[:, 0, 0] = 1 - 2 * (y * y + z * z)
-    T[:, 0, 1] = 2 * (x * y - w * z)
-    T[:, 0, 2] = 2 * (x * z + w * y)
-    T[:, 1, 0] = 2 * (x * y + w * z)
-    T[:, 1, 1] = 1 - 2 * (x * x + z * z)
-    T[:, 1, 2] = 2 * (y * z - w * x)
-    T[:, 2, 0] = 2 * (x * z - w * y)
-    T[:, 2, 1] = 2 * (y * z + w * x)
-    T[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    T[:, :3, :3] = quaternions_to_matrices(w, x, y, z)
     T[:, :3, 3] = p
     T[:, 3, 3] = 1.0
     return T

@@ -137,17 +137,26 @@ def rotation_exp(rotvec: ArrayLike) -> FloatArray:
     w = np.cos(0.5 * angle)
     # sin(angle / 2) / angle, exact at 0 (numpy's sinc is sin(pi x) / (pi x)).
     half = 0.5 * np.sinc(angle / (2.0 * np.pi))
-    x, y, z = v[:, 0] * half, v[:, 1] * half, v[:, 2] * half
-    out = np.empty((v.shape[0], 3, 3))
-    out[:, 0, 0] = 1.0 - 2.0 * (y * y + z * z)
-    out[:, 0, 1] = 2.0 * (x * y - w * z)
-    out[:, 0, 2] = 2.0 * (x * z + w * y)
-    out[:, 1, 0] = 2.0 * (x * y + w * z)
-    out[:, 1, 1] = 1.0 - 2.0 * (x * x + z * z)
-    out[:, 1, 2] = 2.0 * (y * z - w * x)
-    out[:, 2, 0] = 2.0 * (x * z - w * y)
-    out[:, 2, 1] = 2.0 * (y * z + w * x)
-    out[:, 2, 2] = 1.0 - 2.0 * (x * x + y * y)
+    return quaternions_to_matrices(w, v[:, 0] * half, v[:, 1] * half, v[:, 2] * half)
+
+
+def quaternions_to_matrices(w: FloatArray, x: FloatArray, y: FloatArray,
+                            z: FloatArray) -> FloatArray:  # fmt: skip
+    """Rotation matrices (k, 3, 3) of unit quaternions given as components (k,) each.
+
+    Element by element the arithmetic of ``planner.request.quaternion_to_matrix``, so each
+    matrix is bit for bit that of the scalar function.
+    """
+    out = np.empty((w.shape[0], 3, 3))
+    out[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    out[:, 0, 1] = 2 * (x * y - w * z)
+    out[:, 0, 2] = 2 * (x * z + w * y)
+    out[:, 1, 0] = 2 * (x * y + w * z)
+    out[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    out[:, 1, 2] = 2 * (y * z - w * x)
+    out[:, 2, 0] = 2 * (x * z - w * y)
+    out[:, 2, 1] = 2 * (y * z + w * x)
+    out[:, 2, 2] = 1 - 2 * (x * x + y * y)
     return out
 
 

@@ -36,6 +36,7 @@ import numpy as np
 from hiika.errors import HiikaError, InvalidRobot, UnknownRobot
 from hiika.robot import Robot, load_robot, robot_from_dict
 
+from .path import quaternions_to_matrices
 from .types import FloatArray, InvalidRequest, Limits, PlanningError, PlanOptions, Trajectory
 
 #: A quaternion whose norm differs from 1 by more than this is rejected, not normalised: CAM
@@ -224,15 +225,7 @@ def _waypoint_matrices(values: list[tuple[float, ...]]) -> FloatArray:
         return np.zeros((0, 4, 4))
     px, py, pz, w, x, y, z = np.array(values, dtype=np.float64).T
     T = np.zeros((len(values), 4, 4))
-    T[:, 0, 0] = 1 - 2 * (y * y + z * z)
-    T[:, 0, 1] = 2 * (x * y - w * z)
-    T[:, 0, 2] = 2 * (x * z + w * y)
-    T[:, 1, 0] = 2 * (x * y + w * z)
-    T[:, 1, 1] = 1 - 2 * (x * x + z * z)
-    T[:, 1, 2] = 2 * (y * z - w * x)
-    T[:, 2, 0] = 2 * (x * z - w * y)
-    T[:, 2, 1] = 2 * (y * z + w * x)
-    T[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    T[:, :3, :3] = quaternions_to_matrices(w, x, y, z)
     T[:, 0, 3], T[:, 1, 3], T[:, 2, 3] = px, py, pz
     T[:, 3, 3] = 1.0
     return T
