@@ -244,19 +244,6 @@ def _tool_entries(robot: Robot, qs: FloatArray) -> tuple[list[list[Entry]], list
     return R, p
 
 
-def tool_columns(robot: Robot, qs: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Tool pose in the world frame as rotation (3, 3, n) [row, col, k] and origin (3, n)."""
-    n = qs.shape[0]
-    R, p = _tool_entries(robot, qs)
-    Rd = np.empty((3, 3, n))
-    pd = np.empty((3, n))
-    for r in range(3):
-        pd[r] = p[r]
-        for c in range(3):
-            Rd[r, c] = R[r][c]
-    return Rd, pd
-
-
 def forward_kinematics(robot: Robot, q: ArrayLike) -> FloatArray:
     """Tool pose in the world frame for one or many joint vectors.
 
