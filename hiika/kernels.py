@@ -1,14 +1,15 @@
-"""Compiled per-solution kernels (numba): joints 3-6, 2*pi-equivalents and the FK check.
+"""Compiled per-solution kernels (numba): joints 3-6, 2*pi-equivalents, the FK check, the
+closed form's generic pass and the check of the requested poses.
 
 These are the inner loops that every solver runs once per candidate solution. As numpy passes
 they cost one pass over memory per arithmetic step (several hundred passes for joints 3-6 and the
-FK check); compiled, each solution is computed in registers. The arithmetic is the same as in the
-numpy forms they replace (Rodrigues' formula, the Paden-Kahan subproblems of
-:mod:`hiika.subproblems`, the modified DH chain of :mod:`hiika.kinematics`), in IEEE double
-precision: no fast-math reassociation, so results agree with the numpy forms to rounding.
+FK check); compiled, each solution is computed in registers. The arithmetic is that of
+Rodrigues' formula, the Paden-Kahan subproblems of :mod:`hiika.subproblems` and the modified DH
+chain of :mod:`hiika.kinematics`, in IEEE double precision: no fast-math reassociation, so the
+results agree with those numpy forms to rounding.
 
-Compiled on first use and cached beside the source (numba's ``cache=True``); the first call in a
-fresh environment takes a few seconds.
+Compiled on first use and cached on disk (numba's ``cache=True``, see :func:`compiled`); a cold
+compile of every kernel takes 10-20 s on 2 cores, :func:`hiika.warm_up` does it ahead of use.
 """
 
 from __future__ import annotations
