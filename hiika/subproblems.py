@@ -24,7 +24,8 @@ def rotation(h: FloatArray, theta: FloatArray) -> FloatArray:
     K2 = K @ K
     if theta.shape[0] < _LONG:
         return np.eye(3) + s[:, None, None] * K + (1.0 - c)[:, None, None] * K2
-    # Entry by entry on long stacks (see rot_vec): (I + s K) + (1 - c) K^2, the same rounding.
+    # Entry by entry on long stacks (numpy broadcasts a short trailing axis row by row):
+    # (I + s K) + (1 - c) K^2, the same rounding.
     out = np.empty((theta.shape[0], 3, 3))
     omc = 1.0 - c
     for i in range(3):
@@ -71,81 +72,6 @@ def dot3(a: FloatArray, b: FloatArray) -> FloatArray:
 def norm3(v: FloatArray) -> FloatArray:
     """Euclidean norm of 3-vectors along the last axis, as ``np.linalg.norm(v, axis=-1)``."""
     return np.sqrt(dot3(v, v))
-
-
-def rot_vec(h: FloatArray, c: FloatArray, s: FloatArray, v: FloatArray) -> FloatArray:
-    """Rotate vectors v (k, 3) about the unit axis h (3,) by angles with cosine c, sine s (k,).
-
-    Rodrigues' formula without building matrices: pass -s for the inverse rotation. On long
-    stacks one component at a time: numpy broadcasts (k, 1) against (k, 3) row by row, three
-    times slower; the arithmetic per element is the same, (c v_i + s (h x v)_i) + (1 - c)(h.v) h_i.
-    """
-    if v.shape[0] < _LONG:
-        hv = v @ h
-        return c[:, None] * v + s[:, None] * cross(h, v) + ((1.0 - c) * hv)[:, None] * h
-    vc = (v[:, 0], v[:, 1], v[:, 2])
-    nz = np.flatnonzero(h)
-    coord = nz.size == 1 and abs(float(h[nz[0]])) == 1.0
-    out = np.empty(v.shape)
-    for i, x in enumerate(rot_c(h, c, s, vc, None if coord else v @ h)):
-        out[:, i] = x
-    return out
-
-
-def rot_c(
-    h: FloatArray, c: FloatArray, s: FloatArray, vc: Comps, hv: FloatArray | None = None
-) -> Comps:
-    """:func:`rot_vec` on vectors given as their three components, each (k,); the same rounding.
-
-    ``hv`` is h . v if known; else it is summed here over the axis' nonzero components.
-    """
-    hf = [float(x) for x in h]
-    # Terms with an exact 0 or +-1 axis component are skipped or not multiplied: the same
-    # rounding as the full expression (those products and sums are exact), fewer passes.
-    if hv is None:
-        acc_hv: FloatArray | None = None
-        for i in range(3):
-            t = _scaled(hf[i], vc[i])
-            if t is not None:
-                acc_hv = t if acc_hv is None else acc_hv + t
-        hv = acc_hv if acc_hv is not None else np.zeros_like(c)
-    w = (1.0 - c) * hv
-    res = []
-    for i, (j, k) in enumerate(((1, 2), (2, 0), (0, 1))):
-        # (h_j v_k - h_k v_j) s + c v_i + w h_i
-        x = _scaled(hf[j], vc[k])
-        y = _scaled(hf[k], vc[j])
-        if x is None and y is None:
-            acc = c * vc[i]
-        else:
-            if y is None:
-                assert x is not None
-                t = x
-            elif x is None:
-                t = -y
-            else:
-                t = x - y
-            acc = t * s
-            acc += c * vc[i]
-        if hf[i] == 1.0:
-            acc += w
-        elif hf[i] == -1.0:
-            acc -= w
-        elif hf[i] != 0.0:
-            acc += w * hf[i]
-        res.append(acc)
-    return res[0], res[1], res[2]
-
-
-def _scaled(a: float, x: FloatArray) -> FloatArray | None:
-    """a * x, or None for a == 0 (exact for a = +-1)."""
-    if a == 0.0:
-        return None
-    if a == 1.0:
-        return x
-    if a == -1.0:
-        return -x
-    return a * x
 
 
 def sp1(h: FloatArray, p: FloatArray, q: FloatArray | Comps) -> FloatArray:
