@@ -9,7 +9,9 @@ line near the wrist singularity) are shipped inside the package as one file,
 ``api/static/examples.json``, so that an installed (non-editable) service, in a container for
 instance, still has them: ``examples/`` lies outside the package. ``python -m
 api.examples_bundle`` rewrites that file from ``examples/*.json``; a test checks that they
-agree.
+agree. A bundle that is missing, unreadable or lacks the square is a broken package: reading it
+raises :class:`BundleError` (at the import of the routes, which put the square in the docs), so
+the service does not start without its examples.
 """
 
 from __future__ import annotations
@@ -52,6 +54,16 @@ TWO_POINTS: dict[str, Any] = {
 }
 
 
+class BundleError(RuntimeError):
+    """The shipped bundle of example requests is missing, unreadable or malformed."""
+
+    def __init__(self, path: Path, reason: str) -> None:
+        """Keep the bundle's path and what is wrong with it."""
+        self.path, self.reason = path, reason
+        super().__init__(f"example bundle {path}: {reason} (a broken package: the bundle is "
+                         "package data, written by `python -m api.examples_bundle`)")  # fmt: skip
+
+
 def make_bundle(source_dir: Path = SOURCE_DIR) -> dict[str, dict[str, Any]]:
     """The bundle document of ``source_dir/*.json``: name -> ``{"summary", "request"}``."""
     out: dict[str, dict[str, Any]] = {}
@@ -63,33 +75,61 @@ def make_bundle(source_dir: Path = SOURCE_DIR) -> dict[str, dict[str, Any]]:
     return out
 
 
+def read_bundle(path: Path) -> dict[str, dict[str, Any]]:
+    """The bundle document at ``path``: name -> ``{"summary": str, "request": dict}``.
+
+    Raises:
+        BundleError: the file is missing or unreadable, is not JSON, or is not such a mapping.
+    """
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, ValueError) as err:
+        raise BundleError(path, f"cannot be read: {err}") from err
+    if not isinstance(doc, dict) or not doc:
+        raise BundleError(path, "is not a non-empty JSON object")
+    for name, entry in doc.items():
+        if not (isinstance(entry, dict) and isinstance(entry.get("summary"), str)
+                and isinstance(entry.get("request"), dict)):  # fmt: skip
+            raise BundleError(path, f"entry {name!r} is not {{'summary': str, 'request': {{...}}}}")
+    return doc
+
+
 @lru_cache(maxsize=1)
 def examples() -> dict[str, dict[str, Any]]:
     """The shipped example requests: name -> ``{"summary": str, "request": dict}``.
 
-    Empty when the bundle is missing or unreadable (the service still starts).
+    Raises:
+        BundleError: the shipped bundle (:data:`BUNDLE`) is missing, unreadable or malformed.
     """
-    try:
-        doc = json.loads(BUNDLE.read_text())
-    except (OSError, ValueError):
-        return {}
-    return doc if isinstance(doc, dict) else {}
+    return read_bundle(BUNDLE)
 
 
 def example(name: str) -> dict[str, Any] | None:
-    """The request of one shipped example, or None when there is no such example."""
+    """The request of one shipped example, or None when there is no example of that name.
+
+    Raises:
+        BundleError: the shipped bundle is missing, unreadable or malformed.
+    """
     entry = examples().get(name)
     return None if entry is None else entry["request"]
 
 
-def square() -> dict[str, Any] | None:
-    """The paper's square request, or None when it is not shipped."""
-    return example("square")
+def square() -> dict[str, Any]:
+    """The paper's square request (``examples/square.json``, as shipped in the bundle).
+
+    Raises:
+        BundleError: the shipped bundle is missing, unreadable, malformed or has no square.
+    """
+    doc = example("square")
+    if doc is None:
+        raise BundleError(BUNDLE, f"has no 'square' example (it has: {', '.join(examples())})")
+    return doc
 
 
 def plan_examples() -> dict[str, dict[str, Any]]:
     """Named OpenAPI examples of the plan request."""
-    out = {
+    return {
+        "square": {"summary": "The paper's square (examples/square.json)", "value": square()},
         "two_points": {
             "summary": "A short straight move on paper-arm",
             "value": TWO_POINTS,
@@ -99,11 +139,6 @@ def plan_examples() -> dict[str, dict[str, Any]]:
             "value": {**TWO_POINTS, "layout": "points"},
         },
     }
-    sq = square()
-    if sq is not None:
-        out = {"square": {"summary": "The paper's square (examples/square.json)", "value": sq},
-               **out}  # fmt: skip
-    return out
 
 
 FK_EXAMPLES = {

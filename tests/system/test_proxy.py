@@ -24,7 +24,7 @@ import httpx
 import pytest
 from live_server import HOST, LiveServer, free_port, live_server
 
-from api.examples import TWO_POINTS, square
+from api.examples import square
 
 pytestmark = pytest.mark.system
 
@@ -98,16 +98,12 @@ def _log_lines(server: LiveServer) -> list[dict]:
     return [json.loads(x) for x in server.log.read_text().splitlines() if x.startswith("{")]
 
 
-def _doc() -> dict:
-    return square() or TWO_POINTS
-
-
 def test_a_plan_through_the_proxy_keeps_its_request_id(
     stack: tuple[str, list[LiveServer]],
 ) -> None:
     base, replicas = stack
     headers = {"x-request-id": "through-nginx-1", "accept-encoding": "gzip"}
-    resp = httpx.post(f"{base}/v1/plan", json=_doc(), timeout=60, headers=headers)
+    resp = httpx.post(f"{base}/v1/plan", json=square(), timeout=60, headers=headers)
     assert resp.status_code == 200, resp.text
     assert resp.headers["x-request-id"] == "through-nginx-1"
     assert resp.headers.get("content-encoding") == "gzip"
@@ -137,7 +133,7 @@ def test_least_conn_spreads_concurrent_plans_over_both_replicas(
 
     def one(i: int) -> None:
         with httpx.Client(timeout=60) as c:
-            r = c.post(f"{base}/v1/plan", json=_doc(), headers={"x-request-id": f"spread-{i}"})
+            r = c.post(f"{base}/v1/plan", json=square(), headers={"x-request-id": f"spread-{i}"})
             statuses.append(r.status_code)
 
     threads = [threading.Thread(target=one, args=(i,)) for i in range(8)]

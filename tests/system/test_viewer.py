@@ -20,7 +20,7 @@ import httpx
 import pytest
 from live_server import LiveServer, live_server
 
-from api.examples import example
+from api.examples import square
 
 pytestmark = [pytest.mark.system, pytest.mark.browser]
 
@@ -118,13 +118,6 @@ def page(browser: Any, server: LiveServer) -> Iterator[Page]:
         p.close()
 
 
-def _square() -> dict[str, Any]:
-    doc = example("square")
-    if doc is None:
-        pytest.skip("the square example is not shipped (api/static/examples.json)")
-    return doc
-
-
 def test_the_page_loads_offline_with_plotly_from_the_service(
     page: Page, server: LiveServer
 ) -> None:
@@ -133,7 +126,7 @@ def test_the_page_loads_offline_with_plotly_from_the_service(
     assert page.page.input_value("#example") == "square"
     assert page.page.evaluate("typeof window.Plotly") == "object"
     # The square is loaded into the text box, as GET /v1/examples/square answers it.
-    assert json.loads(page.page.input_value("#request")) == _square()
+    assert json.loads(page.page.input_value("#request")) == square()
     asset = httpx.get(f"{server.base}/assets/plotly.min.js", timeout=10)
     assert asset.status_code == 200 and "max-age" in asset.headers["cache-control"]
 
@@ -141,7 +134,7 @@ def test_the_page_loads_offline_with_plotly_from_the_service(
 def test_a_plan_of_the_square_draws_every_trace_and_downloads(
     page: Page, server: LiveServer, tmp_path: Path
 ) -> None:
-    doc = _square()
+    doc = square()
     reference = httpx.post(f"{server.base}/v1/plan", json=doc, timeout=60).json()
     n = len(reference["time_from_start"])
     joints = reference["joint_names"]
@@ -181,7 +174,7 @@ def test_a_plan_of_the_square_draws_every_trace_and_downloads(
 
 
 def test_an_unreachable_waypoint_shows_the_error_and_marks_the_waypoint(page: Page) -> None:
-    doc = copy.deepcopy(_square())
+    doc = copy.deepcopy(square())
     doc["waypoints"][7]["position"]["x"] += 3.0  # 3 m further than the arm reaches
     page.plan(doc, expect="error")
     assert page.page.is_visible("#error") and not page.page.is_visible("#summary")
