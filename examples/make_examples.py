@@ -1,5 +1,8 @@
 """Write the example requests of examples/ deterministically: ``python examples/make_examples.py``.
 
+``--out DIR`` writes them elsewhere (the tests regenerate them into a temporary directory and
+compare bytes); names (``square circle helix near_singular``) restrict it to those files.
+
 Each path is placed where the paper arm (preset "paper-arm") follows it within its joint limits.
 The placement is found numerically with the IK and the planner's own branch selection: a grid over
 the path's centre and the tool's yaw about the vertical, a cheap pre-check of a few poses, then
@@ -15,6 +18,7 @@ within 0.05 rad of the stretched arm, q4 = 0).
 
 from __future__ import annotations
 
+import argparse
 import json
 from pathlib import Path
 
@@ -29,6 +33,9 @@ from planner.selection import SelectionError, expand_candidates, select_dp
 
 HERE = Path(__file__).resolve().parent
 ROBOT = "paper-arm"
+#: Decimals of the waypoints written (1 nm, 1e-9 of a quaternion component): the files read well
+#: and stay byte-identical when FK's last bit changes (a refactoring, another BLAS kernel).
+DECIMALS = 10
 
 
 def rot_z(a: float) -> np.ndarray:
@@ -196,9 +203,15 @@ def refine(robot: Robot, shape: np.ndarray, T: np.ndarray, margin: float, densif
         T, margin = best
 
 
+def waypoint(T: np.ndarray) -> dict:
+    """The waypoint of pose T (4, 4) [m] in the request layout, rounded to :data:`DECIMALS`."""
+    return {part: {k: round(v, DECIMALS) for k, v in values.items()}
+            for part, values in pose_to_dict(T).items()}  # fmt: skip
+
+
 def request(T: np.ndarray, *, densify: bool, **extra) -> dict:
     """A request in the JSON layout of planner.request."""
-    r = {"robot": ROBOT, "waypoints": [pose_to_dict(t) for t in T]}
+    r = {"robot": ROBOT, "waypoints": [waypoint(t) for t in T]}
     r["interpolation"] = {"densify": densify}
     r.update(extra)
     return r
@@ -234,24 +247,51 @@ def near_singular(robot: Robot, offset: float = 0.05) -> tuple[np.ndarray, float
     raise RuntimeError("no near-singular path found")
 
 
-def main() -> None:
-    """Write the four request files."""
+def main(argv: list[str] | None = None) -> None:
+    """Write the request files (all four, or those named) into ``--out`` (default: examples/)."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--out", type=Path, default=HERE, help="directory to write into")
+    ap.add_argument("names", nargs="*", metavar="NAME",
+                    help=f"examples to write: {', '.join(MAKERS)} (default: all)")  # fmt: skip
+    args = ap.parse_args(argv)
+    unknown = [n for n in args.names if n not in MAKERS]
+    if unknown:
+        ap.error(f"unknown example {', '.join(unknown)}; known: {', '.join(MAKERS)}")
     robot = load_robot(ROBOT)
-    out = {}
+    for name in args.names or list(MAKERS):
+        req, m, info = MAKERS[name](robot)
+        (args.out / f"{name}.json").write_text(json.dumps(req, indent=1) + "\n")
+        print(f"{name}.json: {len(req['waypoints'])} waypoints, joint margin {m:.3f}, {info}")
+
+
+def make_square(robot: Robot) -> tuple[dict, float, dict]:
+    """The paper's experiment: a 0.2 m square of 100 points, taken as the path."""
     T, m, info = search(robot, square_points(), densify=False)
-    out["square.json"] = (request(T, densify=False), m, info)
+    return request(T, densify=False), m, info
+
+
+def make_circle(robot: Robot) -> tuple[dict, float, dict]:
+    """A closed circle, densified."""
     T, m, info = search(robot, circle_points(), densify=True)
-    out["circle.json"] = (request(T, densify=True), m, info)
-    shape = helix_points()
-    T, m, info = search(robot, shape, densify=True)
-    # The helix starts from the robot's home configuration: the plan adds an approach move.
+    return request(T, densify=True), m, info
+
+
+def make_helix(robot: Robot) -> tuple[dict, float, dict]:
+    """A helix from the robot's home configuration: the plan adds an approach move."""
+    T, m, info = search(robot, helix_points(), densify=True)
     start = {"positions": robot.home.tolist()}
-    out["helix.json"] = (request(T, densify=True, start=start), m, info)
+    return request(T, densify=True, start=start), m, info
+
+
+def make_near_singular(robot: Robot) -> tuple[dict, float, dict]:
+    """A V-shaped path near the stretched arm."""
     T, m, info = near_singular(robot)
-    out["near_singular.json"] = (request(T, densify=True), m, info)
-    for name, (req, m, info) in out.items():
-        (HERE / name).write_text(json.dumps(req, indent=1) + "\n")
-        print(f"{name}: {len(req['waypoints'])} waypoints, joint margin {m:.3f}, {info}")
+    return request(T, densify=True), m, info
+
+
+#: Each example file by name, and the function that makes its request.
+MAKERS = {"square": make_square, "circle": make_circle, "helix": make_helix,
+          "near_singular": make_near_singular}  # fmt: skip
 
 
 if __name__ == "__main__":
