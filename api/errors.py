@@ -16,7 +16,7 @@ from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from hiika import HiikaError, InvalidJoints, InvalidPose, InvalidRobot, UnknownRobot
-from planner.types import PlanningError
+from planner import DeadlineExceeded, PlanningError
 
 from .context import request_id_var
 
@@ -119,10 +119,6 @@ def _field_loc(base: Loc, dotted: str | None) -> Loc:
     return loc
 
 
-#: Planner reason codes that mean the request ran out of time (answered 504).
-DEADLINE_REASONS = frozenset({"deadline", "deadline_exceeded", "timeout"})
-
-
 def from_domain(exc: Exception, *, poses_field: str = "poses") -> Problem | None:
     """Map a domain error of hiika or planner to a problem; None for anything else (a bug).
 
@@ -134,11 +130,13 @@ def from_domain(exc: Exception, *, poses_field: str = "poses") -> Problem | None
         The problem, with ``loc`` pointing into the request body.
     """
     body: Loc = ["body"]
+    if isinstance(exc, DeadlineExceeded):
+        # The request's time ran out, whatever the stage: not a planning failure (422).
+        detail = f"The request's deadline passed during planning (stage {exc.stage!r})."
+        return Problem(
+            504, "deadline", detail, ((("body", "deadline_s"), "deadline_exceeded", str(exc)),)
+        )
     if isinstance(exc, PlanningError):
-        if exc.reason in DEADLINE_REASONS:
-            return Problem(
-                504, "deadline", str(exc), ((("body", "deadline_s"), exc.reason, str(exc)),)
-            )
         if exc.reason == "non_finite_output":
             return None  # a bug of ours, not of the request
         loc = _field_loc(body, exc.field)

@@ -392,7 +392,8 @@ def jerk_limited_law(
         check_period: Spacing of the uniform check grid in old time [s].
         knot_spacing: Knot spacing of the warp [s].
         max_iterations: Warp passes before the uniform fallback factor.
-        deadline_check: Called between passes; raises when the deadline has passed.
+        deadline_check: Called between passes and once more at the end; raises when the
+            deadline has passed (the error goes through to the caller).
         refine: Samples per check cell in the final check of cells near a limit.
         refine_above: A cell is refined when a limit ratio at either end exceeds this.
 
@@ -537,6 +538,8 @@ def jerk_limited_law(
         if worst > 1.0 - REFINE_MARGIN:
             logger.debug("jerk-limited law: refined check, uniform factor %.6f", worst)
             rescale(worst / (1.0 - REFINE_MARGIN))
+    if deadline_check is not None:
+        deadline_check()
     utilisation = {
         "velocity": rv.max(axis=1) * target,
         "acceleration": ra.max(axis=1) * target,

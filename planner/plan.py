@@ -52,6 +52,7 @@ from .types import (
     PlanOptions,
     Trajectory,
     UnreachableWaypoint,
+    check_deadline,
 )
 
 logger = logging.getLogger(__name__)
@@ -122,11 +123,6 @@ class _IK:
     def ladder(self, limits: Limits) -> Ladder:
         return expand_candidates(self.q, self.exists, self.within, limits.q_min, limits.q_max,
                                  singular=self.singular, reasons=tuple(self.reasons))  # fmt: skip
-
-
-def _check_deadline(deadline: float | None, stage: str) -> None:
-    if deadline is not None and time.monotonic() > deadline:
-        raise PlanningError(f"deadline passed before stage {stage!r}", reason="deadline")
 
 
 def _check_options(o: PlanOptions) -> None:
@@ -378,12 +374,11 @@ def plan(
             within the limits, with the reason.
         Discontinuity: no continuous branch sequence, with the joint and the size of the jump.
         TimingError: TOPP-RA or Ruckig failed.
-        PlanningError: reason "deadline" when ``options.deadline`` passes between stages.
+        DeadlineExceeded: ``options.deadline`` passed, with the stage it passed in.
     """
     o = options
     times: dict[str, float] = dict.fromkeys(STAGES, 0.0)
     t0 = time.perf_counter()
-    _check_deadline(o.deadline, "sampling")
     lim = effective_limits(robot, limits, o)
     q_start = _check_start(start, lim)
     W = check_waypoints(waypoints)
@@ -397,21 +392,25 @@ def plan(
                        max_step_rotation=o.max_step_rotation, densify=o.densify)  # fmt: skip
     if len(path) == 1 and m > 1 and q_start is None:
         raise InvalidRequest("waypoints", "all waypoints are the same pose: nothing to plan")
+    # Each stage checks the deadline when its work is done (and the precision check between
+    # its rounds), naming itself: the stage named is the one the deadline passed in.
+    check_deadline(o.deadline, "sampling")
     t1 = time.perf_counter()
     times["sampling"] = t1 - t0
 
-    _check_deadline(o.deadline, "ik")
     ik = _IK.solve(robot, path.poses, o.ik_method)
     _reseed_singular(robot, ik, path.poses, o.ik_method)
+    check_deadline(o.deadline, "ik")
     t2 = time.perf_counter()
     times["ik"] += t2 - t1
 
-    _check_deadline(o.deadline, "selection")
     sel = _select(ik, lim, q_start, o, path)
+    check_deadline(o.deadline, "selection")
     times["selection"] += time.perf_counter() - t2
     bisected = np.zeros(len(path), dtype=bool)  # samples the precision check inserted
     for _ in range(MAX_BISECTIONS + 1):
         dp, dr = midpoint_deviation(robot, sel.q, path.poses)
+        check_deadline(o.deadline, "precision")
         bad = np.flatnonzero((dp > o.precision) | (dr > o.precision_rotation))
         if bad.size == 0:
             break
@@ -424,7 +423,6 @@ def plan(
                 f"{where} even after {MAX_BISECTIONS} bisections (precision {o.precision:g} m / "
                 f"{o.precision_rotation:g} rad): a branch change or a singularity",
             )
-        _check_deadline(o.deadline, "ik")
         ta = time.perf_counter()
         path, old_to_new = insert_midpoints(path, bad)
         inserted = np.setdiff1d(np.arange(len(path)), old_to_new)
@@ -433,13 +431,14 @@ def plan(
         bisected = grown
         seed = 0.5 * (sel.q[bad] + sel.q[bad + 1])
         ik.insert(old_to_new, _IK.solve(robot, path.poses[inserted], o.ik_method, seed=seed))
+        check_deadline(o.deadline, "ik")
         tb = time.perf_counter()
         sel = _select(ik, lim, q_start, o, path)
+        check_deadline(o.deadline, "selection")
         times["ik"] += tb - ta
         times["selection"] += time.perf_counter() - tb
     qs = sel.q
 
-    _check_deadline(o.deadline, "toppra")
     approach = None
     if q_start is not None and np.max(np.abs(qs[0] - q_start)) > START_TOLERANCE:
         approach = approach_move(q_start, qs[0], lim, sample_period=o.sample_period)
@@ -472,7 +471,6 @@ def plan(
         times[stage] = times.get(stage, 0.0) + float(seconds)
     t4 = time.perf_counter()
 
-    _check_deadline(o.deadline, "output")
     ts = np.asarray(full.times, dtype=np.float64)
     qo = np.array(full.positions, dtype=np.float64)
     vo = np.asarray(full.velocities, dtype=np.float64)
@@ -497,6 +495,7 @@ def plan(
     else:
         max_p, max_r = 0.0, 0.0
     warnings = _warnings(robot, path, sel, ik)
+    check_deadline(o.deadline, "output")
     times["output"] += time.perf_counter() - t4
     wp_q = qs[path.waypoint_samples]
     diag = Diagnostics(

@@ -31,7 +31,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline, make_interp_spline
 
 from planner import jerk, topp
-from planner.types import FloatArray, Limits, TimingError
+from planner.types import FloatArray, Limits, TimingError, check_deadline
 
 DUPLICATE_TOLERANCE = 5e-10
 """Consecutive waypoints closer than this (max-abs joint difference) [rad] are merged; the
@@ -246,11 +246,6 @@ def _sample_times(duration: float, sample_period: float) -> FloatArray:
     return np.append(np.arange(n) * sample_period, duration)
 
 
-def _check_deadline(deadline: float | None, where: str) -> None:
-    if deadline is not None and time.monotonic() > deadline:
-        raise TimingError("deadline", f"the planning deadline passed during {where}")
-
-
 def _at_rest(q: FloatArray, m: int) -> TimedPath:
     """Returns the zero-length trajectory at q (6,), for m waypoints."""
     q = np.asarray(q, dtype=float)
@@ -293,7 +288,8 @@ def time_parameterize(
         limits: Joint limits; velocity, acceleration and jerk limits hold at every instant,
             position limits everywhere along the path.
         sample_period: Output sample period [s].
-        deadline: Absolute ``time.monotonic()`` after which to stop, or None.
+        deadline: Absolute ``time.monotonic()`` after which to stop, or None: checked after
+            TOPP-RA and in the jerk stage (the output samples are left to the caller's check).
         exact: Which waypoints the path must pass, shape (m,) (bool), or None for all. The
             first and last always are. The path is the interpolating spline through the exact
             ones only; the others are not passed (dense samples on a polygon force sharp,
@@ -307,12 +303,12 @@ def time_parameterize(
 
     Raises:
         TimingError: stage "path" (a waypoint or the path between two waypoints cannot be kept
-            inside the position limits), "toppra", "ruckig" (the jerk stage) or "deadline".
+            inside the position limits), "toppra" or "ruckig" (the jerk stage).
+        DeadlineExceeded: stage "toppra" or "jerk", when ``deadline`` has passed.
     """
     qs = np.asarray(qs, dtype=float)
     if qs.ndim != 2 or qs.shape[0] < 1 or not np.all(np.isfinite(qs)):
         raise TimingError("path", f"waypoints must be a finite (m, dof) array, got {qs.shape}")
-    _check_deadline(deadline, "the time parameterisation")
     t0 = time.perf_counter()
     m = qs.shape[0]
     keep = np.ones(m, dtype=bool) if exact is None else np.array(exact, dtype=bool)
@@ -332,7 +328,7 @@ def time_parameterize(
     sd = np.sqrt(x)
     time_optimal = float(np.sum(2.0 * np.diff(grid) / (sd[:-1] + sd[1:])))
     t1 = time.perf_counter()
-    _check_deadline(deadline, "TOPP-RA")
+    check_deadline(deadline, "toppra")
 
     old_knot_times: list[FloatArray] = []
 
@@ -343,7 +339,7 @@ def time_parameterize(
     result = jerk.jerk_limited_law(
         path, grid, x, limits.v_max, limits.a_max, limits.j_max,
         extra_check_times=knot_check_times,
-        deadline_check=lambda: _check_deadline(deadline, "jerk limiting"),
+        deadline_check=lambda: check_deadline(deadline, "jerk"),
     )
     t2 = time.perf_counter()
     law, warp = result.law, result.warp

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -70,6 +71,37 @@ class TimingError(PlanningError):
         super().__init__(f"{stage} failed: {detail}", index=index, reason="timing_failed")
 
 
+#: The stages of :func:`planner.plan` a deadline can pass in, in the order they run: path
+#: sampling, IK along the path, branch selection, the precision check (MoveIt's midpoint check),
+#: TOPP-RA (path geometry and the time-optimal law), the jerk stage, output (samples, diagnostics).
+DEADLINE_STAGES = ("sampling", "ik", "selection", "precision", "toppra", "jerk", "output")
+
+
+class DeadlineExceeded(PlanningError):
+    """The planning deadline passed; planning stopped at the next check.
+
+    Each stage checks the deadline where it ends (and between the rounds of its loops), so the
+    stage named is the one that was running when the deadline passed (the first, "sampling",
+    for a deadline already past when planning started).
+
+    Attributes:
+        stage: One of :data:`DEADLINE_STAGES`.
+    """
+
+    def __init__(self, stage: str) -> None:
+        assert stage in DEADLINE_STAGES, stage  # our own call sites name the stage
+        self.stage = stage
+        super().__init__(f"the planning deadline passed during stage {stage!r}",
+                         reason="deadline")  # fmt: skip
+
+
+def check_deadline(deadline: float | None, stage: str) -> None:
+    """Raises :class:`DeadlineExceeded` naming ``stage`` once ``time.monotonic()`` is past
+    ``deadline`` (an absolute ``time.monotonic()``, or None for no deadline)."""
+    if deadline is not None and time.monotonic() > deadline:
+        raise DeadlineExceeded(stage)
+
+
 @dataclass(frozen=True)
 class Limits:
     """Per-joint limits used by the time parameterisation, each shape (6,).
@@ -106,7 +138,8 @@ class PlanOptions:
         sample_period: Output sample period [s].
         velocity_scale, acceleration_scale, jerk_scale: Factors in (0, 1] applied to the limits.
         ik_method: "hiika" (default), "analytic" or "paper".
-        deadline: Absolute ``time.monotonic()`` after which planning stops with an error, or None.
+        deadline: Absolute ``time.monotonic()`` after which planning stops with
+            :class:`DeadlineExceeded`, or None.
     """
 
     max_step_translation: float = 0.005
