@@ -2,7 +2,8 @@
 
 The two-waypoint path is the forward kinematics of two in-limit, non-singular joint vectors of
 ``paper-arm`` (degrees (60, 120, 90, 30, -60, -90) and (75, 115, 95, 35, -55, -95)), rounded
-to 6 decimals.
+to 6 decimals; ``Q_A`` and ``Q_B`` are those degrees in radians, rounded to 6 decimals too.
+``tests/api/test_examples_module.py`` checks the poses against an FK of its own.
 
 The request files of the repository's ``examples/`` (the paper's square, a circle, a helix, a
 line near the wrist singularity) are shipped inside the package as one file,
