@@ -71,7 +71,8 @@ def pytest_terminal_summary(terminalreporter: Any) -> None:
 
 def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
     """In CI, a module skipped at collection fails the run (exit status 1)."""
-    if in_ci() and _collection_skips and exitstatus == pytest.ExitCode.OK:
+    if in_ci() and _collection_skips and exitstatus in (pytest.ExitCode.OK,
+                                                        pytest.ExitCode.NO_TESTS_COLLECTED):
         session.exitstatus = pytest.ExitCode.TESTS_FAILED
 
 
