@@ -241,6 +241,12 @@ class CartesianPath:
 
 
 # --------------------------------------------------------------------------------- findings
+#: What a failure is filed under: the time grid and the samples being the trajectory; start
+#: echoed and rest at both ends; joint limits; returned derivatives being those of the
+#: positions; waypoints reached at their times; their IK branch slots; the Cartesian path.
+PROMISES = ("samples", "rest", "limits", "derivatives", "waypoints", "branches", "path")
+
+
 @dataclass
 class Findings:
     """What the checker measured (independently), and the promises that failed."""
@@ -260,13 +266,22 @@ class Findings:
     derivative_error: dict[str, float] = field(default_factory=dict)  # measured / allowed
     position_noise: float = 0.0  # rad, measured rounding noise of the evaluated positions
 
-    def expect(self, ok: bool, message: str) -> None:
+    def expect(self, promise: str, ok: Any, message: str) -> None:
+        """Records ``[promise] message`` unless ok; promise is one of :data:`PROMISES`."""
+        assert promise in PROMISES, promise
         if not ok:
-            self.failures.append(message)
+            self.failures.append(f"[{promise}] {message}")
 
-    def raise_failures(self) -> None:
-        if self.failures:
-            raise AssertionError("trajectory breaks promises:\n  " + "\n  ".join(self.failures))
+    def broken(self, *promises: str) -> list[str]:
+        """The failures of the given promises (all when none is given)."""
+        return [f for f in self.failures
+                if not promises or f[1 : f.index("]")] in promises]  # fmt: skip
+
+    def raise_failures(self, *promises: str) -> None:
+        """Raises one AssertionError listing the failures (of the given promises, or all)."""
+        broken = self.broken(*promises)
+        if broken:
+            raise AssertionError("trajectory breaks promises:\n  " + "\n  ".join(broken))
 
 
 def _worst(ratio: np.ndarray, times: np.ndarray) -> str:
@@ -311,35 +326,54 @@ def check_samples(
     wt = np.asarray(waypoint_times, dtype=np.float64)
     T = sample_period
     n = t.size
-    F.expect(q.shape == v.shape == a.shape == (n, 6),
-             f"sample shapes {q.shape} {v.shape} {a.shape} for {n} times")
-    F.expect(all(np.all(np.isfinite(x)) for x in (t, q, v, a)), "samples are not all finite")
+    F.expect(
+        "samples",
+        q.shape == v.shape == a.shape == (n, 6),
+        f"sample shapes {q.shape} {v.shape} {a.shape} for {n} times",
+    )
+    F.expect(
+        "samples", all(np.all(np.isfinite(x)) for x in (t, q, v, a)), "samples are not all finite"
+    )
     if F.failures:
         return F
 
     # Time grid: 0, T, 2T, ... and the exact end (README: samples every sample_period).
     dt = np.diff(t)
-    F.expect(t[0] == 0.0, f"first sample at t = {t[0]!r}, not 0")
+    F.expect("samples", t[0] == 0.0, f"first sample at t = {t[0]!r}, not 0")
     if n > 1:
-        F.expect(np.all(np.abs(dt[:-1] - T) <= 1e-9 * max(1.0, t[-1])),
-                 f"sample spacing {dt[:-1].min():.12g}..{dt[:-1].max():.12g} s, not {T}")
-        F.expect(0.0 < dt[-1] <= T * (1 + 1e-9), f"last step {dt[-1]!r} s not in (0, {T}]")
+        F.expect(
+            "samples",
+            np.all(np.abs(dt[:-1] - T) <= 1e-9 * max(1.0, t[-1])),
+            f"sample spacing {dt[:-1].min():.12g}..{dt[:-1].max():.12g} s, not {T}",
+        )
+        F.expect(
+            "samples", 0.0 < dt[-1] <= T * (1 + 1e-9), f"last step {dt[-1]!r} s not in (0, {T}]"
+        )
 
     # Start echoed exactly, rest at both ends (README "Planning": starts and ends at rest).
     if start is not None:
-        F.expect(np.array_equal(q[0], np.asarray(start, dtype=np.float64)),
-                 f"first sample {q[0].tolist()} is not the start {list(start)}")
+        F.expect(
+            "rest",
+            np.array_equal(q[0], np.asarray(start, dtype=np.float64)),
+            f"first sample {q[0].tolist()} is not the start {list(start)}",
+        )
     for name, x in (("velocity", v), ("acceleration", a)):
         for where, row in (("start", x[0]), ("end", x[-1])):
-            F.expect(np.abs(row).max() <= REST_TOL, f"{name} at the {where} is {row.tolist()}")
+            F.expect(
+                "rest", np.abs(row).max() <= REST_TOL, f"{name} at the {where} is {row.tolist()}"
+            )
 
     # Limits at the samples, and exact mean values between them.
     out = np.maximum(limits.q_min - q, q - limits.q_max)
-    F.expect(bool(np.all(out <= 0)), f"position outside the joint limits by {_worst(out, t)} rad")
+    F.expect(
+        "limits",
+        bool(np.all(out <= 0)),
+        f"position outside the joint limits by {_worst(out, t)} rad",
+    )
     rv, ra = np.abs(v) / limits.v_max, np.abs(a) / limits.a_max
     F.sampled_peak = {"velocity": rv.max(axis=0), "acceleration": ra.max(axis=0)}
-    F.expect(rv.max() <= LIMIT_FACTOR, f"sampled velocity / limit {_worst(rv, t)}")
-    F.expect(ra.max() <= LIMIT_FACTOR, f"sampled acceleration / limit {_worst(ra, t)}")
+    F.expect("limits", rv.max() <= LIMIT_FACTOR, f"sampled velocity / limit {_worst(rv, t)}")
+    F.expect("limits", ra.max() <= LIMIT_FACTOR, f"sampled acceleration / limit {_worst(ra, t)}")
     if n > 1:
         h = dt[:, None]
         # Rounding of a difference of two samples: a few units in the last place.
@@ -349,8 +383,11 @@ def check_samples(
         mean_j = np.maximum(np.abs(np.diff(a, axis=0)) - ulp_a, 0) / h / limits.j_max
         F.sampled_peak["jerk"] = mean_j.max(axis=0)
         for name, r in (("velocity", mean_v), ("acceleration", mean_a), ("jerk", mean_j)):
-            F.expect(r.max() <= LIMIT_FACTOR,
-                     f"mean {name} between samples / limit {_worst(r, t[:-1])}")
+            F.expect(
+                "limits",
+                r.max() <= LIMIT_FACTOR,
+                f"mean {name} between samples / limit {_worst(r, t[:-1])}",
+            )
 
         # The returned velocities and accelerations are the derivatives of the positions: the
         # corrected trapezoid rule holds to C T^3 j_max (q from v), the trapezoid rule on the
@@ -362,23 +399,38 @@ def check_samples(
         allowed_v = TRAPEZOID * h**2 * j + ulp_v
         F.derivative_error["sampled velocity"] = float((np.abs(e_q) / allowed_q).max())
         F.derivative_error["sampled acceleration"] = float((np.abs(e_v) / allowed_v).max())
-        F.expect(F.derivative_error["sampled velocity"] <= 1.0,
-                 "returned velocities are not the derivative of the positions: "
-                 f"{_worst(np.abs(e_q) / allowed_q, t[:-1])} x the allowed quadrature error")
-        F.expect(F.derivative_error["sampled acceleration"] <= 1.0,
-                 "returned accelerations are not the derivative of the velocities: "
-                 f"{_worst(np.abs(e_v) / allowed_v, t[:-1])} x the allowed quadrature error")
+        F.expect(
+            "derivatives",
+            F.derivative_error["sampled velocity"] <= 1.0,
+            "returned velocities are not the derivative of the positions: "
+            f"{_worst(np.abs(e_q) / allowed_q, t[:-1])} x the allowed quadrature error",
+        )
+        F.expect(
+            "derivatives",
+            F.derivative_error["sampled acceleration"] <= 1.0,
+            "returned accelerations are not the derivative of the velocities: "
+            f"{_worst(np.abs(e_v) / allowed_v, t[:-1])} x the allowed quadrature error",
+        )
 
     # Waypoints: times ordered within the trajectory, the last at the end.
     m = W.shape[0]
-    F.expect(wt.shape == (m,), f"{wt.shape[0]} waypoint times for {m} waypoints")
+    F.expect("waypoints", wt.shape == (m,), f"{wt.shape[0]} waypoint times for {m} waypoints")
     if F.failures:
         return F
-    F.expect(bool(np.all(np.diff(wt) >= 0)), f"waypoint times not ordered: {wt.tolist()}")
-    F.expect(wt[0] >= 0 and abs(wt[-1] - t[-1]) <= 1e-9,
-             f"waypoint times {wt[0]}..{wt[-1]} not ending at the end {t[-1]}")
+    F.expect(
+        "waypoints", bool(np.all(np.diff(wt) >= 0)), f"waypoint times not ordered: {wt.tolist()}"
+    )
+    F.expect(
+        "waypoints",
+        wt[0] >= 0 and abs(wt[-1] - t[-1]) <= 1e-9,
+        f"waypoint times {wt[0]}..{wt[-1]} not ending at the end {t[-1]}",
+    )
     if start is None:
-        F.expect(wt[0] == 0.0, f"without a start the first waypoint is at t = {wt[0]}, not 0")
+        F.expect(
+            "waypoints",
+            wt[0] == 0.0,
+            f"without a start the first waypoint is at t = {wt[0]}, not 0",
+        )
     if waypoint_positions is not None:
         wq = np.asarray(waypoint_positions, dtype=np.float64)
         Tw = hiika.forward_kinematics(robot, wq)
@@ -386,23 +438,35 @@ def check_samples(
         er = rotation_distance(W[:, :3, :3], Tw[:, :3, :3])
         F.waypoint_position_error = float(ep.max())
         F.waypoint_rotation_error = float(er.max())
-        F.expect(ep.max() <= WAYPOINT_POSITION_TOL,
-                 f"FK of waypoint {int(np.argmax(ep))}'s joint vector is {ep.max():.3g} m off")
-        F.expect(er.max() <= WAYPOINT_ROTATION_TOL,
-                 f"FK of waypoint {int(np.argmax(er))}'s joint vector is {er.max():.3g} rad off")
+        F.expect(
+            "waypoints",
+            ep.max() <= WAYPOINT_POSITION_TOL,
+            f"FK of waypoint {int(np.argmax(ep))}'s joint vector is {ep.max():.3g} m off",
+        )
+        F.expect(
+            "waypoints",
+            er.max() <= WAYPOINT_ROTATION_TOL,
+            f"FK of waypoint {int(np.argmax(er))}'s joint vector is {er.max():.3g} rad off",
+        )
         # The trajectory passes there at the waypoint time: Taylor from the nearest sample
         # with the returned q, v, a; the remainder is at most j_max |dt|^3 / 6.
         k = np.clip(np.rint(wt / T).astype(np.int64), 0, n - 1)
-        k = np.where(np.abs(t[np.minimum(k + 1, n - 1)] - wt) < np.abs(t[k] - wt),
-                     np.minimum(k + 1, n - 1), k)
+        k = np.where(
+            np.abs(t[np.minimum(k + 1, n - 1)] - wt) < np.abs(t[k] - wt),
+            np.minimum(k + 1, n - 1),
+            k,
+        )
         d = (wt - t[k])[:, None]
         pred = q[k] + v[k] * d + 0.5 * a[k] * d**2
         allowed = limits.j_max * LIMIT_FACTOR * np.abs(d) ** 3 / 6 + 1e-12
         r = np.abs(pred - wq) / allowed
         F.derivative_error["waypoint time"] = float(r.max())
-        F.expect(r.max() <= 1.0,
-                 f"the trajectory is not at waypoint {int(np.argmax(r.max(axis=1)))}'s joint "
-                 f"vector at its waypoint time ({r.max():.3g} x the Taylor bound)")
+        F.expect(
+            "waypoints",
+            r.max() <= 1.0,
+            f"the trajectory is not at waypoint {int(np.argmax(r.max(axis=1)))}'s joint "
+            f"vector at its waypoint time ({r.max():.3g} x the Taylor bound)",
+        )
         if branches is not None:
             _check_branches(robot, W, wq, np.asarray(branches), F)
 
@@ -419,6 +483,46 @@ def check_samples(
     return F
 
 
+def check_document(
+    robot: hiika.Robot,
+    waypoints: np.ndarray,
+    body: dict[str, Any],
+    limits: ArmLimits,
+    *,
+    sample_period: float,
+    start: np.ndarray | None = None,
+    precision: float = PRECISION,
+    precision_rotation: float = PRECISION_ROTATION,
+) -> Findings:
+    """:func:`check_samples` on a plan document (the CLI's output, the service's response) in
+    either layout: ``columns`` (``time_from_start``, ``positions``, ...) or ``points``."""
+    if "points" in body:
+        pts = body["points"]
+        t = np.array([p["time_from_start"] for p in pts], dtype=np.float64)
+        q, v, a = (np.array([p[k] for p in pts], dtype=np.float64).reshape(-1, 6)
+                   for k in ("positions", "velocities", "accelerations"))  # fmt: skip
+    else:
+        t = np.array(body["time_from_start"], dtype=np.float64)
+        q, v, a = (np.array(body[k], dtype=np.float64).reshape(-1, 6)
+                   for k in ("positions", "velocities", "accelerations"))  # fmt: skip
+    return check_samples(
+        robot,
+        waypoints,
+        times=t,
+        positions=q,
+        velocities=v,
+        accelerations=a,
+        waypoint_times=np.array(body["waypoint_times"], dtype=np.float64),
+        waypoint_positions=np.array(body["waypoint_positions"], dtype=np.float64).reshape(-1, 6),
+        branches=np.array(body["branches"], dtype=np.int64),
+        limits=limits,
+        sample_period=sample_period,
+        start=start,
+        precision=precision,
+        precision_rotation=precision_rotation,
+    )
+
+
 def _check_branches(robot: hiika.Robot, W: np.ndarray, wq: np.ndarray, branches: np.ndarray,
                     F: Findings) -> None:  # fmt: skip
     """Each waypoint's joint vector is the IK solution in its reported slot (mod 2 pi)."""
@@ -429,9 +533,12 @@ def _check_branches(robot: hiika.Robot, W: np.ndarray, wq: np.ndarray, branches:
         if singular[i, slot]:
             continue  # a free joint: the plan takes it from its neighbours
         d = np.angle(np.exp(1j * (wq[i] - qs[i, slot])))
-        F.expect(bool(np.all(np.abs(d) <= BRANCH_TOL)),
-                 f"waypoint {i}: joint vector {wq[i].tolist()} is not IK slot {slot}'s "
-                 f"{qs[i, slot].tolist()}")
+        F.expect(
+            "branches",
+            bool(np.all(np.abs(d) <= BRANCH_TOL)),
+            f"waypoint {i}: joint vector {wq[i].tolist()} is not IK slot {slot}'s "
+            f"{qs[i, slot].tolist()}",
+        )
 
 
 def path_deviation(robot: hiika.Robot, W: np.ndarray, wt: np.ndarray, t: np.ndarray,
@@ -455,10 +562,13 @@ def _expect_deviation(F: Findings, t: np.ndarray, dp: np.ndarray, dr: np.ndarray
     if dp.size == 0:
         return
     k = int(np.argmax(dc))
-    F.expect(dc.max() <= 1.0 + 1e-9,
-             f"{what} at t = {t[k]:.6f} s is off the path beyond the precision: "
-             f"{dp[k]:.4g} m / {dr[k]:.4g} rad (precision {precision:g} m / "
-             f"{precision_rotation:g} rad; largest {dp.max():.4g} m, {dr.max():.4g} rad)")
+    F.expect(
+        "path",
+        dc.max() <= 1.0 + 1e-9,
+        f"{what} at t = {t[k]:.6f} s is off the path beyond the precision: "
+        f"{dp[k]:.4g} m / {dr[k]:.4g} rad (precision {precision:g} m / "
+        f"{precision_rotation:g} rad; largest {dp.max():.4g} m, {dr.max():.4g} rad)",
+    )
 
 
 # -------------------------------------------------------------------- in-process (evaluator)
@@ -499,10 +609,19 @@ def check_trajectory(
     """
     W = np.asarray(waypoints, dtype=np.float64)
     F = check_samples(
-        robot, W, times=traj.times, positions=traj.positions, velocities=traj.velocities,
-        accelerations=traj.accelerations, waypoint_times=traj.waypoint_times,
-        waypoint_positions=traj.waypoint_positions, branches=traj.branches, limits=limits,
-        sample_period=sample_period, start=start, precision=precision,
+        robot,
+        W,
+        times=traj.times,
+        positions=traj.positions,
+        velocities=traj.velocities,
+        accelerations=traj.accelerations,
+        waypoint_times=traj.waypoint_times,
+        waypoint_positions=traj.waypoint_positions,
+        branches=traj.branches,
+        limits=limits,
+        sample_period=sample_period,
+        start=start,
+        precision=precision,
         precision_rotation=precision_rotation,
     )
     evaluate = traj.extras["evaluate"]
@@ -513,8 +632,11 @@ def check_trajectory(
     # The evaluator is the trajectory: its positions at the sample times are the samples.
     q_at = _positions(evaluate, ts)
     gap = np.abs(q_at - traj.positions)
-    F.expect(gap.max() <= SAME_TRAJECTORY_TOL,
-             f"the samples are not the trajectory's positions: {_worst(gap, ts)} rad")
+    F.expect(
+        "samples",
+        gap.max() <= SAME_TRAJECTORY_TOL,
+        f"the samples are not the trajectory's positions: {_worst(gap, ts)} rad",
+    )
 
     # Noise of the positions: fourth differences at 1 us see rounding only (the jerk-limited
     # motion contributes j NOISE_STEP^3 < 1e-16 rad); the largest one bounds the noise.
@@ -531,7 +653,7 @@ def check_trajectory(
     tf = np.arange(-pad, n + pad + 1) * FINE_STEP
     qf = _positions(evaluate, tf)
     if not np.all(np.isfinite(qf)):
-        F.expect(False, "the trajectory's positions are not finite")
+        F.expect("samples", False, "the trajectory's positions are not finite")
         F.raise_failures()
 
     # Limits from differences of positions: every stencil position on the grid.
@@ -552,13 +674,19 @@ def check_trajectory(
             r = np.abs(D) / lim
             peak = np.maximum(peak, r.max(axis=0))
             allowed = LIMIT_FACTOR + amp / lim
-            F.expect(bool(np.all(r <= allowed)),
-                     f"{name} / limit (differences of positions, h = {h * 1e3:g} ms) "
-                     f"{_worst(r, tt)}; allowed {allowed.max():.9g} (noise included)")
+            F.expect(
+                "limits",
+                bool(np.all(r <= allowed)),
+                f"{name} / limit (differences of positions, h = {h * 1e3:g} ms) "
+                f"{_worst(r, tt)}; allowed {allowed.max():.9g} (noise included)",
+            )
         F.dense_peak[name] = peak
     out = np.maximum(limits.q_min - qf, qf - limits.q_max)
-    F.expect(bool(np.all(out <= 0)),
-             f"position outside the joint limits between samples by {_worst(out, tf)} rad")
+    F.expect(
+        "limits",
+        bool(np.all(out <= 0)),
+        f"position outside the joint limits between samples by {_worst(out, tf)} rad",
+    )
 
     # The returned velocities and accelerations are the derivatives of the positions.
     hc = CONSISTENCY_STEP
@@ -571,10 +699,18 @@ def check_trajectory(
     ea = np.abs(np.asarray(traj.accelerations) - d2) / allowed_a
     F.derivative_error["velocity"] = float(ev.max())
     F.derivative_error["acceleration"] = float(ea.max())
-    F.expect(ev.max() <= 1.0, "returned velocity is not the derivative of the positions: "
-                              f"{_worst(ev, ts)} x the allowed difference error")
-    F.expect(ea.max() <= 1.0, "returned acceleration is not the second derivative of the "
-                              f"positions: {_worst(ea, ts)} x the allowed difference error")
+    F.expect(
+        "derivatives",
+        ev.max() <= 1.0,
+        "returned velocity is not the derivative of the positions: "
+        f"{_worst(ev, ts)} x the allowed difference error",
+    )
+    F.expect(
+        "derivatives",
+        ea.max() <= 1.0,
+        "returned acceleration is not the second derivative of the "
+        f"positions: {_worst(ea, ts)} x the allowed difference error",
+    )
 
     # Rest from positions: starting and ending with zero velocity and acceleration, the
     # jerk-limited motion stays within j t^3 / 6 of the end points for a while.
@@ -583,9 +719,12 @@ def check_trajectory(
         small = small[small < 0.5 * duration]
         dq = np.abs(_positions(evaluate, t_end + sign * small) - _positions(evaluate, [t_end]))
         bound = j_bound * small[:, None] ** 3 / 6 + 2 * noise
-        F.expect(bool(np.all(dq <= bound)),
-                 f"not at rest at the {where}: q moves {dq.max():.3g} rad within "
-                 f"{small[int(np.argmax((dq / bound).max(axis=1)))]:.0e} s")
+        F.expect(
+            "rest",
+            bool(np.all(dq <= bound)),
+            f"not at rest at the {where}: q moves {dq.max():.3g} rad within "
+            f"{small[int(np.argmax((dq / bound).max(axis=1)))]:.0e} s",
+        )
 
     # Waypoints, exactly at their times, and continuity across them (where the approach
     # move joins the path, where a merged waypoint sits).
@@ -596,16 +735,25 @@ def check_trajectory(
     er = rotation_distance(W[:, :3, :3], Tw[:, :3, :3])
     F.waypoint_position_error = max(F.waypoint_position_error, float(ep.max()))
     F.waypoint_rotation_error = max(F.waypoint_rotation_error, float(er.max()))
-    F.expect(ep.max() <= WAYPOINT_POSITION_TOL,
-             f"at its time, waypoint {int(np.argmax(ep))} is missed by {ep.max():.3g} m")
-    F.expect(er.max() <= WAYPOINT_ROTATION_TOL,
-             f"at its time, waypoint {int(np.argmax(er))} is missed by {er.max():.3g} rad")
+    F.expect(
+        "waypoints",
+        ep.max() <= WAYPOINT_POSITION_TOL,
+        f"at its time, waypoint {int(np.argmax(ep))} is missed by {ep.max():.3g} m",
+    )
+    F.expect(
+        "waypoints",
+        er.max() <= WAYPOINT_ROTATION_TOL,
+        f"at its time, waypoint {int(np.argmax(er))} is missed by {er.max():.3g} rad",
+    )
     eps = 1e-9
     jump = np.abs(_positions(evaluate, wt + eps) - _positions(evaluate, wt - eps))
     allowed_jump = 2 * eps * limits.v_max * LIMIT_FACTOR + 2 * noise
-    F.expect(bool(np.all(jump <= allowed_jump)),
-             f"the positions jump by {jump.max():.3g} rad at waypoint "
-             f"{int(np.argmax((jump / allowed_jump).max(axis=1)))}")
+    F.expect(
+        "waypoints",
+        bool(np.all(jump <= allowed_jump)),
+        f"the positions jump by {jump.max():.3g} rad at waypoint "
+        f"{int(np.argmax((jump / allowed_jump).max(axis=1)))}",
+    )
 
     # The path between the samples.
     if W.shape[0] > 1:
@@ -616,8 +764,16 @@ def check_trajectory(
         F.deviation_position = max(F.deviation_position, float(dp.max(initial=0.0)))
         F.deviation_rotation = max(F.deviation_rotation, float(dr.max(initial=0.0)))
         F.deviation_combined = max(F.deviation_combined, float(dc.max(initial=0.0)))
-        _expect_deviation(F, tf[idx], dp, dr, dc, precision, precision_rotation,
-                          "the trajectory (between samples)")
+        _expect_deviation(
+            F,
+            tf[idx],
+            dp,
+            dr,
+            dc,
+            precision,
+            precision_rotation,
+            "the trajectory (between samples)",
+        )
     return F
 
 
@@ -651,12 +807,18 @@ def assert_diagnostics_consistent(traj: Any, F: Findings, limits: ArmLimits) -> 
         # its variation within 0.75 ms: under 2 % of the limit on these paths.
         slack = 8 * F.position_noise / min(LIMIT_STEPS["jerk"]) ** 3 / limits.j_max
         assert np.all(u["jerk"] <= F.dense_peak["jerk"] + 0.02 + slack), (
-            u["jerk"], F.dense_peak["jerk"])
+            u["jerk"],
+            F.dense_peak["jerk"],
+        )
     assert d.max_deviation_position >= F.sampled_deviation_position - 1e-12, (
-        d.max_deviation_position, F.sampled_deviation_position)
+        d.max_deviation_position,
+        F.sampled_deviation_position,
+    )
     # The closed form of CartesianPath.distances loses digits to cancellation: its rotation
     # distances are good to about 1e-8 rad (six orders below the 0.01 rad precision).
     assert d.max_deviation_rotation >= F.sampled_deviation_rotation - 1e-8, (
-        d.max_deviation_rotation, F.sampled_deviation_rotation)
+        d.max_deviation_rotation,
+        F.sampled_deviation_rotation,
+    )
     assert d.duration == traj.times[-1]
     assert d.duration_ratio >= 1.0

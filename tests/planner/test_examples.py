@@ -1,4 +1,10 @@
-"""Every example request plans, and its trajectory keeps every promise on dense samples."""
+"""Every example request plans, and its trajectory keeps every promise (independent checker).
+
+The evidence is ``tests/trajectory_checks.py``: velocities, accelerations and jerks from
+differences of positions, the request's path rebuilt from the JSON (scipy quaternions), the
+promised tolerances written as literals there. The plan's own diagnostics are only checked to
+agree with those independent values.
+"""
 
 from __future__ import annotations
 
@@ -8,9 +14,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hiika.kinematics import forward_kinematics, pose_errors
+import hiika
 from planner import parse_request, plan, trajectory_to_dict
 from planner.__main__ import main as cli
+from tests.trajectory_checks import (
+    PRECISION,
+    PRECISION_ROTATION,
+    PROMISES,
+    assert_diagnostics_consistent,
+    check_document,
+    check_trajectory,
+    limits_of_request,
+    waypoints_of_request,
+)
 
 EXAMPLES = sorted((Path(__file__).resolve().parents[2] / "examples").glob("*.json"))
 NAMES = [p.name for p in EXAMPLES]
@@ -22,47 +38,53 @@ def test_the_examples_are_there():
 
 @pytest.fixture(scope="module", params=EXAMPLES, ids=NAMES)
 def planned(request):
-    req = parse_request(json.loads(request.param.read_text()))
+    """(name, the request document, the plan, the independent findings)."""
+    doc = json.loads(request.param.read_text())
+    req = parse_request(doc)
     traj = plan(req.robot, req.waypoints, start=req.start, options=req.options, limits=req.limits)
-    return request.param.name, req, traj
+    # The checker's inputs come from the document, not from the parsed request.
+    robot = hiika.load_robot(doc["robot"])
+    interp = doc.get("interpolation", {})
+    start = doc.get("start", {}).get("positions")
+    findings = check_trajectory(
+        robot,
+        waypoints_of_request(doc),
+        traj,
+        limits_of_request(robot, doc),
+        sample_period=doc.get("sample_period", 0.004),
+        start=None if start is None else np.array(start),
+        precision=interp.get("precision", PRECISION),
+        precision_rotation=interp.get("precision_rotation", PRECISION_ROTATION),
+    )
+    return request.param.name, doc, traj, findings
 
 
-def test_limits_hold_on_dense_samples(planned):
-    _, req, traj = planned
-    lim = traj.extras["limits"]
-    t = np.arange(0.0, traj.diagnostics.duration, 1e-3)
-    t = np.append(t, traj.diagnostics.duration)
-    q, qd, qdd, qddd = traj.extras["evaluate"](t)
-    assert np.max(np.abs(qd) / lim.v_max) <= 1 + 1e-6
-    assert np.max(np.abs(qdd) / lim.a_max) <= 1 + 1e-6
-    assert np.max(np.abs(qddd) / lim.j_max) <= 1 + 1e-6
-    assert np.all(q >= req.robot.q_min - 1e-9) and np.all(q <= req.robot.q_max + 1e-9)
-    for name in ("velocity", "acceleration", "jerk"):
-        assert np.all(traj.diagnostics.utilisation[name] <= 1 + 1e-6)
+@pytest.mark.parametrize("promise", PROMISES)
+def test_example_keeps_the_promise(planned, promise):
+    _, _, _, findings = planned
+    findings.raise_failures(promise)
 
 
-def test_waypoints_are_reached_exactly(planned):
-    _, req, traj = planned
-    q, *_ = traj.extras["evaluate"](traj.waypoint_times)
-    dp, dr = pose_errors(forward_kinematics(req.robot, q), req.waypoints)
-    assert dp.max() <= 1e-6 and dr.max() <= 1e-6
-    np.testing.assert_allclose(q, traj.waypoint_positions, atol=1e-9)
+def test_diagnostics_agree_with_the_independent_values(planned):
+    _, doc, traj, findings = planned
+    robot = hiika.load_robot(doc["robot"])
+    assert_diagnostics_consistent(traj, findings, limits_of_request(robot, doc))
 
 
-def test_starts_and_ends_at_rest_with_increasing_times(planned):
-    _, req, traj = planned
-    assert traj.times[0] == 0.0 and np.all(np.diff(traj.times) > 0)
-    assert traj.times[-1] == pytest.approx(traj.diagnostics.duration, abs=1e-12)
-    for arr in (traj.velocities, traj.accelerations):
-        assert np.abs(arr[0]).max() <= 1e-9 and np.abs(arr[-1]).max() <= 1e-9
+def test_example_moves_and_uses_its_limits(planned):
+    """A plan that stood still, or crawled, would keep the limits trivially: each example comes
+    within 2 % of a velocity, acceleration or jerk limit on some joint (independent peaks)."""
+    _, doc, traj, findings = planned
+    assert traj.times[-1] > 0.1
+    peaks = [float(findings.dense_peak[name].max()) for name in findings.dense_peak]
+    assert max(peaks) > 0.98, peaks
     assert np.all(np.diff(traj.waypoint_times) >= 0)
-    if req.start is not None:
-        np.testing.assert_array_equal(traj.positions[0], req.start)
-        assert traj.waypoint_times[0] > 0
+    if "start" in doc:
+        assert traj.waypoint_times[0] > 0  # an approach move first
 
 
 def test_output_is_finite_json(planned):
-    _, _, traj = planned
+    _, _, traj, _ = planned
     d = json.loads(json.dumps(trajectory_to_dict(traj), allow_nan=False))
     assert len(d["time_from_start"]) == traj.times.size
     assert set(d["diagnostics"]["stage_times"]) >= {
@@ -91,6 +113,11 @@ def test_cli_writes_the_trajectory(tmp_path, capsys):
     d = json.loads(out.read_text())
     assert len(d["waypoint_times"]) == 100
     assert png.stat().st_size > 10_000
+    doc = json.loads(src.read_text())
+    robot = hiika.load_robot(doc["robot"])
+    findings = check_document(robot, waypoints_of_request(doc), d, limits_of_request(robot, doc),
+                              sample_period=0.004)  # fmt: skip
+    findings.raise_failures()
 
 
 def test_cli_reports_bad_input(tmp_path, capsys):

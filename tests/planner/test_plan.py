@@ -1,4 +1,10 @@
-"""plan(): bad input named by field and request index, start handling, limits, the pipeline."""
+"""plan(): bad input named by field and request index, start handling, limits, the pipeline.
+
+Every plan that succeeds here is judged by the independent checker of
+``tests/trajectory_checks.py`` (limits from differences of positions, waypoints to 1e-10 m and
+1e-9 rad, the path within the precision), with the limits computed here from the robot and the
+options; the plan's diagnostics are only checked to agree with it.
+"""
 
 from __future__ import annotations
 
@@ -10,7 +16,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hiika.kinematics import forward_kinematics, pose_errors
 from planner import (
     Discontinuity,
     InvalidRequest,
@@ -21,8 +26,39 @@ from planner import (
     parse_request,
     plan,
 )
+from tests.trajectory_checks import (
+    PRECISION,
+    arm_limits,
+    assert_diagnostics_consistent,
+    check_trajectory,
+)
 
 SQUARE = Path(__file__).resolve().parents[2] / "examples" / "square.json"
+
+
+def checked(robot, waypoints, traj, *, start=None, options=None, limits=None):
+    """The independent findings of a plan; raises on any broken promise.
+
+    ``limits`` are per-request overrides (a ``planner.Limits``); the scale factors come from
+    the options, as the README says they apply.
+    """
+    o = options or PlanOptions()
+    lim = arm_limits(
+        robot,
+        velocity=None if limits is None else limits.v_max,
+        acceleration=None if limits is None else limits.a_max,
+        jerk=None if limits is None else limits.j_max,
+        velocity_scale=o.velocity_scale,
+        acceleration_scale=o.acceleration_scale,
+        jerk_scale=o.jerk_scale,
+    )
+    findings = check_trajectory(
+        robot, waypoints, traj, lim, sample_period=o.sample_period, start=start,
+        precision=o.precision, precision_rotation=o.precision_rotation,
+    )  # fmt: skip
+    findings.raise_failures()
+    assert_diagnostics_consistent(traj, findings, lim)
+    return findings
 
 
 @pytest.fixture(scope="module")
@@ -47,9 +83,7 @@ def test_too_few_waypoints(robot, line):
 def test_one_waypoint_with_a_start(robot, line):
     traj = plan(robot, line[:1], start=robot.home)
     np.testing.assert_array_equal(traj.positions[0], robot.home)
-    q, *_ = traj.extras["evaluate"](traj.waypoint_times)
-    dp, dr = pose_errors(forward_kinematics(robot, q[0]), line[0])
-    assert dp <= 1e-6 and dr <= 1e-6
+    checked(robot, line[:1], traj, start=robot.home)  # the waypoint to 1e-10 m, 1e-9 rad
 
 
 @pytest.mark.parametrize(
@@ -116,10 +150,12 @@ def test_deadline(robot, line):
 
 def test_start_on_the_path_needs_no_approach(robot, line):
     first = plan(robot, line)
+    checked(robot, line, first)
     traj = plan(robot, line, start=first.waypoint_positions[0])
     assert traj.extras["approach_duration"] == 0.0
     assert traj.waypoint_times[0] == 0.0
     np.testing.assert_array_equal(traj.positions[0], first.waypoint_positions[0])
+    checked(robot, line, traj, start=first.waypoint_positions[0])
 
 
 def test_start_elsewhere_adds_an_approach_and_anchors_the_branch(robot, line):
@@ -128,16 +164,29 @@ def test_start_elsewhere_adds_an_approach_and_anchors_the_branch(robot, line):
     np.testing.assert_array_equal(traj.positions[0], robot.home)
     assert traj.waypoint_times[0] == pytest.approx(traj.extras["approach_duration"])
     assert np.all(np.abs(traj.velocities[0]) == 0)
+    # Through the approach move and the join: limits, derivatives, rest, every waypoint.
+    checked(robot, line, traj, start=robot.home)
 
 
 def test_scaling_slows_the_trajectory_and_holds_the_scaled_limits(robot, line):
+    half = PlanOptions(velocity_scale=0.5, acceleration_scale=0.5, jerk_scale=0.5)
     full = plan(robot, line)
-    slow = plan(robot, line, options=PlanOptions(velocity_scale=0.5, acceleration_scale=0.5,
-                                                 jerk_scale=0.5))  # fmt: skip
+    slow = plan(robot, line, options=half)
     assert slow.diagnostics.duration > full.diagnostics.duration
-    lim = slow.extras["limits"]
-    np.testing.assert_allclose(lim.v_max, 0.5 * robot.v_max)
-    assert np.max(np.abs(slow.velocities) / lim.v_max) <= 1 + 1e-6
+    checked(robot, line, full)
+    held = checked(robot, line, slow, options=half)  # the limits halved, computed here
+    # The scaled plan is near its (halved) limits, which the unscaled plan breaks.
+    assert max(float(p.max()) for p in held.dense_peak.values()) > 0.98
+    halved = arm_limits(robot, velocity_scale=0.5, acceleration_scale=0.5, jerk_scale=0.5)
+    broken = check_trajectory(robot, line, full, halved, sample_period=0.004)
+    assert broken.broken("limits") and max(float(p.max()) for p in broken.dense_peak.values()) > 1.5
+
+
+def test_request_limits_replace_the_robots(robot, line):
+    lim = Limits(robot.q_min, robot.q_max, 0.3 * robot.v_max, robot.a_max, 0.5 * robot.j_max)
+    traj = plan(robot, line, limits=lim, options=PlanOptions(acceleration_scale=0.7))
+    findings = checked(robot, line, traj, limits=lim, options=PlanOptions(acceleration_scale=0.7))
+    assert max(float(p.max()) for p in findings.dense_peak.values()) > 0.98
 
 
 def test_duplicates_and_rotation_in_place(robot, line):
@@ -145,22 +194,26 @@ def test_duplicates_and_rotation_in_place(robot, line):
     traj = plan(robot, W)
     assert traj.waypoint_times[2] == traj.waypoint_times[3]
     assert traj.waypoint_times.shape == (W.shape[0],)
+    checked(robot, W, traj)
     R = line[0].copy()
     c, s = np.cos(-0.2), np.sin(-0.2)  # 0.2 rad about the tool's x-axis
     R[:3, :3] = R[:3, :3] @ np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
     spin = plan(robot, np.stack([line[0], R]))
-    q, *_ = spin.extras["evaluate"](spin.waypoint_times)
-    dp, dr = pose_errors(forward_kinematics(robot, q), np.stack([line[0], R]))
-    assert dp.max() <= 1e-6 and dr.max() <= 1e-6
-    assert spin.diagnostics.max_deviation_position < 1e-3
+    findings = checked(robot, np.stack([line[0], R]), spin)
+    assert findings.deviation_position <= PRECISION  # the tool turns in place
 
 
 def test_precision_bisection_tightens_the_corner(robot, square):
     o = square.options
+    loose_o = replace(o, precision=1.0, precision_rotation=1.0)
     tight = plan(robot, square.waypoints, options=o)
-    loose = plan(robot, square.waypoints, options=replace(o, precision=1.0, precision_rotation=1.0))
+    loose = plan(robot, square.waypoints, options=loose_o)
     assert tight.diagnostics.path_samples > loose.diagnostics.path_samples == 100
-    assert tight.diagnostics.max_deviation_position < loose.diagnostics.max_deviation_position
+    held = checked(robot, square.waypoints, tight, options=o)  # within 1 mm of the path
+    # Without the bisection the corners are cut: by more than the 1 mm precision (measured
+    # independently; the loose plan keeps its own 1 m precision).
+    wide = checked(robot, square.waypoints, loose, options=loose_o)
+    assert wide.deviation_position > PRECISION > held.deviation_position
 
 
 def test_diagnostics(robot, square):
@@ -168,9 +221,12 @@ def test_diagnostics(robot, square):
     d = traj.diagnostics
     assert set(d.stage_times) == {"sampling", "ik", "selection", "toppra", "ruckig", "output"}
     assert all(v >= 0 for v in d.stage_times.values())
-    assert d.duration == pytest.approx(traj.times[-1])
+    assert d.duration == traj.times[-1]
     assert d.duration_ratio == pytest.approx(d.duration / d.time_optimal_duration)
-    assert d.duration_ratio >= 1.0
-    # The reported deviation is the FK of the output samples against the Cartesian path.
-    assert 0 < d.max_deviation_position < 0.01 and d.max_deviation_rotation < 0.05
+    # Consistent with the independent findings: utilisation is the samples' peak, the reported
+    # deviation at least the checker's on the same samples (and the promise: within 1 mm).
+    findings = checked(robot, square.waypoints, traj, options=square.options)
+    assert findings.sampled_deviation_position > 0
+    assert d.max_deviation_position <= PRECISION
+    # The branches are IK slots, and the checker found each waypoint's joint vector in its slot.
     assert traj.branches.shape == (100,) and np.all((traj.branches >= 0) & (traj.branches < 8))
