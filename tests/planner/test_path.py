@@ -165,3 +165,98 @@ def test_rotation_log_and_exp_agree_with_scipy_at_every_angle():
     # At pi both signs are the same rotation: the angle is what must agree.
     half_turns = Rotation.from_rotvec(np.pi * np.eye(3)).as_matrix()
     assert np.allclose(np.linalg.norm(rotation_log(half_turns), axis=1), np.pi, atol=1e-15)
+
+
+# ------------------------------------------------------------------ quaternions <-> matrices
+# The request names quaternion parts (w, x, y, z); scipy's arrays are scalar-last (x, y, z, w).
+# planner.path.quaternions_to_matrices (arrays) and planner.request.quaternion_to_matrix
+# (scalar) turn them into matrices, planner.request.matrix_to_quaternion back; each is pinned
+# against scipy and against a rotation written out by hand, not only as a round trip.
+
+
+def _quaternion_cases() -> np.ndarray:
+    """Unit quaternions (k, 4) as (w, x, y, z): random, and the edge cases."""
+    rng = np.random.default_rng(42)
+    q = rng.normal(size=(500, 4))
+    q /= np.linalg.norm(q, axis=1)[:, None]
+    s = np.sqrt(0.5)
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    edges = np.array([
+        [1.0, 0.0, 0.0, 0.0],  # identity
+        [-1.0, 0.0, 0.0, 0.0],  # identity, negative w
+        [0.0, 1.0, 0.0, 0.0],  # pi about x
+        [0.0, 0.0, 1.0, 0.0],  # pi about y
+        [0.0, 0.0, 0.0, 1.0],  # pi about z
+        [0.0, *axis],  # pi about a random axis
+        [0.0, s, -s, 0.0],  # pi about a diagonal
+        [s, 0.0, 0.0, s],  # pi / 2 about z
+        [-s, 0.0, 0.0, -s],  # the same rotation, negative w
+        [-0.3, 0.5, 0.1, np.sqrt(1 - 0.35)],  # negative w, generic
+        [np.cos(5e-9), np.sin(5e-9), 0.0, 0.0],  # 1e-8 rad about x
+        [np.cos(np.pi / 2 - 1e-7), 0.0, np.sin(np.pi / 2 - 1e-7), 0.0],  # just short of pi
+    ])  # fmt: skip
+    return np.concatenate([edges, q, -q[:50]])
+
+
+def _hamilton(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Quaternion product a b, both (w, x, y, z)."""
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+                     w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+                     w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])  # fmt: skip
+
+
+def test_quaternions_to_matrices_match_scipy_scalar_last():
+    from planner.path import quaternions_to_matrices
+    from planner.request import quaternion_to_matrix
+
+    Q = _quaternion_cases()
+    w, x, y, z = Q.T
+    M = quaternions_to_matrices(w, x, y, z)
+    ref = Rotation.from_quat(np.stack([x, y, z, w], axis=1)).as_matrix()  # scalar-last
+    assert np.abs(M - ref).max() < 2e-15
+    for i in range(Q.shape[0]):
+        np.testing.assert_array_equal(quaternion_to_matrix(*Q[i]), M[i])  # bit for bit
+    np.testing.assert_array_equal(M[0], np.eye(3))
+    np.testing.assert_array_equal(M[1], np.eye(3))
+    np.testing.assert_allclose(M[4], np.diag([-1.0, -1.0, 1.0]), atol=1e-16)  # pi about z
+    np.testing.assert_allclose(M[7], [[0, -1, 0], [1, 0, 0], [0, 0, 1]], atol=1e-15)
+    np.testing.assert_array_equal(M[7], M[8])  # q and -q: one rotation
+
+
+def test_quaternion_rotates_vectors_as_the_hamilton_product():
+    """R(q) v == q (0, v) q*, written out by hand (no scipy, no planner code)."""
+    from planner.path import quaternions_to_matrices
+
+    Q = _quaternion_cases()
+    M = quaternions_to_matrices(*Q.T)
+    v = np.array([0.3, -1.2, 0.7])
+    for i in range(0, Q.shape[0], 7):
+        conj = Q[i] * [1, -1, -1, -1]
+        rotated = _hamilton(_hamilton(Q[i], np.array([0.0, *v])), conj)[1:]
+        np.testing.assert_allclose(M[i] @ v, rotated, atol=1e-14)
+
+
+def test_matrix_to_quaternion_matches_scipy_and_names_the_parts():
+    from planner.path import quaternions_to_matrices
+    from planner.request import matrix_to_quaternion
+
+    Q = _quaternion_cases()
+    M = quaternions_to_matrices(*Q.T)
+    for i in range(Q.shape[0]):
+        d = matrix_to_quaternion(M[i])
+        assert set(d) == {"w", "x", "y", "z"} and d["w"] >= 0.0
+        got = np.array([d["w"], d["x"], d["y"], d["z"]])
+        x, y, z, w = Rotation.from_matrix(M[i]).as_quat()
+        want = np.array([w, x, y, z])
+        # The same rotation: +-q (at angle pi, w = 0, both signs are canonical).
+        assert min(np.abs(got - want).max(), np.abs(got + want).max()) < 1e-15
+        assert min(np.abs(got - Q[i]).max(), np.abs(got + Q[i]).max()) < 1e-15
+        assert abs(np.linalg.norm(got) - 1.0) < 1e-15
+    assert matrix_to_quaternion(np.eye(3)) == {"w": 1.0, "x": 0.0, "y": 0.0, "z": 0.0}
+    d = matrix_to_quaternion(np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]]))
+    np.testing.assert_allclose([d["w"], d["x"], d["y"], d["z"]], [np.sqrt(0.5), 0, 0, np.sqrt(0.5)],
+                               atol=1e-16)  # fmt: skip
