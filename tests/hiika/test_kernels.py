@@ -10,10 +10,10 @@ from numba import njit
 import hiika
 from hiika import kernels
 from hiika.analytic import solve_analytic, solve_analytic_generic
-from hiika.core import ORIENTATION_TOL, POSITION_TOL, targets
+from hiika.core import targets
 from hiika.hiika import solve_hiika, solve_hiika_generic
 
-from .conftest import near_singular, wrapped
+from .conftest import PROMISED_ORIENTATION, PROMISED_POSITION, near_singular, wrapped
 
 
 @njit(cache=False)
@@ -107,8 +107,8 @@ def test_generic_pass_agrees_with_the_general_path_and_leaves_it_every_special_p
     # On generic poses: the same 8 branches, in the same slots, exact, the same limit flags.
     assert _same_branch(fast.q[gen], general.q[gen]).all()
     np.testing.assert_array_equal(fast.within_limits[gen], general.within_limits[gen])
-    assert (fast.position_error[gen] <= POSITION_TOL).all()
-    assert (fast.orientation_error[gen] <= ORIENTATION_TOL).all()
+    assert (fast.position_error[gen] <= PROMISED_POSITION).all()
+    assert (fast.orientation_error[gen] <= PROMISED_ORIENTATION).all()
     # And through the public entry point, generic and special poses together.
     res = hiika.solve_ik(robot, T, method=method, seed=seed)
     np.testing.assert_array_equal(res.exists, general.exists)

@@ -7,9 +7,9 @@ import pytest
 
 import hiika
 from hiika import ELBOW, SHOULDER, WRIST
-from hiika.core import ORIENTATION_TOL, POSITION_TOL
+from tests.arms import ALL_ARMS, arm
 
-from .conftest import wrapped
+from .conftest import PROMISED_ORIENTATION, PROMISED_POSITION, assert_within_promise, wrapped
 
 CASES = {
     "q4=0": (np.array([0.7, 2.1, 1.1, 0.0, -1.2, -0.9]), ELBOW),
@@ -18,20 +18,30 @@ CASES = {
 }
 
 
+@pytest.mark.parametrize("name", ALL_ARMS)
 @pytest.mark.parametrize("method", ["hiika", "analytic"])
 @pytest.mark.parametrize("case", list(CASES))
-def test_singular_pose_gives_exact_flagged_solutions(robot, method, case):
-    q, flag = CASES[case]
-    T = hiika.forward_kinematics(robot, q)
-    res = hiika.solve_ik(robot, T, method=method, seed=q)
+def test_singular_pose_gives_exact_flagged_solutions(name, method, case):
+    # The sets are in DH angles (theta = q + offset): the same physical posture on every arm.
+    r = arm(name)
+    theta, flag = CASES[case]
+    q = theta - r.dh_theta_offset
+    T = hiika.forward_kinematics(r, q)
+    res = hiika.solve_ik(r, T, method=method, seed=q)
     assert res.exists.all()
-    assert np.nanmax(res.position_error) <= POSITION_TOL
-    assert np.nanmax(res.orientation_error) <= ORIENTATION_TOL
+    assert_within_promise(r, res, T)
     # The configuration's own slot carries the flag, and with the seed the representative is it.
     d = np.max(np.abs(wrapped(res.q - q)), axis=1)
     own = int(np.argmin(d))
     assert d[own] < 1e-6, d
     assert res.singular[own] & flag
+    # Slots whose branches do not meet at this set stay distinct (q1 + pi across the shoulder
+    # bit, q5 + pi across the flip bit; README "Branch slots").
+    for s in range(8):
+        if flag != SHOULDER:
+            assert abs(wrapped(res.q[s, 0] - res.q[s ^ 2, 0])) > np.pi / 2
+        if flag != ELBOW:
+            assert abs(wrapped(res.q[s, 4] - res.q[s ^ 1, 4])) > np.pi / 2
 
 
 def test_free_joint_follows_the_seed_at_the_shoulder_singularity(robot):
@@ -44,7 +54,7 @@ def test_free_joint_follows_the_seed_at_the_shoulder_singularity(robot):
         flagged = (res.singular & SHOULDER) > 0
         assert flagged.any()
         assert np.any(np.abs(wrapped(res.q[flagged, 0] - q1)) < 1e-9)
-        assert np.nanmax(res.position_error) <= POSITION_TOL
+        assert np.nanmax(res.position_error) <= PROMISED_POSITION
 
 
 def test_free_joint_follows_the_seed_when_the_arm_is_stretched(robot):
@@ -55,7 +65,7 @@ def test_free_joint_follows_the_seed_when_the_arm_is_stretched(robot):
     res = hiika.solve_ik(robot, T, seed=seed)
     flagged = (res.singular & ELBOW) > 0
     assert np.any(np.abs(wrapped(res.q[flagged, 2] - 0.4)) < 1e-9)
-    assert np.nanmax(res.orientation_error) <= ORIENTATION_TOL
+    assert np.nanmax(res.orientation_error) <= PROMISED_ORIENTATION
 
 
 def test_merged_elbow_points_fill_both_slots(robot):

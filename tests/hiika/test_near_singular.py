@@ -1,0 +1,187 @@
+"""Near singular sets: every branch exact, the branches distinct, the solution set the oracles'.
+
+Near a singular set the pose fixes the joints only to about 1e-10 / sigma_min (conftest
+.joint_bound): a joint distance to the configuration that made the pose says nothing there.
+What is checked instead:
+
+- every slot is filled and reproduces the pose by the tests' own FK (the promise);
+- slots across a structural bit hold different branches: across the shoulder bit q1 differs by
+  pi, across the elbow-axis bit q5 differs by pi (README "Branch slots"; tests/hiika/oracles.py
+  ``shoulder_flip``, ``elbow_axis_flip``), unless that slot's own configuration is on the
+  corresponding singular set, where the two branches meet; the two elbow halves (slots 0-3,
+  4-7) hold the two elbow points that an independent line-sphere intersection gives;
+- the solution set contains every solution of two independent oracles (our own closed form
+  and EAIK, each only where our FK confirms it exact) whose conditioning makes a joint
+  distance meaningful, matched one to one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import hiika
+from tests.arms import ALL_ARMS, arm
+
+from . import oracles
+from .conftest import (
+    PROMISED_ORIENTATION,
+    PROMISED_POSITION,
+    RECOVERY_CAP,
+    assert_within_promise,
+    eaik_exact,
+    fk_errors,
+    joint_bound,
+    near_singular,
+    wrapped,
+)
+from .test_ik import perfect_match
+
+SINGLE = ("q4=0", "q2=pi", "q5=-pi/2")
+DOUBLE = ("q4=0,q5=-pi/2", "q2=pi,q5=-pi/2", "q2=pi,q4=0")
+
+#: A slot's configuration counts as on the shoulder (elbow) set where |sin theta2| (|sin
+#: theta4|) is below this. The two branches across the bit are then one within the promise's
+#: resolution: along the self-motion that joins them the pose moves by about d3 |sin theta2|
+#: (d5 |sin theta4|), under 1e-10 m only below ~4e-10; 1e-6 leaves the solvers' own
+#: singularity tolerance (1e-7 of the link length) a margin of ten.
+ON_SET = 1e-6
+
+
+def elbow_tolerance(robot: hiika.Robot) -> float:
+    """How far (m) the elbow point of an exact solution may sit from the oracle's.
+
+    An exact solution reproduces a pose within eps ~ 10 (1e-10 m + reach x 1e-9 rad) of the
+    target (the factor for the plane coefficients' lever); the line of possible elbow points
+    moves by about eps and its intersection with the sphere |E - O| = d3 by at most
+    sqrt(2 d3 eps) (a tangent line; less elsewhere).
+    """
+    d = oracles.frames(robot, np.zeros((1, 6)))[0]
+    d3 = np.linalg.norm(d[2, :3, 3] - d[0, :3, 3])
+    reach = d3 + np.linalg.norm(d[4, :3, 3] - d[2, :3, 3]) + np.linalg.norm(
+        (robot.T_6_flange @ robot.T_flange_tool)[:3, 3])
+    eps = 10 * (PROMISED_POSITION + reach * PROMISED_ORIENTATION)
+    return float(np.sqrt(2 * d3 * eps))
+
+
+def assert_branches_distinct(robot: hiika.Robot, res: hiika.IKResult, T: np.ndarray) -> None:
+    """The structural branches of every pose (n, 8 slots) are distinct where they can be."""
+    q = res.q
+    th = q + robot.dh_theta_offset
+    on_shoulder = np.abs(np.sin(th[..., 1])) < ON_SET
+    on_elbow = np.abs(np.sin(th[..., 3])) < ON_SET
+    for s in range(8):
+        dq1 = np.abs(wrapped(q[:, s, 0] - q[:, s ^ 2, 0]))
+        bad = np.nonzero((dq1 < np.pi / 2) & ~on_shoulder[:, s])[0]
+        assert bad.size == 0, (
+            f"slots {s} and {s ^ 2} (shoulder bit) hold one branch at poses {bad[:5]}: "
+            f"q1 differs by {dq1[bad[:5]]}, |sin theta2| = {np.abs(np.sin(th[bad[:5], s, 1]))}")
+        dq5 = np.abs(wrapped(q[:, s, 4] - q[:, s ^ 1, 4]))
+        bad = np.nonzero((dq5 < np.pi / 2) & ~on_elbow[:, s])[0]
+        assert bad.size == 0, (
+            f"slots {s} and {s ^ 1} (flip bit) hold one branch at poses {bad[:5]}: "
+            f"q5 differs by {dq5[bad[:5]]}, |sin theta4| = {np.abs(np.sin(th[bad[:5], s, 3]))}")
+    # The elbow halves: slots 0-3 share one elbow point, 4-7 the other, and the two are the
+    # oracle's two points (the same point where they merge).
+    tol = elbow_tolerance(robot)
+    n = q.shape[0]
+    E = oracles.elbow_points(robot, q.reshape(-1, 6)).reshape(n, 8, 3)
+    Eo, _ = oracles.elbow_line(robot, T)
+    for half in (slice(0, 4), slice(4, 8)):
+        spread = np.linalg.norm(E[:, half] - E[:, half][:, :1], axis=2).max(axis=1)
+        assert spread.max() <= 2 * tol, spread.max()
+    d = np.linalg.norm(E[:, [0, 4], None, :] - Eo[:, None, :, :], axis=3)  # (n, half, oracle)
+    # Half 0 at one oracle point and half 1 at the other, in either order.
+    straight = np.maximum(d[:, 0, 0], d[:, 1, 1])
+    crossed = np.maximum(d[:, 0, 1], d[:, 1, 0])
+    worst = np.minimum(straight, crossed)
+    bad = np.nonzero(~(worst <= tol))[0]
+    assert bad.size == 0, f"elbow points off the oracle's at {bad[:5]}: {worst[bad[:5]]} m"
+
+
+@pytest.mark.parametrize("method", ["hiika", "analytic"])
+@pytest.mark.parametrize(("name", "seed", "n"), [
+    *((name, 8, 300) for name in ALL_ARMS),
+    # Seeds 21 and 22 are the completeness sweep's: 12 + 337 of these poses used to lose slots,
+    # exact solutions a hair outside a limit that the clip into the limits spoilt, candidates
+    # whose Newton refinement stopped before its (linear, near a singular root) convergence,
+    # and slots whose own candidate failed although the partner branch coincides with them.
+    ("paper-arm", 21, 2000), ("paper-arm", 22, 2000),
+])
+def test_near_two_singular_sets_at_once_every_branch_is_exact_and_distinct(name, seed, n, method):
+    # Within 1e-8..1e-1 rad of two singular sets at once (q2 often exactly at its limit, pi).
+    r = arm(name)
+    sets = near_singular(r, n, seed=seed)
+    q = np.concatenate([sets[k] for k in DOUBLE])
+    T = hiika.forward_kinematics(r, q)
+    res = hiika.solve_ik(r, T, method=method)
+    assert res.exists.all(), f"{method}: {np.count_nonzero(~res.exists)} empty slots"
+    assert all(x == "" for x in res.reason)
+    assert_within_promise(r, res, T)
+    # In-limit solutions lie inside the limits themselves, not only within the tolerance band.
+    inside = (res.q >= r.q_min) & (res.q <= r.q_max)
+    assert inside.all(axis=2)[res.within_limits].all()
+    assert_branches_distinct(r, res, T)
+
+
+@pytest.mark.parametrize("method", ["hiika", "analytic"])
+def test_near_one_singular_set_the_branches_are_distinct(any_arm, method):
+    sets = near_singular(any_arm, 200, seed=31)
+    q = np.concatenate([sets[k] for k in SINGLE])
+    T = hiika.forward_kinematics(any_arm, q)
+    res = hiika.solve_ik(any_arm, T, method=method)
+    assert res.exists.all()
+    assert_within_promise(any_arm, res, T)
+    assert_branches_distinct(any_arm, res, T)
+
+
+@pytest.fixture(scope="module")
+def oracle_sets(any_arm):
+    """Poses near each singular set (single and double) and the oracles' exact solutions.
+
+    Returns ``(T (n, 4, 4), [(Q (k, 6), bound (k,))] per pose and oracle, counts)``: our
+    closed form's and EAIK's solutions that our FK confirms within the promise, with their
+    joint bounds; only those whose bound is under the cap are kept (elsewhere a joint
+    distance says nothing).
+    """
+    sets = near_singular(any_arm, 60, seed=17)
+    q = np.concatenate(list(sets.values()))
+    T = hiika.forward_kinematics(any_arm, q)
+    n = T.shape[0]
+    Qc = oracles.closed_form(any_arm, T)  # (n, 8, 6), NaN where a subproblem failed
+    filled = np.isfinite(Qc).all(axis=2)
+    Qc0 = np.where(filled[..., None], Qc, 0.0)
+    dp, dr = fk_errors(any_arm, Qc0, T[:, None])
+    exact_c = filled & (dp <= PROMISED_POSITION) & (dr <= PROMISED_ORIENTATION)
+    bound_c = joint_bound(any_arm, Qc0.reshape(-1, 6)).reshape(n, 8)
+    bot = oracles.eaik_solver(any_arm)
+    out, counts = [], {"closed form": int(exact_c.sum()), "eaik": 0, "kept": 0}
+    for i in range(n):
+        keep = exact_c[i] & (bound_c[i] <= RECOVERY_CAP)
+        per = [(Qc[i][keep], bound_c[i][keep])]
+        Qe, _ = eaik_exact(any_arm, bot, T[i])
+        counts["eaik"] += Qe.shape[0]
+        be = joint_bound(any_arm, Qe) if Qe.shape[0] else np.zeros(0)
+        per.append((Qe[be <= RECOVERY_CAP], be[be <= RECOVERY_CAP]))
+        counts["kept"] += sum(x[0].shape[0] for x in per)
+        out.append(per)
+    return T, out, counts
+
+
+@pytest.mark.parametrize("method", ["hiika", "analytic"])
+def test_solution_set_contains_every_exact_oracle_solution_near_singular_sets(
+    any_arm, oracle_sets, method
+):
+    T, per_pose, counts = oracle_sets
+    # Not vacuous: most oracle solutions are exact, and many are conditioned well enough.
+    n = T.shape[0]
+    assert counts["closed form"] > 0.6 * 8 * n and counts["eaik"] > 0.4 * 8 * n, counts
+    assert counts["kept"] > 0.5 * 8 * n, counts
+    res = hiika.solve_ik(any_arm, T, method=method)
+    assert res.exists.all()
+    for i, per in enumerate(per_pose):
+        for which, (Q, bound) in zip(("closed form", "eaik"), per, strict=True):
+            d = np.max(np.abs(wrapped(Q[:, None, :] - res.q[i][None, :, :])), axis=2)
+            assert perfect_match(d <= bound[:, None]), (
+                f"{method} pose {i}: an exact {which} solution is missing or two share a "
+                f"slot; distances {d.min(axis=1)}, bounds {bound}")
