@@ -99,16 +99,6 @@ def elbow_axis_flip(robot: hiika.Robot, q: np.ndarray) -> np.ndarray:
     return th - robot.dh_theta_offset
 
 
-def singular_distance(robot: hiika.Robot, q: np.ndarray) -> dict[str, np.ndarray]:
-    """|sin theta2|, |sin theta4|, |cos theta5| per configuration (n,): 0 on each singular set.
-
-    det J = -d3^2 d5 sin theta2 sin^2 theta4 cos theta5 (ik-notes) for this axis layout.
-    """
-    th = q + robot.dh_theta_offset
-    return {"shoulder": np.abs(np.sin(th[:, 1])), "elbow": np.abs(np.sin(th[:, 3])),
-            "wrist": np.abs(np.cos(th[:, 4]))}
-
-
 # ---- independent closed form -----------------------------------------------------------------
 
 
@@ -209,7 +199,9 @@ def closed_form(robot: hiika.Robot, T: np.ndarray) -> np.ndarray:
 
     Slot 4 e + 2 s + f: e the elbow point (0: at +t along w x z6, see :func:`elbow_line`),
     s the column of the joints 1-2 subproblem, f that of the joints 3-4 subproblem (0: the
-    intermediate point on the + side of the axes' cross product, see :func:`slot_signs`).
+    intermediate point on the + side of the two axes' cross product). These are hiika's
+    documented conventions (hiika/core.py ``elbow_bit``, ``shoulder_gamma``; hiika/kernels.py
+    ``_sp2``: column 0 takes +gamma), so the slots compare one to one.
     NaN rows where a subproblem has no solution. Angles in (-pi, pi].
     """
     ch = Chain(robot)
@@ -253,36 +245,3 @@ def eaik_solver(robot: hiika.Robot):
     bot = HomogeneousRobot(frames(robot, np.zeros((1, 6)))[0])
     assert bot.hasKnownDecomposition()
     return bot
-
-
-# ---- slot conventions --------------------------------------------------------------------------
-
-
-def slot_signs(robot: hiika.Robot, q: np.ndarray, T: np.ndarray) -> np.ndarray:
-    """The three signed quantities that name a solution's slot, (k, 3): elbow, shoulder, flip.
-
-    From hiika's documented conventions (hiika/core.py ``elbow_bit`` and ``shoulder_gamma``,
-    hiika/kernels.py ``_sp2``: column 0 takes +gamma), in product-of-exponentials terms with
-    the axes h_i at q = 0:
-
-    - elbow: (E - O) . (w x z6) / |w x z6|, w = W - O: >= 0 is elbow point 0 [m];
-    - shoulder: (Rot(h2, q2) (E0 - O)) . (h1 x h2): >= 0 is shoulder 0 [m];
-    - flip: (Rot(h4, q4) (W0 - E0)) . (h3 x h4): >= 0 is flip 0 [m].
-
-    q (k, 6) solutions of the world pose T (4, 4).
-    """
-    ch = Chain(robot)
-    h = ch.h
-    _, W, z = ch.targets(T[None])
-    u = _unit(np.cross(W[0] - ch.O, z[0]))
-    out = np.empty((q.shape[0], 3))
-    out[:, 0] = (elbow_points(robot, q) - ch.O) @ u
-    out[:, 1] = (_rotm(h[1], q[:, 1]) @ (ch.E0 - ch.O)) @ np.cross(h[0], h[1])
-    out[:, 2] = (_rotm(h[3], q[:, 3]) @ (ch.W0 - ch.E0)) @ np.cross(h[2], h[3])
-    return out
-
-
-def slot_of(signs: np.ndarray) -> np.ndarray:
-    """Slot 4 e + 2 s + f from :func:`slot_signs` (k, 3): (k,) int."""
-    bits = (signs < 0).astype(int)
-    return 4 * bits[:, 0] + 2 * bits[:, 1] + bits[:, 2]

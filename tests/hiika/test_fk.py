@@ -6,6 +6,9 @@ import numpy as np
 from numpy import cos, sin
 
 import hiika
+from tests.arms import ALL_ARMS, arm
+
+from . import oracles
 
 
 def appendix_a(q: np.ndarray, d3: float, d5: float) -> np.ndarray:
@@ -87,3 +90,15 @@ def test_single_and_batch_shapes_agree(robot, random_q):
         T1 = hiika.forward_kinematics(robot, random_q[i])
         assert T1.shape == (4, 4)
         np.testing.assert_array_equal(T1, Tb[i])
+
+
+def test_fk_of_every_test_arm_chains_base_links_and_tool(random_q):
+    # T_world_tool = T_world_base @ T_base_6(q) @ T_6_flange @ T_flange_tool, the links by
+    # eq. (1) with theta = q + offset (tests/hiika/oracles.py, plain numpy): base and tool
+    # transforms, theta offsets and link lengths as each test arm has them.
+    for name in ALL_ARMS:
+        r = arm(name)
+        q = r.q_min + (r.q_max - r.q_min) * (random_q[:300] - random_q.min(0)) / np.ptp(
+            random_q, axis=0)
+        np.testing.assert_allclose(hiika.forward_kinematics(r, q), oracles.fk(r, q),
+                                   atol=1e-14)

@@ -53,3 +53,44 @@ def test_papers_algorithm_accepts_within_epsilon_and_gamma(robot, q):
     np.testing.assert_allclose(res.orientation_error[res.exists], dr)
     # It is approximate (what the exact method is for): not all within 1e-9 rad.
     assert np.max(dr) > 1e-9
+
+
+# ---- the reference data of the paper (/work/shared/reference/paper-arm.json, copied here) ----
+# Table 5 as the reference file gives it: HIIKA's and NIKA's solutions of pose-1 and pose-2
+# (4 decimals). The paper's pose-2 HIIKA rows 1-2 repeat pose-1 solutions (a slip of the
+# table: they map to pose-1, 4 mm apart), so pose-2 is its NIKA rows and HIIKA rows 3-4.
+POSE1 = TABLE5[0:8]
+POSE2 = TABLE5[10:16]
+
+
+@pytest.mark.parametrize(("rows", "position", "angle_deg"), [
+    # Pose-1's NIKA rows agree within 0.40 mm and 0.19 deg; all eight (each accepted at
+    # gamma = 1 deg, so 2 deg apart at most) within 3.9 mm and 1.62 deg; pose-2's six within
+    # 0.76 mm and 0.51 deg.
+    (POSE1[4:], 1e-3, 0.3), (POSE1, 5e-3, 2.0), (POSE2, 1e-3, 0.6),
+])
+def test_fk_maps_the_papers_solutions_of_one_pose_to_one_pose(robot, rows, position, angle_deg):
+    # What our FK says of the paper's own solutions: all of a pose's vectors, four branches,
+    # give one pose (to the 4 decimals and the paper's acceptance). A sign slip in d3 or d5
+    # (Appendix A prints 2T3 and 4T5 with the opposite sign of d) spreads pose-1's NIKA rows
+    # 4 mm and pose-2's 17 cm.
+    T = hiika.forward_kinematics(robot, np.array(rows))
+    dp, dr = hiika.pose_errors(T[:, None], T[None, :])
+    assert dp.max() <= position
+    assert np.rad2deg(dr.max()) <= angle_deg
+
+
+def test_the_papers_solution_pairs_are_elbow_axis_flips(robot):
+    # Rows 2k and 2k+1 of Table 5 differ by the elbow-axis flip (q3 + pi, -q4, q5 + pi), the
+    # bit f of our slots, to the 4 decimals (pi itself rounded: up to 9.3e-5 rad).
+    from .oracles import elbow_axis_flip
+
+    Q = np.array(TABLE5)
+    d = np.abs(wrapped(elbow_axis_flip(robot, Q[0::2]) - Q[1::2]))
+    assert d.max() <= 1e-4
+    # and our IK puts each pair in slots s and s ^ 1
+    for k in range(0, 16, 2):
+        res = hiika.solve_ik(robot, hiika.forward_kinematics(robot, Q[k]))
+        a = np.argmin(np.max(np.abs(wrapped(res.q - Q[k])), axis=1))
+        b = np.argmin(np.max(np.abs(wrapped(res.q - Q[k + 1])), axis=1))
+        assert b == a ^ 1, (k, a, b)
