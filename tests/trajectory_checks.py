@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
+from scipy.spatial.transform import Rotation, Slerp
 
 import hiika
 
@@ -822,3 +822,94 @@ def assert_diagnostics_consistent(traj: Any, F: Findings, limits: ArmLimits) -> 
     )
     assert d.duration == traj.times[-1]
     assert d.duration_ratio >= 1.0
+
+
+# ------------------------------------------------------------------ seeded reachable paths
+#: Path kinds of :func:`draw_path`.
+KINDS = ("line", "arc", "polyline", "polyline-spin")
+MARGIN = 0.3  # rad from the joint limits for the first configuration
+SIGMA_MIN = 0.08  # smallest singular value of the Jacobian (m and rad per rad) of every vertex
+
+
+def _fk(robot: hiika.Robot, q: np.ndarray) -> np.ndarray:
+    return hiika.forward_kinematics(robot, np.asarray(q, dtype=np.float64))
+
+
+def sigma_min(robot: hiika.Robot, q: np.ndarray, eps: float = 1e-6) -> float:
+    """Smallest singular value of the numeric Jacobian (position; rotation vector) at q."""
+    J = np.empty((6, 6))
+    for j in range(6):
+        d = np.zeros(6)
+        d[j] = eps
+        A, B = _fk(robot, q - d), _fk(robot, q + d)
+        J[:3, j] = (B[:3, 3] - A[:3, 3]) / (2 * eps)
+        J[3:, j] = Rotation.from_matrix(A[:3, :3].T @ B[:3, :3]).as_rotvec() / (2 * eps)
+    return float(np.linalg.svd(J, compute_uv=False)[-1])
+
+
+def _regular(robot: hiika.Robot, q: np.ndarray, margin: float) -> bool:
+    inside = np.all((q > robot.q_min + margin) & (q < robot.q_max - margin))
+    return bool(inside) and sigma_min(robot, q) > SIGMA_MIN
+
+
+def _config(rng: np.random.Generator, robot: hiika.Robot) -> np.ndarray:
+    for _ in range(500):
+        q = rng.uniform(robot.q_min + MARGIN, robot.q_max - MARGIN)
+        if _regular(robot, q, MARGIN):
+            return q
+    raise AssertionError("no regular configuration drawn")
+
+
+def _excursion(rng: np.random.Generator, robot: hiika.Robot, q: np.ndarray,
+               size: float) -> np.ndarray:  # fmt: skip
+    for _ in range(500):
+        q2 = q + rng.uniform(-size, size, 6)
+        if _regular(robot, q2, 0.05):
+            return q2
+    raise AssertionError("no regular excursion drawn")
+
+
+def _arc(rng: np.random.Generator, T0: np.ndarray, T1: np.ndarray, T2: np.ndarray) -> np.ndarray:
+    """Waypoints on the circle through the positions of T0, T1, T2 from T0 to T2 (through T1's
+    side), orientations slerped from T0's to T2's."""
+    p0, p1, p2 = T0[:3, 3], T1[:3, 3], T2[:3, 3]
+    a, b = p1 - p0, p2 - p0
+    n = np.cross(a, b)
+    centre = p0 + np.linalg.solve(np.array([a, b, n]), [a @ a / 2, b @ b / 2, 0.0])
+    e1 = p0 - centre
+    r = np.linalg.norm(e1)
+    e1 /= r
+    e2 = np.cross(n / np.linalg.norm(n), e1)
+    if (p1 - centre) @ e2 < 0:  # go round through T1's side
+        e2 = -e2
+    v2 = p2 - centre
+    sweep = np.arctan2(v2 @ e2, v2 @ e1) % (2 * np.pi)
+    m = int(rng.integers(6, 12))
+    u = np.linspace(0.0, 1.0, m)
+    W = np.repeat(T0[None], m, axis=0)
+    W[:, :3, :3] = Slerp([0.0, 1.0], Rotation.from_matrix([T0[:3, :3], T2[:3, :3]]))(u).as_matrix()
+    W[:, :3, 3] = centre + r * (np.cos(u * sweep)[:, None] * e1 + np.sin(u * sweep)[:, None] * e2)
+    W[0], W[-1] = T0, T2
+    return W
+
+
+def draw_path(rng: np.random.Generator, robot: hiika.Robot, kind: str
+              ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """A reachable path of the kind: (its first configuration q0, waypoints (m, 4, 4))."""
+    q0 = _config(rng, robot)
+    if kind in ("line", "arc"):
+        q2 = _excursion(rng, robot, q0, 0.25)
+        T0, T2 = _fk(robot, q0), _fk(robot, q2)
+        if kind == "line":
+            return q0, np.stack([T0, T2])
+        return q0, _arc(rng, T0, _fk(robot, 0.5 * (q0 + q2)), T2)
+    qs = [q0]
+    for _ in range(int(rng.integers(2, 5))):
+        qs.append(_excursion(rng, robot, qs[-1], 0.2))
+    W = _fk(robot, np.stack(qs))
+    if kind == "polyline-spin":  # a rotation in place at one vertex
+        k = int(rng.integers(0, len(qs)))
+        S = W[k].copy()
+        S[:3, :3] = S[:3, :3] @ Rotation.from_rotvec(rng.uniform(-0.3, 0.3, 3)).as_matrix()
+        W = np.concatenate([W[: k + 1], S[None], W[k + 1 :]])
+    return q0, W
