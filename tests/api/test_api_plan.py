@@ -3,13 +3,20 @@
 from __future__ import annotations
 
 import copy
+import math
+import os
+import signal
+import threading
+import time
+from collections.abc import Callable
 
 import numpy as np
 import pytest
-from api_helpers import assert_problem
+from api_helpers import assert_problem, shipped_example
 from fastapi.testclient import TestClient
 
-from api.examples import POSE_A, TWO_POINTS, square
+import hiika
+from api.examples import POSE_A, TWO_POINTS
 
 JSON = "application/json"
 
@@ -19,6 +26,40 @@ def _plan(client: TestClient, doc: dict) -> dict:
     assert resp.status_code == 200, resp.text
     assert resp.headers["content-type"].startswith(JSON)
     return resp.json()
+
+
+def _derivative_bounds(t: np.ndarray, q: np.ndarray, order: int) -> np.ndarray:
+    """|order-th derivative| seen by the positions alone: order! times the divided differences.
+
+    By the mean value theorem for divided differences, ``order! q[t_i, ..., t_{i+order}]`` is
+    the order-th derivative at some instant of the interval, or (where that derivative jumps,
+    as the jerk does) an average of it with a positive kernel: never more than its largest
+    magnitude. No value the planner reports is used. Shape (n - order, 6).
+    """
+    d = q
+    for k in range(1, order + 1):
+        d = (d[1:] - d[:-1]) / (t[k:] - t[:-k])[:, None]
+    return np.abs(d) * math.factorial(order)
+
+
+def _assert_within_limits(t: np.ndarray, q: np.ndarray, limits: dict) -> None:
+    """The returned positions respect the position, velocity, acceleration and jerk limits."""
+    lo, hi = np.array(limits["position"]).T
+    assert np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9)
+    for order, name in ((1, "velocity"), (2, "acceleration"), (3, "jerk")):
+        peak = _derivative_bounds(t, q, order).max(axis=0)
+        # Rounding of the positions (~1e-16 rad) grows by at most 2^3 / (4 ms)^3: ~1e-7.
+        assert np.all(peak <= np.array(limits[name]) * (1 + 1e-9) + 1e-6), (name, peak)
+
+
+def _distance_to_polyline(p: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    """Distance of each point p (n, 3) from the polyline through vertices (m, 3), shape (n,) [m]."""
+    a, b = vertices[:-1], vertices[1:]
+    ab = b - a
+    rel = p[:, None, :] - a[None]  # (n, m - 1, 3)
+    u = np.clip(np.einsum("nmk,mk->nm", rel, ab) / np.einsum("mk,mk->m", ab, ab), 0.0, 1.0)
+    nearest = a[None] + u[..., None] * ab[None]
+    return np.linalg.norm(p[:, None, :] - nearest, axis=-1).min(axis=1)
 
 
 def test_plan_columns_cover_the_whole_path(client: TestClient) -> None:
@@ -36,9 +77,8 @@ def test_plan_columns_cover_the_whole_path(client: TestClient) -> None:
     assert len(body["waypoint_times"]) == len(body["branches"]) == 2
     assert body["waypoint_times"][-1] == pytest.approx(t[-1], abs=1e-9)
     assert body["joint_names"] == [f"joint_{i}" for i in range(1, 7)]
-    d = body["diagnostics"]
-    assert d["duration"] == pytest.approx(t[-1])
-    assert max(d["utilisation"]["velocity"]) <= 1.0 + 1e-6
+    assert body["diagnostics"]["duration"] == pytest.approx(t[-1])
+    _assert_within_limits(t, q, client.get("/v1/robots/paper-arm").json()["limits"])
     assert set(body["versions"]) == {"service", "hiika", "planner", "toppra", "ruckig"}
 
 
@@ -53,13 +93,18 @@ def test_plan_points_layout_matches_columns(client: TestClient) -> None:
     assert last["positions"] == pytest.approx(cols["positions"][-1])
 
 
-@pytest.mark.skipif(square() is None, reason="examples/square.json is not in the tree yet")
 def test_plan_the_papers_square(client: TestClient) -> None:
-    doc = square()
-    assert doc is not None
+    """The tool stays within the default precision (1 mm) of the square's straight edges, by the
+    forward kinematics of the returned positions; every limit holds on the returned positions."""
+    doc = shipped_example(client, "square")
     body = _plan(client, doc)
     assert len(body["waypoint_times"]) == len(doc["waypoints"])
-    assert body["diagnostics"]["max_deviation_position"] < 1e-3
+    t, q = np.array(body["time_from_start"]), np.array(body["positions"])
+    _assert_within_limits(t, q, client.get("/v1/robots/paper-arm").json()["limits"])
+    corners = np.array([[w["position"][k] for k in "xyz"] for w in doc["waypoints"]])
+    on_path = t >= body["waypoint_times"][0]  # after an approach move, if any
+    tool = hiika.forward_kinematics(hiika.load_robot("paper-arm"), q[on_path])[:, :3, 3]
+    assert _distance_to_polyline(tool, corners).max() <= 1e-3
 
 
 def test_unreachable_waypoint_is_located(client: TestClient) -> None:
@@ -136,18 +181,73 @@ def test_deadline_passed_is_504(client: TestClient) -> None:
     assert_problem(resp, 504, ["body", "deadline_s"], "deadline_exceeded")
 
 
-def test_saturated_service_answers_503_at_once(client: TestClient) -> None:
+def _until(condition: Callable[[], bool], what: str) -> None:
+    """Wait for an event (a hang guard, not a speed limit: the events take milliseconds)."""
+    end = time.monotonic() + 60.0
+    while not condition():
+        assert time.monotonic() < end, f"still waiting for {what}"
+        time.sleep(0.005)
+
+
+def _in_flight(client: TestClient) -> int:
+    return int(client.get("/readyz").json()["in_flight"])
+
+
+def _rejected(client: TestClient) -> float:
+    for line in client.get("/metrics").text.splitlines():
+        if line.startswith("hiika_jobs_rejected_total "):
+            return float(line.split()[1])
+    raise AssertionError("no hiika_jobs_rejected_total in /metrics")
+
+
+def test_a_full_pool_and_queue_answer_503_at_once_and_then_recover(client: TestClient) -> None:
+    """Real jobs fill every slot (the workers and the queue); the next one is refused with 503
+    and Retry-After while they are all still in flight; once they finish, plans are served.
+
+    The workers are held with SIGSTOP while the slots fill, so that the jobs stay in flight
+    however fast this machine plans (no sleep, no timing), then released with SIGCONT.
+    """
     pool = client.app.state.pool  # type: ignore[attr-defined]
-    saved = pool.in_flight
-    pool.in_flight = pool.capacity
+    _until(lambda: client.get("/readyz").status_code == 200, "a warm pool")
+    workers, capacity = sorted(pool.warm_pids), pool.capacity
+    assert len(workers) == pool.workers and capacity == pool.workers + 2  # queue_limit 2
+    rejected = _rejected(client)
+
+    def send(doc: dict, into: list) -> threading.Thread:
+        thread = threading.Thread(target=lambda: into.append(client.post("/v1/plan", json=doc)))
+        thread.start()
+        return thread
+
+    for pid in workers:
+        os.kill(pid, signal.SIGSTOP)
     try:
-        resp = client.post("/v1/plan", json=TWO_POINTS)
-        assert_problem(resp, 503, ["server"], "saturated")
-        assert int(resp.headers["retry-after"]) >= 1
-        assert_problem(client.post("/v1/ik", json={"poses": [POSE_A]}), 503)
+        answers: list = []
+        jobs = []
+        for i in range(capacity):
+            jobs.append(send(TWO_POINTS, answers))
+            _until(lambda n=i + 1: _in_flight(client) == n, f"job {i + 1} to be admitted")
+        extra: list = []
+        probe = send(TWO_POINTS, extra)
+        # Either it is refused (its thread ends) or it was admitted past the limit.
+        _until(lambda: not probe.is_alive() or _in_flight(client) > capacity, "the extra job")
+        assert _in_flight(client) == capacity, "a job past the queue limit was admitted"
+        assert not answers, "a held job answered"
+        body = assert_problem(extra[0], 503, ["server"], "saturated")
+        assert int(extra[0].headers["retry-after"]) >= 1
+        assert str(capacity) in body["detail"]
+        ik = client.post("/v1/ik", json={"poses": [POSE_A]})
+        assert_problem(ik, 503, ["server"], "saturated")
+        # Refused while every admitted job is still in flight, none of them answered.
+        assert _in_flight(client) == capacity and not answers
     finally:
-        pool.in_flight = saved
-    assert client.get("/healthz").status_code == 200
+        for pid in workers:
+            os.kill(pid, signal.SIGCONT)
+    for thread in jobs:
+        thread.join()
+    assert [r.status_code for r in answers] == [200] * capacity
+    assert _in_flight(client) == 0
+    assert _rejected(client) == rejected + 2
+    assert client.post("/v1/plan", json=TWO_POINTS).status_code == 200
 
 
 def test_health_ready_and_metrics(client: TestClient) -> None:
@@ -174,7 +274,9 @@ def test_readyz_is_503_while_starting(bare_client: TestClient) -> None:
 
 
 @pytest.mark.parametrize("layout", ["columns", "points"])
-def test_plan_body_is_the_response_model_of_the_trajectory(layout: str) -> None:
+def test_plan_body_is_the_response_model_of_the_trajectory(
+    layout: str, bare_client: TestClient
+) -> None:
     """The worker writes the samples straight from numpy: the body must be exactly the document
     the pydantic response model gives for the same trajectory (same values, same floats)."""
     import json
@@ -186,7 +288,7 @@ def test_plan_body_is_the_response_model_of_the_trajectory(layout: str) -> None:
     from api.schemas import PlanRequest, PlanResponse
     from planner import parse_request, plan, trajectory_to_dict
 
-    doc = PlanRequest.model_validate(square() or TWO_POINTS).model_dump(
+    doc = PlanRequest.model_validate(shipped_example(bare_client, "square")).model_dump(
         mode="json", exclude_none=True
     )
     doc["layout"] = layout

@@ -6,7 +6,6 @@ import json
 import re
 from pathlib import Path
 
-import pytest
 from api_helpers import assert_problem
 from fastapi.testclient import TestClient
 
@@ -46,8 +45,8 @@ def test_plotly_is_served_from_the_installed_package_with_caching(bare_client: T
 
 
 def test_the_shipped_bundle_matches_the_request_files() -> None:
-    if not any(SOURCE_DIR.glob("*.json")):
-        pytest.skip("examples/*.json are not in this tree")
+    # A tree without the request files (or a package without the bundle) is broken: no skip.
+    assert any(SOURCE_DIR.glob("*.json")), f"no request files in {SOURCE_DIR}"
     shipped = json.loads(BUNDLE.read_text())
     assert shipped == make_bundle(), (
         "api/static/examples.json is stale: run `python -m api.examples_bundle`"
