@@ -2,7 +2,8 @@
 
 Nothing here uses the planner's own numbers as evidence: velocities, accelerations and jerks are
 recomputed by finite differences of POSITIONS, the Cartesian path is rebuilt from the request's
-waypoints with this module's own geometry (scipy ``Rotation``), and the promised values are
+waypoints with this module's own geometry (the segments' rotation logs by scipy ``Rotation``,
+distances in closed form), and the promised values are
 written out below as literals, each citing where the README promises it. Forward kinematics is
 ``hiika.forward_kinematics`` (``tests/hiika`` checks it against the paper independently); IK, where
 used, is ``hiika.solve_ik`` (the same: checked in ``tests/hiika``).
@@ -20,8 +21,12 @@ Two levels:
   the rounding noise of the positions is measured (fourth differences at 1 us) and added as an
   explicit slack.
 
-Every failed promise is collected and raised as one AssertionError naming the promise, where it
-fails (time, joint, waypoint) and by how much.
+Every failed promise is collected, filed under one of :data:`PROMISES`, and raised as one
+AssertionError naming the promise, where it fails (time, joint, waypoint) and by how much.
+
+:func:`draw_path` at the end makes seeded random paths that are reachable by construction (FK
+of regular in-limit configurations and small joint-space excursions), for the property tests
+in-process and over HTTP.
 """
 
 from __future__ import annotations
@@ -43,6 +48,9 @@ LIMIT_FACTOR = 1.0 + 1e-6  # README "Planning" 5.: every limit holds (STYLE 8: o
 REST_TOL = 1e-9  # rad/s, rad/s^2: README "starts and ends at rest" (zero, read in floating point)
 SAME_TRAJECTORY_TOL = 1e-12  # rad: the samples are the trajectory's values (sampled, not fitted)
 BRANCH_TOL = 1e-6  # rad: a waypoint's joint vector is the IK solution of its slot (README)
+#: rad: "within the joint limits" as the IK reads it (README "Python API": within_limits), with
+#: hiika's 1e-9 rad slack: a waypoint solved onto a limit may sit that far beyond it.
+POSITION_LIMIT_TOL = 1e-9
 
 # ----------------------------------------------------------------------- the checker's grid
 FINE_STEP = 5e-5  # s, spacing of the dense grid of the in-process checks
@@ -367,7 +375,7 @@ def check_samples(
     out = np.maximum(limits.q_min - q, q - limits.q_max)
     F.expect(
         "limits",
-        bool(np.all(out <= 0)),
+        bool(np.all(out <= POSITION_LIMIT_TOL)),
         f"position outside the joint limits by {_worst(out, t)} rad",
     )
     rv, ra = np.abs(v) / limits.v_max, np.abs(a) / limits.a_max
@@ -684,7 +692,7 @@ def check_trajectory(
     out = np.maximum(limits.q_min - qf, qf - limits.q_max)
     F.expect(
         "limits",
-        bool(np.all(out <= 0)),
+        bool(np.all(out <= POSITION_LIMIT_TOL)),
         f"position outside the joint limits between samples by {_worst(out, tf)} rad",
     )
 

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hiika import forward_kinematics
 from planner import (
     Discontinuity,
     InvalidRequest,
@@ -187,6 +188,19 @@ def test_request_limits_replace_the_robots(robot, line):
     traj = plan(robot, line, limits=lim, options=PlanOptions(acceleration_scale=0.7))
     findings = checked(robot, line, traj, limits=lim, options=PlanOptions(acceleration_scale=0.7))
     assert max(float(p.max()) for p in findings.dense_peak.values()) > 0.98
+
+
+def test_position_limits_hold_where_a_joint_runs_into_its_limit(robot):
+    """Joint 6 ramps up to 1e-7 rad below its upper limit and stays there while the others
+    move: an interpolating spline overshoots such a knee (by about 3 mrad here) unless it is
+    held inside (README "Planning" 5.: position limits by Bernstein bounds on the path)."""
+    s = np.linspace(0.0, 1.0, 16)
+    qs = np.array([1.2, 2.0, 1.4, 0.6, -1.2, -0.6]) + s[:, None] * [0.3, 0.2, -0.2, 0.3, 0.3, 0]
+    qs[:, 5] = np.minimum(robot.q_max[5] - 1e-7, -0.6 + 1.6 * s)
+    W = forward_kinematics(robot, qs)
+    for o in (PlanOptions(densify=False), PlanOptions()):
+        traj = plan(robot, W, options=o)
+        checked(robot, W, traj, options=o)  # positions within the limits on a 50 us grid
 
 
 def test_duplicates_and_rotation_in_place(robot, line):
