@@ -2,8 +2,8 @@
 
 A dead worker breaks the whole ``ProcessPoolExecutor``. The request it was serving gets a 503
 problem document at once (not a hang, not a traceback), the pool is replaced and warmed again, and
-the next requests are served. The kill lands during a plan made slow on purpose (a helix sampled
-every 0.25 mm, about 0.75 s of planning), after ``/readyz`` shows it in flight.
+the next requests are served. The kill lands on the worker that is running a plan made slow on
+purpose (a helix sampled every 0.25 mm, about 0.75 s of planning): the one whose CPU time grows.
 """
 
 from __future__ import annotations
@@ -14,13 +14,12 @@ import signal
 import threading
 import time
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import httpx
 import pytest
 from live_server import LiveServer, is_running, live_server, pool_workers
-
-from api.examples import TWO_POINTS, example
 
 pytestmark = pytest.mark.system
 
@@ -35,20 +34,36 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
         yield s
 
 
-def _slow_plan() -> dict[str, Any]:
-    doc = example("helix") or TWO_POINTS
-    return {**doc, "interpolation": {"densify": True, "max_step_translation": 0.00025,
-                                     "max_step_rotation": 0.01},
-            "sample_period": 0.002}  # fmt: skip
+def _example(base: str, name: str) -> dict[str, Any]:
+    """A request the server ships; a missing one fails the test (a broken package)."""
+    resp = httpx.get(f"{base}/v1/examples/{name}", timeout=10)
+    assert resp.status_code == 200, f"the server does not ship {name!r}: {resp.text}"
+    doc: dict[str, Any] = resp.json()
+    return doc
 
 
-def _quick_plan() -> dict[str, Any]:
-    return example("square") or TWO_POINTS
+def _slow_plan(base: str) -> dict[str, Any]:
+    return {**_example(base, "helix"), "deadline_s": 30.0, "sample_period": 0.002,
+            "interpolation": {"densify": True, "max_step_translation": 0.00025,
+                              "max_step_rotation": 0.01}}  # fmt: skip
+
+
+def _quick_plan(base: str) -> dict[str, Any]:
+    # The longest deadline the server allows: sent to a replacement pool, the job waits for
+    # its processes to start (imports, IK kernels from numba's cache), seconds on a busy machine.
+    return {**_example(base, "square"), "deadline_s": 30.0}
 
 
 def _in_flight(base: str) -> int:
     r = httpx.get(f"{base}/readyz", timeout=5)
     return r.json().get("in_flight", 0) if r.status_code == 200 else 0
+
+
+def _cpu_ticks(pid: int) -> int:
+    """User plus system CPU time of a process [clock ticks], from /proc (Linux)."""
+    stat = (Path("/proc") / str(pid) / "stat").read_text()
+    fields = stat[stat.rindex(")") + 2 :].split()
+    return int(fields[11]) + int(fields[12])  # utime, stime: fields 14 and 15 of stat
 
 
 def _wait_workers(server: LiveServer, n: int, timeout: float = 60.0) -> list[int]:
@@ -77,37 +92,50 @@ def _assert_worker_died(resp: httpx.Response) -> dict[str, Any]:
 def test_a_worker_killed_during_a_plan_fails_that_request_with_a_problem(
     server: LiveServer,
 ) -> None:
+    """The worker running the plan (its CPU time grows while the other's does not) is killed.
+
+    No timing: the answer is a 503 "worker died", which only the death can produce. Had the
+    service missed the death, the request would come back 504 from the pool's own timeout
+    (deadline 30 s + 2 s); had the kill come after the plan, 200.
+    """
+    server.wait_ready(timeout=60)
     old = _wait_workers(server, 2)
+    doc = _slow_plan(server.base)
+    idle = {pid: _cpu_ticks(pid) for pid in old}
     result: dict[str, Any] = {}
 
     def send() -> None:
-        t0 = time.monotonic()
-        result["resp"] = httpx.post(f"{server.base}/v1/plan", json=_slow_plan(), timeout=60,
+        result["resp"] = httpx.post(f"{server.base}/v1/plan", json=doc, timeout=120,
                                     headers={"x-request-id": "fault-during-plan"})  # fmt: skip
-        result["elapsed"] = time.monotonic() - t0
 
     thread = threading.Thread(target=send)
     thread.start()
-    end = time.monotonic() + 30
-    while _in_flight(server.base) < 1:
-        assert thread.is_alive(), "the plan finished before it could be interrupted"
-        assert time.monotonic() < end, "the plan never showed as in flight"
-        time.sleep(0.01)
-    os.kill(old[0], signal.SIGKILL)
-    thread.join(timeout=30)
-    assert not thread.is_alive(), "the request hangs after its worker died"
+    busy: list[int] = []
+    while not busy:
+        assert thread.is_alive(), "the plan finished before its worker was seen planning"
+        # 5 ticks (50 ms at the usual 100 Hz) of CPU: planning, not a wake-up.
+        busy = [pid for pid in old if _cpu_ticks(pid) - idle[pid] >= 5]
+        time.sleep(0.005)
+    assert _in_flight(server.base) == 1
+    os.kill(busy[0], signal.SIGKILL)
+    thread.join()  # httpx's timeout (120 s) is the guard against a hang
 
+    assert "resp" in result, "the request got no answer after its worker died"
     body = _assert_worker_died(result["resp"])
     assert body["request_id"] == "fault-during-plan"
     assert result["resp"].headers["x-request-id"] == "fault-during-plan"
 
     # The pool is rebuilt: ready again, with new processes; the old ones are gone.
     server.wait_ready(timeout=60)
+    # The failed job's slot is free again (nothing else is in flight): no count leaks.
+    assert _in_flight(server.base) == 0
+    assert "hiika_jobs_in_flight 0.0" in httpx.get(f"{server.base}/metrics", timeout=5).text
     new = _wait_workers(server, 2)
     assert not set(new) & set(old)
     assert not any(is_running(p) for p in old), "a process of the broken pool survived"
     with httpx.Client(base_url=server.base, timeout=60) as c:
-        statuses = [c.post("/v1/plan", json=_quick_plan()).status_code for _ in range(4)]
+        statuses = [c.post("/v1/plan", json=_quick_plan(server.base)).status_code
+                    for _ in range(4)]  # fmt: skip
     assert statuses == [200] * 4
 
     lines = [json.loads(x) for x in server.log.read_text().splitlines() if x.startswith("{")]
@@ -124,7 +152,7 @@ def test_a_worker_killed_while_idle_costs_no_request(server: LiveServer) -> None
     server.wait_ready(timeout=60)
     new = _wait_workers(server, 2)
     assert not set(new) & set(old)
-    resp = httpx.post(f"{server.base}/v1/plan", json=_quick_plan(), timeout=60)
+    resp = httpx.post(f"{server.base}/v1/plan", json=_quick_plan(server.base), timeout=60)
     assert resp.status_code == 200, resp.text
 
 
@@ -137,7 +165,7 @@ def test_a_request_sent_right_after_an_idle_kill_is_served(server: LiveServer) -
     while any(is_running(p) for p in old):
         time.sleep(0.01)
     # No /readyz in between: the submit finds the pool broken, replaces it and sends this job on.
-    resp = httpx.post(f"{server.base}/v1/plan", json=_quick_plan(), timeout=60)
+    resp = httpx.post(f"{server.base}/v1/plan", json=_quick_plan(server.base), timeout=60)
     assert resp.status_code == 200, resp.text
     server.wait_ready(timeout=60)
     assert not set(_wait_workers(server, 2)) & set(old)

@@ -3,22 +3,25 @@
 from __future__ import annotations
 
 import json
+import re
 import signal
 import socket
-import statistics
 import subprocess
 import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import httpx
 import pytest
 from live_server import live_server
 
-from api.examples import TWO_POINTS, square
+from tests.api.api_helpers import land_in_stage
 
 pytestmark = pytest.mark.system
+
+PROBLEM = "application/problem+json"
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -33,13 +36,28 @@ def server(
         yield srv.base, srv.proc, srv.log
 
 
-def _request() -> dict:
-    return square() or TWO_POINTS
+def _example(base: str, name: str) -> dict[str, Any]:
+    """A request the server ships; a missing one fails the test (a broken package)."""
+    resp = httpx.get(f"{base}/v1/examples/{name}", timeout=10)
+    assert resp.status_code == 200, f"the server does not ship {name!r}: {resp.text}"
+    doc: dict[str, Any] = resp.json()
+    return doc
+
+
+def _slow_plan(base: str) -> dict[str, Any]:
+    """The shipped helix sampled every 0.25 mm: a plan that keeps a worker busy for a while."""
+    return {**_example(base, "helix"), "sample_period": 0.002,
+            "interpolation": {"densify": True, "max_step_translation": 0.00025,
+                              "max_step_rotation": 0.01}}  # fmt: skip
+
+
+def _in_flight(c: httpx.Client) -> int:
+    return int(c.get("/readyz").json()["in_flight"])
 
 
 def test_plans_the_square_over_http(server: tuple[str, subprocess.Popen, Path]) -> None:
     base, _, _ = server
-    doc = _request()
+    doc = _example(base, "square")
     resp = httpx.post(f"{base}/v1/plan", json=doc, timeout=60,
                       headers={"x-request-id": "system-test-1"})  # fmt: skip
     assert resp.status_code == 200, resp.text
@@ -50,53 +68,69 @@ def test_plans_the_square_over_http(server: tuple[str, subprocess.Popen, Path]) 
 
 
 def test_health_answers_while_plans_run(server: tuple[str, subprocess.Popen, Path]) -> None:
-    base, _, _ = server
-    doc = _request()
-    with httpx.Client(base_url=base, timeout=120) as c:
-        single = []
-        for _ in range(3):
-            t0 = time.perf_counter()
-            assert c.post("/v1/plan", json=doc).status_code == 200
-            single.append(time.perf_counter() - t0)
-    plan_time = statistics.median(single)
+    """Health probes are answered while every worker is busy planning.
 
-    n_plans = 6
-    done: list[float] = []
+    Proof by order, not by latency: a probe answered, then ``/readyz`` still counting every plan
+    in flight, means the probe was answered while none of them had finished (a plan, once
+    admitted, only leaves the count by finishing). Health that waited for planning (on the event
+    loop, or queued behind the workers) could only be answered once a plan had finished. How long
+    a probe takes is measured by ``benchmarks/load_test.py``, not asserted here.
+    """
+    base, _, _ = server
+    doc = _slow_plan(base)
+    n_plans = 2  # the workers
     statuses: list[int] = []
 
     def one_plan() -> None:
         with httpx.Client(base_url=base, timeout=120) as c:
             statuses.append(c.post("/v1/plan", json=doc).status_code)
-            done.append(time.perf_counter())
 
     threads = [threading.Thread(target=one_plan) for _ in range(n_plans)]
     for t in threads:
         t.start()
-    time.sleep(min(0.2 * plan_time, 0.05))
-    probes: list[tuple[float, float]] = []  # (latency, finished at)
+    answered_during = 0
     with httpx.Client(base_url=base, timeout=30) as c:
-        while len(done) < n_plans and len(probes) < 500:
-            t0 = time.perf_counter()
+        while answered_during < 3 and any(t.is_alive() for t in threads):
             assert c.get("/healthz").status_code == 200
-            t1 = time.perf_counter()
-            probes.append((t1 - t0, t1))
-            time.sleep(0.01)
+            if _in_flight(c) == n_plans:
+                answered_during += 1
     for t in threads:
         t.join()
     assert statuses == [200] * n_plans
-    assert probes, "no probe was sent while plans ran"
-    last_plan = max(done)
-    during = [lat for lat, at in probes if at < last_plan]
-    assert during, "every probe finished after the last plan"
-    # Health does not queue behind planning: a probe that waited for the planning work would
-    # take at least a plan; the probes take a fraction of one (median, 90th percentile), and the
-    # batch (6 plans on 2 workers, >= 3 plan times) saw probes answered before it finished. Not
-    # the largest probe: with plans of ~30 ms, one probe that shares the 2 cores with 2 busy
-    # workers and the responses' writes can take as long as a plan (seen once: 75 vs 57 ms).
-    during.sort()
-    p90 = during[int(0.9 * (len(during) - 1))]
-    assert p90 < plan_time, (p90, plan_time, during)
-    assert statistics.median(during) < 0.5 * plan_time, (statistics.median(during), plan_time)
+    assert answered_during == 3, "health was not answered while the plans were in flight"
+
+
+def test_a_deadline_expiring_in_the_jerk_stage_is_a_504(
+    server: tuple[str, subprocess.Popen, Path],
+) -> None:
+    """Over real HTTP: a deadline that passes inside the jerk stage (found by searching the
+    deadline, see ``land_in_stage``) is answered 504 problem+json naming the stage, not 422."""
+    base, _, _ = server
+    heavy = {**_example(base, "circle"), "interpolation": {
+        "densify": True, "max_step_translation": 0.00025, "max_step_rotation": 0.01}}  # fmt: skip
+    answers: dict[float, httpx.Response] = {}
+    with httpx.Client(base_url=base, timeout=60) as c:
+        assert c.post("/v1/plan", json=heavy).status_code == 200  # warm caches
+        t0 = time.perf_counter()
+        assert c.post("/v1/plan", json=heavy).status_code == 200
+        longest = 3.0 * (time.perf_counter() - t0)
+
+        def outcome(d: float) -> str | None:
+            resp = answers[d] = c.post("/v1/plan", json={**heavy, "deadline_s": d})
+            if resp.status_code == 200:
+                return None
+            assert resp.status_code == 504, resp.text
+            named = re.search(r"stage '(\w+)'", resp.json()["detail"])
+            return "before" if named is None else named.group(1)
+
+        d, probes = land_in_stage("jerk", outcome, longest)
+    assert d is not None, f"no deadline expired in the jerk stage; probes (d, stage): {probes}"
+    resp = answers[d]
+    assert resp.headers["content-type"].startswith(PROBLEM)
+    body = resp.json()
+    assert body["status"] == 504 and body["type"].endswith("/deadline")
+    assert body["errors"] == [{"loc": ["body", "deadline_s"], "type": "deadline_exceeded",
+                               "msg": "the planning deadline passed during stage 'jerk'"}]
 
 
 def test_logs_are_json_lines_with_request_ids(server: tuple[str, subprocess.Popen, Path]) -> None:
