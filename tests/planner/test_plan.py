@@ -203,6 +203,22 @@ def test_position_limits_hold_where_a_joint_runs_into_its_limit(robot):
         checked(robot, W, traj, options=o)  # positions within the limits on a 50 us grid
 
 
+def test_rotation_precision_bisects_the_path(robot):
+    """One sparse step (1 rad bounds) with the wrist turning 0.6 rad per joint: only the
+    rotation precision (1e-3 rad; the position's is 1 m) can make the plan subdivide it, and
+    the result is within it (measured independently); with it loose the tool turns about
+    0.1 rad off the slerp."""
+    q0 = np.array([1.2063, 1.9833, 1.8847, 0.8786, -0.3207, -0.5102])
+    q2 = np.array([0.9063, 1.6833, 2.1847, 1.4786, 0.2793, -1.1102])
+    W = forward_kinematics(robot, np.stack([q0, q2]))
+    sparse = PlanOptions(max_step_translation=1.0, max_step_rotation=1.0, jump_threshold=1.0,
+                         precision=1.0)  # fmt: skip
+    tight, loose = replace(sparse, precision_rotation=1e-3), replace(sparse, precision_rotation=1.0)
+    held = checked(robot, W, plan(robot, W, options=tight), options=tight)
+    wide = checked(robot, W, plan(robot, W, options=loose), options=loose)
+    assert wide.deviation_rotation > 1e-3 >= held.deviation_rotation
+
+
 def test_duplicates_and_rotation_in_place(robot, line):
     W = np.concatenate([line[:3], line[2:3], line[3:]])  # waypoint 2 repeated
     traj = plan(robot, W)
