@@ -37,9 +37,16 @@ HEAVY_STEP = 0.00025
 
 
 @pytest.fixture(scope="module")
-def circle() -> dict[str, Any]:
-    """The shipped circle request, as sent (from an app without its lifespan: no pool)."""
-    return shipped_example(TestClient(create_app(make_settings())), "circle")
+def shipped() -> dict[str, dict[str, Any]]:
+    """The shipped circle and square requests, as sent (from an app without its lifespan)."""
+    client = TestClient(create_app(make_settings()))
+    return {name: shipped_example(client, name) for name in ("circle", "square")}
+
+
+@pytest.fixture(scope="module")
+def circle(shipped: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """The shipped circle request."""
+    return shipped["circle"]
 
 
 @pytest.fixture(scope="module")
@@ -78,8 +85,17 @@ class _TickClock:
         return self.now
 
 
+#: The deadline checks of a plan, in order: one after each stage's work; the precision check's
+#: rounds (bisection: IK of the inserted samples, selection again) check after each part; the
+#: jerk stage after each pass of its time warp and at its end (TOPP-RA and the jerk stage run
+#: twice when the first timed path strays beyond the precision).
+CHECKS = re.compile(r"sampling ik selection (precision ik selection )*precision "
+                    r"(toppra jerk( jerk)* )+output")  # fmt: skip
+
+
+@pytest.mark.parametrize("name", ["circle", "square"])  # the square needs a bisection round
 def test_every_stage_checks_the_deadline_in_pipeline_order(
-    circle: dict[str, Any], monkeypatch: pytest.MonkeyPatch
+    name: str, shipped: dict[str, dict[str, Any]], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """With a deadline of n ticks the plan stops at its (n + 1)-th deadline check: n = 0, 1, ...
     walks through every check the plan makes, in order, until the plan finishes."""
@@ -88,15 +104,15 @@ def test_every_stage_checks_the_deadline_in_pipeline_order(
     named: list[str] = []
     for n in range(200):
         clock.now = 0.0
-        stage = _plan_in_process(circle, deadline=n + 0.5)
+        stage = _plan_in_process(shipped[name], deadline=n + 0.5)
         if stage is None:
             break
         named.append(stage)
     else:
         raise AssertionError(f"the plan made more than 200 deadline checks: {named}")
-    first_seen = list(dict.fromkeys(named))
-    assert first_seen == list(DEADLINE_STAGES), named
-    assert named[-1] == "output", "the plan returned without checking after its last stage"
+    assert CHECKS.fullmatch(" ".join(named)), named
+    if name == "square":
+        assert named.count("precision") > 1, f"no bisection round was checked: {named}"
 
 
 @pytest.fixture(scope="module")
