@@ -342,7 +342,7 @@ def check_samples(
     F.expect(
         "samples", all(np.all(np.isfinite(x)) for x in (t, q, v, a)), "samples are not all finite"
     )
-    if F.failures:
+    if F.broken("samples"):  # nothing below can be read
         return F
 
     # Time grid: 0, T, 2T, ... and the exact end (README: samples every sample_period).
@@ -422,8 +422,8 @@ def check_samples(
 
     # Waypoints: times ordered within the trajectory, the last at the end.
     m = W.shape[0]
-    F.expect("waypoints", wt.shape == (m,), f"{wt.shape[0]} waypoint times for {m} waypoints")
-    if F.failures:
+    if wt.shape != (m,):
+        F.expect("waypoints", False, f"{wt.shape[0]} waypoint times for {m} waypoints")
         return F
     F.expect(
         "waypoints", bool(np.all(np.diff(wt) >= 0)), f"waypoint times not ordered: {wt.tolist()}"
@@ -737,6 +737,8 @@ def check_trajectory(
     # Waypoints, exactly at their times, and continuity across them (where the approach
     # move joins the path, where a merged waypoint sits).
     wt = np.asarray(traj.waypoint_times, dtype=np.float64)
+    if wt.shape != (W.shape[0],):
+        return F  # filed by check_samples
     qw = _positions(evaluate, wt)
     Tw = hiika.forward_kinematics(robot, qw)
     ep = np.linalg.norm(Tw[:, :3, 3] - W[:, :3, 3], axis=1)

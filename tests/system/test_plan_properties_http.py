@@ -207,6 +207,7 @@ def test_a_broken_response_is_caught(answered: dict[str, Any]) -> None:
     one sample late, breaks their promises."""
     doc, robot, body, _ = answered[CASES[0].id]
     assert body is not None
+    assert not _check(doc, robot, body).failures  # a sound response to start from
     fast = {**body, "velocities": (np.array(body["velocities"]) * 1.01).tolist()}
     assert _check(doc, robot, fast).broken("derivatives")
     late = {**body, "waypoint_times": [min(t + doc["sample_period"], body["time_from_start"][-1])
