@@ -17,6 +17,8 @@ What is checked instead:
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -99,28 +101,52 @@ def assert_branches_distinct(robot: hiika.Robot, res: hiika.IKResult, T: np.ndar
     assert bad.size == 0, f"elbow points off the oracle's at {bad[:5]}: {worst[bad[:5]]} m"
 
 
-@pytest.mark.parametrize("method", ["hiika", "analytic"])
-@pytest.mark.parametrize(("name", "seed", "n"), [
-    *((name, 8, 300) for name in ALL_ARMS),
+DOUBLE_CASES = [
+    *((name, 8, 300, False) for name in ALL_ARMS),
     # Seeds 21 and 22 are the completeness sweep's: 12 + 337 of these poses used to lose slots,
     # exact solutions a hair outside a limit that the clip into the limits spoilt, candidates
     # whose Newton refinement stopped before its (linear, near a singular root) convergence,
     # and slots whose own candidate failed although the partner branch coincides with them.
-    ("paper-arm", 21, 2000), ("paper-arm", 22, 2000),
-])
-def test_near_two_singular_sets_at_once_every_branch_is_exact_and_distinct(name, seed, n, method):
-    # Within 1e-8..1e-1 rad of two singular sets at once (q2 often exactly at its limit, pi).
+    ("paper-arm", 21, 2000, False), ("paper-arm", 22, 2000, False),
+    # Seeded by the configuration shifted by whole turns (as a planner's previous sample may
+    # be): the seed picks the free joint and the 2*pi-equivalents, and the refinement near two
+    # sets maps its iterates by it.
+    ("paper-arm", 23, 1000, True),
+]
+DOUBLE_IDS = [f"{c[0]}-{c[1]}-{c[2]}{'-seeded' if c[3] else ''}" for c in DOUBLE_CASES]
+
+
+@functools.lru_cache(maxsize=4)
+def solved_near_two_sets(name: str, seed: int, n: int, seeded: bool, method: str):
+    """Poses within 1e-8..1e-1 rad of two singular sets at once (q2 often exactly at its
+    limit, pi) and their IK result: ``(robot, T, result)``."""
     r = arm(name)
     sets = near_singular(r, n, seed=seed)
     q = np.concatenate([sets[k] for k in DOUBLE])
     T = hiika.forward_kinematics(r, q)
-    res = hiika.solve_ik(r, T, method=method)
+    sd = None
+    if seeded:
+        sd = q + 2 * np.pi * np.random.default_rng(seed).integers(-2, 3, size=q.shape)
+    return r, T, hiika.solve_ik(r, T, method=method, seed=sd)
+
+
+@pytest.mark.parametrize("method", ["hiika", "analytic"])
+@pytest.mark.parametrize(("name", "seed", "n", "seeded"), DOUBLE_CASES, ids=DOUBLE_IDS)
+def test_near_two_singular_sets_at_once_every_branch_is_exact(name, seed, n, seeded, method):
+    r, T, res = solved_near_two_sets(name, seed, n, seeded, method)
     assert res.exists.all(), f"{method}: {np.count_nonzero(~res.exists)} empty slots"
     assert all(x == "" for x in res.reason)
     assert_within_promise(r, res, T)
     # In-limit solutions lie inside the limits themselves, not only within the tolerance band.
     inside = (res.q >= r.q_min) & (res.q <= r.q_max)
     assert inside.all(axis=2)[res.within_limits].all()
+
+
+@pytest.mark.parametrize("method", ["hiika", "analytic"])
+@pytest.mark.parametrize(("name", "seed", "n", "seeded"), DOUBLE_CASES, ids=DOUBLE_IDS)
+def test_near_two_singular_sets_at_once_the_branches_are_distinct(name, seed, n, seeded, method):
+    r, T, res = solved_near_two_sets(name, seed, n, seeded, method)
+    assert res.exists.all()
     assert_branches_distinct(r, res, T)
 
 
@@ -185,3 +211,45 @@ def test_solution_set_contains_every_exact_oracle_solution_near_singular_sets(
             assert perfect_match(d <= bound[:, None]), (
                 f"{method} pose {i}: an exact {which} solution is missing or two share a "
                 f"slot; distances {d.min(axis=1)}, bounds {bound}")
+
+
+#: Poses near two singular sets at once where hiika's method returned a wrong branch or left
+#: slots empty (found by the branch checks above over 18,000 near-singular poses per arm,
+#: near_singular seeds 8 and 40-45, and the seeded case): (arm, configuration that makes the
+#: pose [rad], whether it is also the seed).
+HARD = {
+    # theta4 = -2.2e-5, theta5 = -pi/2 - 1.2e-5: slot 4 held a second copy of the flip-1 branch
+    # (q3 0.36, q5 +1.57) instead of the flip-0 branch (q3 -2.78, q5 -1.57).
+    "long-wide q4~2e-5 q5~-pi/2": ("long-wide", [
+        1.911019804923547, 3.10931832230305, 0.36025485269030944, -2.1677372297224095e-05,
+        -1.5708083195414764, -6.348692129254135], False),
+    # theta2 = pi - 1.35e-6, theta4 = 1.4e-8: slot 2 held slot 0's shoulder branch again
+    # (q1 -2.45) instead of the shoulder flip (q1 0.69).
+    "ceiling-short q2~pi-1e-6 q4~1e-8": ("ceiling-short", [
+        0.68968847207145, 3.3079476688232874, 0.673708506708695, 0.45215346249642335,
+        0.5484098021153905, -0.019111457803369092], False),
+    # theta2 = pi - 5.8e-5, theta4 = -3.7e-8: slots 1 and 5 empty ("2 of 8 branches not
+    # resolved"), where the closed form and the analytic method find all 8 exactly.
+    "ceiling-short q2~pi-6e-5 q4~4e-8": ("ceiling-short", [
+        1.6314589357201983, 3.3078893558226627, 1.5147570478447374, 0.4521534117721139,
+        -3.4668631783461232, -1.893210054451613], False),
+    # The paper arm, seeded by the very configuration (theta4 = 2.3e-5, theta5 = -pi/2 + 2e-6):
+    # slots 2 and 3 both hold (q3 1.156, q5 -1.571); the flip of slot 2 (q3 -1.986, q5 +1.571)
+    # is lost. Unseeded, all 8 are there.
+    "paper-arm seeded q4~2e-5 q5~-pi/2": ("paper-arm", [
+        1.2277762480877406, 3.127219004413444, 1.155923643965204, 2.336148366293192e-05,
+        -1.5707984558105084, -2.076441504671366], True),
+}
+
+
+@pytest.mark.parametrize("method", ["hiika", "analytic"])
+@pytest.mark.parametrize("case", list(HARD))
+def test_hard_poses_near_two_singular_sets_keep_every_branch(case, method):
+    name, q, seeded = HARD[case]
+    r = arm(name)
+    T = hiika.forward_kinematics(r, np.array([q]))
+    res = hiika.solve_ik(r, T, method=method, seed=np.array([q]) if seeded else None)
+    assert res.exists.all(), f"{method}: slots {np.nonzero(~res.exists[0])[0]} empty"
+    assert_within_promise(r, res, T)
+    assert_branches_distinct(r, res, T)
+
