@@ -70,11 +70,12 @@ def test_plans_the_square_over_http(server: tuple[str, subprocess.Popen, Path]) 
 def test_health_answers_while_plans_run(server: tuple[str, subprocess.Popen, Path]) -> None:
     """Health probes are answered while every worker is busy planning.
 
-    Proof by order, not by latency: a probe answered, then ``/readyz`` still counting every plan
-    in flight, means the probe was answered while none of them had finished (a plan, once
-    admitted, only leaves the count by finishing). Health that waited for planning (on the event
-    loop, or queued behind the workers) could only be answered once a plan had finished. How long
-    a probe takes is measured by ``benchmarks/load_test.py``, not asserted here.
+    Proof by order, not by latency: ``/readyz`` counting every plan in flight before a probe is
+    sent and again after it is answered means the probe was sent and answered while all the
+    plans were in flight, one per worker (a plan, once admitted, only leaves the count by
+    finishing). Health that waited for planning (on the event loop, or queued behind the
+    workers) could only be answered once a plan had finished. How long a probe takes is
+    measured by ``benchmarks/load_test.py``, not asserted here.
     """
     base, _, _ = server
     doc = _slow_plan(base)
@@ -91,8 +92,9 @@ def test_health_answers_while_plans_run(server: tuple[str, subprocess.Popen, Pat
     answered_during = 0
     with httpx.Client(base_url=base, timeout=30) as c:
         while answered_during < 3 and any(t.is_alive() for t in threads):
+            before = _in_flight(c)
             assert c.get("/healthz").status_code == 200
-            if _in_flight(c) == n_plans:
+            if before == _in_flight(c) == n_plans:
                 answered_during += 1
     for t in threads:
         t.join()
