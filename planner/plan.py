@@ -330,13 +330,77 @@ def _warnings(robot: Robot, path: SampledPath, sel: Selection, ik: _IK) -> list[
     return out
 
 
-def _within_precision(robot: Robot, path: SampledPath, timed: TimedPath,
-                      o: PlanOptions) -> bool:  # fmt: skip
-    """Whether the FK of the timed path's samples stays within the precision of the path."""
+def _off_path(
+    robot: Robot, path: SampledPath, timed: TimedPath, o: PlanOptions
+) -> tuple[NDArray[np.int64], FloatArray, FloatArray] | None:
+    """Where the FK of the timed path's samples leaves the path by more than the precision.
+
+    Returns:
+        None when every sample is within the precision; else the path steps the samples beyond
+        it lie on (unique, sorted), and the largest position [m] and orientation [rad]
+        deviation of a sample on each, each shape (k,).
+    """
     seg = np.clip(np.searchsorted(timed.waypoint_times, timed.times, side="right") - 1, 0,
                   len(path) - 2)  # fmt: skip
     dp, dr = deviation_from_path(path.poses, forward_kinematics(robot, timed.positions), seg)
-    return bool(dp.max() <= o.precision and dr.max() <= o.precision_rotation)
+    bad = (dp > o.precision) | (dr > o.precision_rotation)
+    if not bad.any():
+        return None
+    steps, first = np.unique(seg[bad], return_inverse=True)
+    worst_p, worst_r = np.zeros(steps.size), np.zeros(steps.size)
+    np.maximum.at(worst_p, first, dp[bad])
+    np.maximum.at(worst_r, first, dr[bad])
+    return steps, worst_p, worst_r
+
+
+def _bisect(robot: Robot, path: SampledPath, ik: _IK, sel: Selection, bisected: NDArray,
+            steps: NDArray[np.int64], o: PlanOptions) -> tuple[SampledPath, NDArray]:  # fmt: skip
+    """Inserts the Cartesian midpoint of the given path steps and solves it (into ``ik``).
+
+    Each midpoint is solved seeded by the joint-space midpoint of the step's selection.
+    Returns the new path and which of its samples bisection inserted.
+    """
+    path, old_to_new = insert_midpoints(path, steps)
+    inserted = np.setdiff1d(np.arange(len(path)), old_to_new)
+    grown = np.zeros(len(path), dtype=bool)
+    grown[old_to_new], grown[inserted] = bisected, True
+    seed = 0.5 * (sel.q[steps] + sel.q[steps + 1])
+    ik.insert(old_to_new, _IK.solve(robot, path.poses[inserted], o.ik_method, seed=seed))
+    check_deadline(o.deadline, "ik")
+    return path, grown
+
+
+def _refine(robot: Robot, path: SampledPath, ik: _IK, sel: Selection, bisected: NDArray,
+            lim: Limits, q_start: FloatArray | None, o: PlanOptions,
+            times: dict[str, float]) -> tuple[SampledPath, _IK, Selection, NDArray]:  # fmt: skip
+    """MoveIt's precision check: bisects the steps whose midpoints stray, selects again.
+
+    Raises:
+        Discontinuity: a step still beyond the precision after :data:`MAX_BISECTIONS` rounds.
+    """
+    for round_ in range(MAX_BISECTIONS + 1):
+        dp, dr = midpoint_deviation(robot, sel.q, path.poses)
+        check_deadline(o.deadline, "precision")
+        bad = np.flatnonzero((dp > o.precision) | (dr > o.precision_rotation))
+        if bad.size == 0:
+            break
+        if round_ == MAX_BISECTIONS:
+            k = int(bad[np.argmax(dp[bad] / o.precision + dr[bad] / o.precision_rotation)])
+            r, where = _where(path, k + 1)
+            raise Discontinuity(
+                r,
+                f"the joint path leaves the Cartesian path by {dp[k]:.3g} m / {dr[k]:.3g} rad "
+                f"{where} even after {MAX_BISECTIONS} bisections (precision {o.precision:g} m / "
+                f"{o.precision_rotation:g} rad): a branch change or a singularity",
+            )
+        ta = time.perf_counter()
+        path, bisected = _bisect(robot, path, ik, sel, bisected, bad, o)
+        tb = time.perf_counter()
+        sel = _select(ik, lim, q_start, o, path)
+        check_deadline(o.deadline, "selection")
+        times["ik"] += tb - ta
+        times["selection"] += time.perf_counter() - tb
+    return path, ik, sel, bisected
 
 
 def plan(
@@ -408,52 +472,53 @@ def plan(
     check_deadline(o.deadline, "selection")
     times["selection"] += time.perf_counter() - t2
     bisected = np.zeros(len(path), dtype=bool)  # samples the precision check inserted
-    for _ in range(MAX_BISECTIONS + 1):
-        dp, dr = midpoint_deviation(robot, sel.q, path.poses)
-        check_deadline(o.deadline, "precision")
-        bad = np.flatnonzero((dp > o.precision) | (dr > o.precision_rotation))
-        if bad.size == 0:
+    path, ik, sel, bisected = _refine(robot, path, ik, sel, bisected, lim, q_start, o, times)
+
+    timed: TimedPath | None = None
+    for round_ in range(MAX_BISECTIONS + 1):
+        qs = sel.q
+        approach = None
+        if q_start is not None and np.max(np.abs(qs[0] - q_start)) > START_TOLERANCE:
+            approach = approach_move(q_start, qs[0], lim, sample_period=o.sample_period)
+        if len(path) == 1:
             break
-        if _ == MAX_BISECTIONS:
-            k = int(bad[np.argmax(dp[bad] / o.precision + dr[bad] / o.precision_rotation)])
-            r, where = _where(path, k + 1)
+        # The spline passes the request waypoints and the samples the precision check
+        # inserted; the other samples (sampling steps) only need it within the precision:
+        # passing them all forces sharp, ringing corners on a densely sampled polygon. When
+        # it strays beyond the precision, every sample is passed; when even that strays, the
+        # steps it leaves the path on are bisected and the whole path timed again.
+        exact = bisected.copy()
+        exact[path.waypoint_samples] = True
+        timed = time_parameterize(qs, lim, sample_period=o.sample_period, deadline=o.deadline,
+                                  exact=exact)
+        off = _off_path(robot, path, timed, o)
+        if off is not None and not exact.all():
+            timed = time_parameterize(qs, lim, sample_period=o.sample_period,
+                                      deadline=o.deadline)
+            off = _off_path(robot, path, timed, o)
+        if off is None:
+            break
+        steps, dp, dr = off
+        if round_ == MAX_BISECTIONS:
+            i = int(np.argmax(dp / o.precision + dr / o.precision_rotation))
+            r, where = _where(path, int(steps[i]) + 1)
             raise Discontinuity(
                 r,
-                f"the joint path leaves the Cartesian path by {dp[k]:.3g} m / {dr[k]:.3g} rad "
-                f"{where} even after {MAX_BISECTIONS} bisections (precision {o.precision:g} m / "
-                f"{o.precision_rotation:g} rad): a branch change or a singularity",
+                f"the timed joint path leaves the Cartesian path by {dp[i]:.3g} m / "
+                f"{dr[i]:.3g} rad {where} even after {MAX_BISECTIONS} bisections (precision "
+                f"{o.precision:g} m / {o.precision_rotation:g} rad)",
             )
         ta = time.perf_counter()
-        path, old_to_new = insert_midpoints(path, bad)
-        inserted = np.setdiff1d(np.arange(len(path)), old_to_new)
-        grown = np.zeros(len(path), dtype=bool)
-        grown[old_to_new], grown[inserted] = bisected, True
-        bisected = grown
-        seed = 0.5 * (sel.q[bad] + sel.q[bad + 1])
-        ik.insert(old_to_new, _IK.solve(robot, path.poses[inserted], o.ik_method, seed=seed))
-        check_deadline(o.deadline, "ik")
+        path, bisected = _bisect(robot, path, ik, sel, bisected, steps, o)
         tb = time.perf_counter()
         sel = _select(ik, lim, q_start, o, path)
         check_deadline(o.deadline, "selection")
         times["ik"] += tb - ta
         times["selection"] += time.perf_counter() - tb
+        path, ik, sel, bisected = _refine(robot, path, ik, sel, bisected, lim, q_start, o, times)
     qs = sel.q
 
-    approach = None
-    if q_start is not None and np.max(np.abs(qs[0] - q_start)) > START_TOLERANCE:
-        approach = approach_move(q_start, qs[0], lim, sample_period=o.sample_period)
-    if len(path) > 1:
-        # The spline passes the request waypoints and the samples the precision check
-        # inserted; the other samples (sampling steps) only need it within the precision:
-        # passing them all forces sharp, ringing corners on a densely sampled polygon. When
-        # it strays beyond the precision, every sample is passed.
-        exact = bisected.copy()
-        exact[path.waypoint_samples] = True
-        timed = time_parameterize(qs, lim, sample_period=o.sample_period, deadline=o.deadline,
-                                  exact=exact)
-        if not exact.all() and not _within_precision(robot, path, timed, o):
-            timed = time_parameterize(qs, lim, sample_period=o.sample_period,
-                                      deadline=o.deadline)
+    if timed is not None:
         full = timed if approach is None else concatenate(approach, timed)
         offset = float(full.duration - timed.duration)
         wp_times = offset + np.asarray(timed.waypoint_times)[path.waypoint_samples]

@@ -137,14 +137,11 @@ class PathPrecisionExceeded(AssertionError):
     """The known planner bug below: the only broken promise is the path precision."""
 
 
-#: Draws on which the planner returns a trajectory off the path by more than the precision: the
-#: spline through the sampled waypoints strays, plan() times the path again through every
-#: sample (README "Planning" 5.) and returns that without checking it. The planner's own
-#: diagnostics report the excess (0.520 mm against 0.5 mm here). Strict: when it is fixed the
-#: mark must go.
-KNOWN_PRECISION_BUG = {
-    "long-wide-polyline-spin-scaled-tight-8ms": "0.5204 mm from the path, precision 0.5 mm",
-}
+#: Draws on which the planner returns a trajectory off the path by more than the precision,
+#: case id -> what the checker measured. Strict: when it is fixed the mark must go. (The last
+#: one, "long-wide-polyline-spin-scaled-tight-8ms", 0.5204 mm against 0.5 mm: the path timed
+#: again through every sample was returned unchecked; plan() now checks it and bisects.)
+KNOWN_PRECISION_BUG: dict[str, str] = {}
 
 
 def _param(case: Case) -> Any:
