@@ -16,7 +16,7 @@ from planner.timing import (
     concatenate,
     time_parameterize,
 )
-from planner.types import Limits, TimingError
+from planner.types import DeadlineExceeded, Limits, TimingError
 
 V_MAX = np.array([2.0, 2.0, 2.5, 3.0, 3.0, 3.5])
 A_MAX = np.array([5.0, 5.0, 6.0, 8.0, 8.0, 10.0])
@@ -212,9 +212,10 @@ def test_infeasible_limits_become_a_timing_error():
 
 
 def test_deadline_in_the_past(limits):
-    with pytest.raises(TimingError) as info:
+    # The first check is TOPP-RA's, when its work is done (planner.DEADLINE_STAGES).
+    with pytest.raises(DeadlineExceeded) as info:
         time_parameterize(smooth_path(50, 1), limits, deadline=time.monotonic() - 1.0)
-    assert info.value.stage == "deadline"
+    assert info.value.stage == "toppra"
 
 
 def test_straight_line_agrees_with_ruckig(limits):
