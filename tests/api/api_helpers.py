@@ -1,4 +1,4 @@
-"""Shared assertions of the API tests."""
+"""Shared settings and assertions of the API tests."""
 
 from __future__ import annotations
 
@@ -8,9 +8,29 @@ from typing import Any
 import httpx
 from fastapi.testclient import TestClient
 
+from api import Settings
 from planner import DEADLINE_STAGES
 
 PROBLEM = "application/problem+json"
+
+#: Small limits so that the tests can cross each of them cheaply.
+LIMITS = {
+    "workers": 2,
+    "queue_limit": 2,
+    "max_body_bytes": 200_000,
+    "max_waypoints": 120,
+    "max_poses": 50,
+    "max_joint_vectors": 100,
+    "max_samples": 20_000,
+    "default_deadline_s": 20.0,
+    "max_deadline_s": 30.0,
+}
+
+
+def make_settings(**overrides: object) -> Settings:
+    """Test settings: the small limits, no token, no CORS, whatever the environment says."""
+    values = {**LIMITS, "auth_token": None, "cors_origins": [], **overrides}
+    return Settings(**values)  # type: ignore[arg-type]
 
 
 def assert_problem(

@@ -6,28 +6,10 @@ import time
 from collections.abc import Iterator
 
 import pytest
+from api_helpers import make_settings
 from fastapi.testclient import TestClient
 
-from api import Settings, create_app
-
-#: Small limits so that the tests can cross each of them cheaply.
-LIMITS = {
-    "workers": 2,
-    "queue_limit": 2,
-    "max_body_bytes": 200_000,
-    "max_waypoints": 120,
-    "max_poses": 50,
-    "max_joint_vectors": 100,
-    "max_samples": 20_000,
-    "default_deadline_s": 20.0,
-    "max_deadline_s": 30.0,
-}
-
-
-def make_settings(**overrides: object) -> Settings:
-    """Test settings: the small limits, no token, no CORS, whatever the environment says."""
-    values = {**LIMITS, "auth_token": None, "cors_origins": [], **overrides}
-    return Settings(**values)  # type: ignore[arg-type]
+from api import create_app
 
 
 def wait_ready(client: TestClient, timeout: float = 120.0) -> None:

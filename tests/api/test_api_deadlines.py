@@ -16,8 +16,7 @@ from typing import Any
 
 import httpx
 import pytest
-from api_helpers import assert_problem, land_in_stage, shipped_example
-from conftest import make_settings
+from api_helpers import assert_problem, land_in_stage, make_settings, shipped_example
 from fastapi.testclient import TestClient
 
 from api import create_app

@@ -6,8 +6,7 @@ import json
 import logging
 
 import pytest
-from api_helpers import PROBLEM, assert_problem
-from conftest import make_settings
+from api_helpers import PROBLEM, assert_problem, make_settings
 from fastapi.testclient import TestClient
 
 from api import Settings, create_app

@@ -12,7 +12,7 @@ import time
 import hypothesis
 import pytest
 import schemathesis
-from conftest import make_settings
+from api_helpers import make_settings
 from schemathesis.python import asgi
 from schemathesis.specs.openapi import checks as openapi_checks
 
