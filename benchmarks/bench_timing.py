@@ -84,7 +84,7 @@ def main() -> None:
     print(header)
     print("-" * len(header))
     for n in (100, 1000):
-        walls: dict[str, list[float]] = {"total": [], "toppra": [], "ruckig": [], "output": []}
+        walls: dict[str, list[float]] = {"total": [], "toppra": [], "jerk": [], "output": []}
         ratios, util = [], np.zeros(3)
         for seed in range(args.paths):
             qs = smooth_path(n, seed)
@@ -92,7 +92,7 @@ def main() -> None:
                 t0 = time.perf_counter()
                 tp = time_parameterize(qs, LIMITS)
                 walls["total"].append(time.perf_counter() - t0)
-                for key in ("toppra", "ruckig", "output"):
+                for key in ("toppra", "jerk", "output"):
                     walls[key].append(tp.stage_times[key])
             ratios.append(tp.duration / tp.time_optimal_duration)
             _, qd, qdd, qddd = tp.evaluate(np.arange(0.0, tp.duration, 1e-3))
@@ -105,7 +105,7 @@ def main() -> None:
                     f"{util[1]:7.4f} {util[2]:7.4f}") if i == 0 else ""
             print(f"{n:>6} {stage:>8} {np.median(ms):10.1f} {np.percentile(ms, 95):8.1f}{tail}")
     print("ratio = duration / TOPP-RA velocity/acceleration-only duration; "
-          "util = peak |value| / limit at 1 kHz; 'ruckig' = the jerk-limiting stage.")
+          "util = peak |value| / limit at 1 kHz; 'jerk' = the jerk-limited time law.")
     print()
     bench_corners()
 

@@ -69,7 +69,7 @@ START_TOLERANCE = 1e-9
 #: two axes from collinear (see :func:`near_singular`).
 NEAR_SINGULAR = 0.1
 
-STAGES = ("sampling", "ik", "selection", "toppra", "ruckig", "output")
+STAGES = ("sampling", "ik", "selection", "toppra", "jerk", "approach", "output")
 
 
 class _IK:

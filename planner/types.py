@@ -64,7 +64,9 @@ class Discontinuity(PlanningError):
 
 
 class TimingError(PlanningError):
-    """Time parameterisation (TOPP-RA) or jerk limiting (Ruckig) failed; the cause is attached."""
+    """Timing failed; ``stage`` says where: "path" (the joint path cannot be kept inside the
+    position limits), "toppra", "jerk" (the jerk-limited time law), "ruckig" (the approach move),
+    "concatenate"; the cause is attached."""
 
     def __init__(self, stage: str, detail: str, *, index: int | None = None) -> None:
         self.stage, self.detail = stage, detail
@@ -164,7 +166,8 @@ class Diagnostics:
 
     Attributes:
         stage_times: Wall time of each stage [s]: "sampling", "ik", "selection", "toppra",
-            "ruckig", "output".
+            "jerk" (the jerk-limited time law), "approach" (Ruckig's move from an off-path
+            start), "output".
         utilisation: Peak |value| / limit per joint for "velocity", "acceleration", "jerk",
             each shape (6,).
         max_deviation_position: Largest distance of the trajectory's tool from the Cartesian path

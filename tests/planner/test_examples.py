@@ -92,7 +92,7 @@ def test_output_is_finite_json(planned):
         "ik",
         "selection",
         "toppra",
-        "ruckig",
+        "jerk",
         "output",
     }
 

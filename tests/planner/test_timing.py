@@ -120,7 +120,7 @@ def test_smooth_100_point_path_meets_every_requirement(seed, limits):
     assert 1.0 < ratio < 1.5
     # Somewhere a limit is reached: the law is not needlessly slow.
     assert utilisation(tp, limits) > 0.98
-    assert set(tp.stage_times) == {"toppra", "ruckig", "output"}
+    assert set(tp.stage_times) == {"toppra", "jerk", "output"}
 
 
 def test_dense_1000_point_path(limits):
@@ -326,7 +326,7 @@ def test_time_warp_agrees_with_scipy_bspline():
     # closed form per cell and scipy's BSpline on the same knots and coefficients.
     from scipy.interpolate import BSpline
 
-    from planner.jerk import TimeWarp
+    from planner.time_warp import TimeWarp
 
     rng = np.random.default_rng(3)
     warp = TimeWarp(2.37, 0.1)
@@ -400,7 +400,8 @@ def test_time_optimal_speed_is_toppras_own(seed):
     import toppra.algorithm
 
     from planner import topp
-    from planner.timing import TOPP_GRIDPOINTS, _build_path
+    from planner.joint_path import build_path
+    from planner.timing import TOPP_GRIDPOINTS
 
     rng = np.random.default_rng(seed)
     qs = smooth_path(int(rng.integers(8, 120)), seed, amplitude=float(rng.uniform(0.2, 2.0)))
@@ -408,7 +409,7 @@ def test_time_optimal_speed_is_toppras_own(seed):
     if seed % 2:
         limits = replace(limits, v_max=V_MAX * rng.uniform(0.1, 1.0, 6),
                          a_max=A_MAX * rng.uniform(0.05, 1.0, 6))  # fmt: skip
-    path = _build_path(qs, limits, lambda k: k)
+    path = build_path(qs, limits, lambda k: k)
     n_sub = max(1, int(np.ceil(TOPP_GRIDPOINTS / (qs.shape[0] - 1))))
     grid = np.linspace(path.s[:-1], path.s[1:], n_sub + 1, axis=1)[:, :-1].ravel()
     grid = np.append(grid, path.s[-1])
