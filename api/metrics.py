@@ -17,8 +17,8 @@ class Metrics:
         in_flight: Planning and IK jobs admitted and not finished.
         rejected: Jobs refused with 503 because the queue was full.
         stage_seconds: Planning stage wall time by stage [s]: the keys of the plan's
-            ``diagnostics.stage_times`` ("sampling", "ik", "selection", "toppra", "jerk",
-            "approach", "output").
+            ``diagnostics.stage_times`` ("sampling", "ik", "selection", "precision",
+            "toppra", "jerk", "approach", "output").
         plan_outcomes: Plans by outcome (``ok`` or the failure's reason code).
     """
 

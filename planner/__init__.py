@@ -1,10 +1,32 @@
 """Cartesian tool paths to smooth, time-parameterised joint trajectories.
 
+Architecture. The package holds the path planner: ``plan`` and its stages, one module each, in
+pipeline order:
+
+- ``path``: Cartesian path sampling (lines, slerps) and the path's geometry (deviation).
+- ``ik_along_path``: hiika's IK of every sample, singular samples reseeded; branch selection
+  (``selection``: Descartes' ladder DP) with its failures placed on the request's waypoints.
+- ``precision``: MoveIt's midpoint check and bisection before timing, and the deviation of the
+  timed samples from the path after it.
+- ``motion``: the timed motion (an approach move, then the timed path) and its verification.
+- ``timing``: ``time_parameterize`` (joint path -> TOPP-RA -> time-law stage), the approach
+  move, joining; ``joint_path`` (the quintic path p(s) within the position limits), ``topp``
+  (TOPP-RA), ``time_law`` (the jerk-limited time law, from ``smoothed_law`` and ``time_warp``),
+  ``ruckig_move`` (Ruckig's state-to-state move).
+- ``diagnostics``: utilisation, deviation, duration ratio, singularity warnings.
+- ``plan``: the pipeline itself; ``request``: the JSON edge; ``types``: values and errors.
+
+It imports hiika's public names (``path`` and ``request`` still name hiika's modules, and
+``diagnostics`` needs ``link_frames`` and the singular sets' names, not public yet), numpy and
+scipy; toppra only in ``topp`` and ruckig only in ``ruckig_move``, whose types and errors never
+leave them. Never fastapi or the environment.
+
 Public names: :func:`plan` (sample -> IK -> branch selection -> precision check -> TOPP-RA ->
-jerk limiting), :func:`parse_request` and :func:`trajectory_to_dict` (the JSON edge), the value
-types (:class:`PlanOptions`, :class:`Limits`, :class:`Trajectory`, :class:`Diagnostics`) and the
-errors (:class:`PlanningError` and its subclasses, whose indices are request waypoint indices;
-:class:`DeadlineExceeded` names the stage of :data:`DEADLINE_STAGES` a deadline passed in).
+jerk limiting -> verification), :func:`parse_request` and :func:`trajectory_to_dict` (the JSON
+edge), the value types (:class:`PlanOptions`, :class:`Limits`, :class:`Trajectory`,
+:class:`Diagnostics`) and the errors (:class:`PlanningError` and its subclasses, whose indices
+are request waypoint indices; :class:`DeadlineExceeded` names the stage of
+:data:`DEADLINE_STAGES` a deadline passed in).
 """
 
 from .plan import plan

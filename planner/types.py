@@ -165,9 +165,10 @@ class Diagnostics:
     """What a plan cost and how close it sits to the limits.
 
     Attributes:
-        stage_times: Wall time of each stage [s]: "sampling", "ik", "selection", "toppra",
-            "jerk" (the jerk-limited time law), "approach" (Ruckig's move from an off-path
-            start), "output".
+        stage_times: Wall time of each stage [s]: "sampling", "ik", "selection", "precision"
+            (the bisections, their IK and selection included, and the check of the timed
+            samples), "toppra", "jerk" (the jerk-limited time law), "approach" (Ruckig's move
+            from an off-path start), "output".
         utilisation: Peak |value| / limit per joint for "velocity", "acceleration", "jerk",
             each shape (6,).
         max_deviation_position: Largest distance of the trajectory's tool from the Cartesian path

@@ -249,8 +249,8 @@ def test_precision_bisection_tightens_the_corner(robot, square):
 def test_diagnostics(robot, square):
     traj = plan(robot, square.waypoints, options=square.options)
     d = traj.diagnostics
-    assert set(d.stage_times) == {"sampling", "ik", "selection", "toppra", "jerk", "approach",
-                                 "output"}
+    assert set(d.stage_times) == {"sampling", "ik", "selection", "precision", "toppra", "jerk",
+                                 "approach", "output"}
     assert all(v >= 0 for v in d.stage_times.values())
     assert d.duration == traj.times[-1]
     assert d.duration_ratio == pytest.approx(d.duration / d.time_optimal_duration)

@@ -1,0 +1,173 @@
+"""IK along the sampled path, and the branch selection on it with errors placed on the request.
+
+``hiika.solve_ik`` solves every sample in one batch; samples the IK flags as singular (where a
+joint is free) are solved again seeded, per branch slot, by their nearest regular neighbour's
+solution, so that the free joint stays where the path has it. :func:`select_branches` runs
+:func:`planner.selection.select_dp` on the candidates and turns its failures into
+:class:`UnreachableWaypoint` or :class:`Discontinuity` at the request's waypoint index.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hiika import N_SLOTS, HiikaError, Robot, pose_errors, solve_ik
+
+from .path import SampledPath
+from .selection import Ladder, Selection, SelectionError, expand_candidates, select_dp
+from .types import (
+    Discontinuity,
+    FloatArray,
+    Limits,
+    PlanningError,
+    PlanOptions,
+    UnreachableWaypoint,
+)
+
+
+@dataclass(frozen=True)
+class PathIK:
+    """IK results along the samples, kept as arrays so that samples can be inserted.
+
+    Attributes:
+        q: Solutions, shape (n, N_SLOTS, 6) [rad] (NaN where a slot has none).
+        exists, within, singular: Per sample and slot, shape (n, N_SLOTS): a solution exists,
+            it is within the robot's limits, its singularity bits.
+        reasons: The IK's reason per sample ("" where it found solutions), length n.
+    """
+
+    q: FloatArray
+    exists: NDArray[np.bool_]
+    within: NDArray[np.bool_]
+    singular: NDArray[np.integer]
+    reasons: tuple[str, ...]
+
+    @classmethod
+    def solve(cls, robot: Robot, poses: FloatArray, method: str,
+              seed: FloatArray | None = None) -> PathIK:  # fmt: skip
+        """Solves poses (n, 4, 4) [m] in one batch, seeded per pose (n, 6) [rad] if given."""
+        try:
+            r = solve_ik(robot, poses, method=method, seed=seed)
+        except HiikaError as err:  # the poses were checked: this is the IK's own refusal
+            raise PlanningError(f"IK failed: {err}", reason="ik_failed") from err
+        reasons = r.reason if isinstance(r.reason, tuple) else (r.reason,)
+        return cls(
+            np.asarray(r.q).reshape(-1, N_SLOTS, 6),
+            np.asarray(r.exists).reshape(-1, N_SLOTS),
+            np.asarray(r.within_limits).reshape(-1, N_SLOTS),
+            np.asarray(r.singular).reshape(-1, N_SLOTS),
+            tuple(reasons),
+        )
+
+    def inserted(self, old_to_new: NDArray[np.int64], new: PathIK) -> PathIK:
+        """These results at samples ``old_to_new`` (n,), ``new``'s at the missing indices."""
+        n = old_to_new.shape[0] + new.q.shape[0]
+        inserted = np.setdiff1d(np.arange(n), old_to_new)
+        arrays = {}
+        for name in ("q", "exists", "within", "singular"):
+            old, add = getattr(self, name), getattr(new, name)
+            out = np.empty((n,) + old.shape[1:], dtype=old.dtype)
+            out[old_to_new], out[inserted] = old, add
+            arrays[name] = out
+        reasons = [""] * n
+        for i, k in enumerate(old_to_new):
+            reasons[k] = self.reasons[i]
+        for i, k in enumerate(inserted):
+            reasons[k] = new.reasons[i]
+        return replace(self, **arrays, reasons=tuple(reasons))
+
+    def with_slots(self, samples: NDArray[np.int64], slots: NDArray[np.int64],
+                   other: PathIK, rows: NDArray[np.int64]) -> PathIK:  # fmt: skip
+        """These results with ``other``'s slot ``slots[i]`` of row ``rows[i]`` at sample
+        ``samples[i]``, where ``other`` has a solution there."""
+        ok = other.exists[rows, slots]
+        s, sl, r = samples[ok], slots[ok], rows[ok]
+        q, exists = self.q.copy(), self.exists.copy()
+        within, singular = self.within.copy(), self.singular.copy()
+        q[s, sl] = other.q[r, sl]
+        exists[s, sl] = True
+        within[s, sl] = other.within[r, sl]
+        singular[s, sl] = other.singular[r, sl]
+        return replace(self, q=q, exists=exists, within=within, singular=singular)
+
+    def ladder(self, limits: Limits) -> Ladder:
+        """The candidates of branch selection: in-limit solutions and their 2*pi copies."""
+        return expand_candidates(self.q, self.exists, self.within, limits.q_min, limits.q_max,
+                                 singular=self.singular, reasons=self.reasons)  # fmt: skip
+
+
+def solve_along_path(robot: Robot, poses: FloatArray, method: str) -> PathIK:
+    """Solves every sample pose (n, 4, 4) [m]; singular samples again, seeded (see module)."""
+    ik = PathIK.solve(robot, poses, method)
+    return _reseed_singular(robot, ik, poses, method)
+
+
+def _reseed_singular(robot: Robot, ik: PathIK, poses: FloatArray, method: str) -> PathIK:
+    """Solve singular samples again, per slot seeded by the nearest regular sample's solution.
+
+    At a singularity one joint is free (q3 with the arm stretched, q1 on the shoulder axis) and
+    the IK takes it from the seed; the neighbour's value keeps the joint path continuous.
+    """
+    sing = np.flatnonzero((ik.singular != 0).any(axis=1))
+    regular = np.flatnonzero(~(ik.singular != 0).any(axis=1) & ik.exists.any(axis=1))
+    if sing.size == 0 or regular.size == 0:
+        return ik
+    pos = np.clip(np.searchsorted(regular, sing), 1, regular.size) - 1
+    left = regular[pos]
+    right = regular[np.minimum(pos + 1, regular.size - 1)]
+    nb = np.where(np.abs(sing - left) <= np.abs(right - sing), left, right)
+    samples = np.repeat(sing, N_SLOTS)
+    slots = np.tile(np.arange(N_SLOTS), sing.size)
+    have = ik.exists[np.repeat(nb, N_SLOTS), slots]
+    samples, slots, src = samples[have], slots[have], np.repeat(nb, N_SLOTS)[have]
+    if samples.size == 0:
+        return ik
+    again = PathIK.solve(robot, poses[samples], method, seed=ik.q[src, slots])
+    return ik.with_slots(samples, slots, again, np.arange(samples.size))
+
+
+def select_branches(ik: PathIK, limits: Limits, start: FloatArray | None, o: PlanOptions,
+                    path: SampledPath) -> Selection:  # fmt: skip
+    """One IK candidate per sample by Descartes' ladder DP, anchored at ``start`` (6,) [rad].
+
+    Raises:
+        UnreachableWaypoint: a sample without a solution (within the limits), by waypoint.
+        Discontinuity: no branch sequence without a jump over ``o.jump_threshold``.
+    """
+    try:
+        return select_dp(ik.ladder(limits), limits.v_max, start=start,
+                         jump_threshold=o.jump_threshold, cost=o.cost,
+                         weights=np.asarray(o.weights))  # fmt: skip
+    except SelectionError as err:
+        _raise_for(err, path)
+        raise  # unreachable: _raise_for always raises
+
+
+def where_on_path(path: SampledPath, k: int) -> tuple[int, str]:
+    """Request index of sample k and a phrase placing it on the path."""
+    r = path.request_index(k)
+    ws = path.waypoint_samples
+    if k == ws[r] or r == 0:
+        return r, f"at waypoint {r}"
+    a = int(ws[r - 1])
+    A, B, X = path.poses[a], path.poses[ws[r]], path.poses[k]
+    dab, rab = pose_errors(A, B)
+    dax, rax = pose_errors(A, X)
+    frac = dax / dab if dab > 0 else (rax / rab if rab > 0 else 0.0)
+    return r, f"between waypoints {r - 1} and {r} ({100 * frac:.0f} % along the segment)"
+
+
+def _raise_for(err: SelectionError, path: SampledPath) -> None:
+    r, where = where_on_path(path, err.sample)
+    if err.kind == "no_solution":
+        raise UnreachableWaypoint(r, f"{err.detail} {where}", reason="unreachable") from err
+    if err.kind == "outside_limits":
+        raise UnreachableWaypoint(r, f"{err.detail} {where}", reason="outside_limits") from err
+    assert err.joint is not None  # a jump names its joint
+    jump = f"joint {err.joint + 1} would jump by {err.jump:.3f} rad (threshold {err.threshold:.3f})"
+    prefix = f"only through a {err.singular} singularity: " if err.kind == "singular" else ""
+    d = Discontinuity(r, f"{prefix}{jump} {where}", joint=err.joint, jump=err.jump)
+    raise d from err
