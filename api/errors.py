@@ -16,7 +16,7 @@ from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from hiika import HiikaError, InvalidJoints, InvalidPose, InvalidRobot, UnknownRobot
-from planner import DeadlineExceeded, PlanningError
+from planner import DeadlineExceeded, InvalidRequest, PlanningError
 
 from .context import request_id_var
 
@@ -145,7 +145,7 @@ def from_domain(exc: Exception, *, poses_field: str = "poses") -> Problem | None
                 loc.append("waypoints")
             if loc[-1] == "waypoints":
                 loc.append(exc.index)
-        kind = "invalid-request" if exc.reason == "invalid_request" else "planning-failed"
+        kind = "invalid-request" if isinstance(exc, InvalidRequest) else "planning-failed"
         return Problem(422, kind, str(exc), ((tuple(loc), exc.reason, str(exc)),))
     if isinstance(exc, UnknownRobot):
         return Problem(
