@@ -134,12 +134,6 @@ def random_q(robot: hiika.Robot) -> np.ndarray:
     return rng.uniform(robot.q_min, robot.q_max, size=(N_RANDOM, 6))
 
 
-@pytest.fixture(scope="session")
-def eaik_robot(robot: hiika.Robot):
-    """EAIK's analytical solver for the paper arm (the independent oracle)."""
-    return oracles.eaik_solver(robot)
-
-
 @pytest.fixture(scope="session", params=ALL_ARMS)
 def any_arm(request: pytest.FixtureRequest) -> hiika.Robot:
     """Each arm of the tests: the paper arm as shipped and the seeded arms of tests/arms.py."""

@@ -184,10 +184,10 @@ def test_seed_picks_2pi_equivalents_and_is_honoured(any_arm, arm_q):
 
 
 SEEDS = {
-    "whole turns": lambda rng, q: q + 2 * np.pi * rng.integers(-15, 16, size=q.shape),
-    "uniform 100": lambda rng, q: rng.uniform(-100.0, 100.0, size=q.shape),
-    "plus-minus 100": lambda rng, q: 100.0 * rng.choice([-1.0, 1.0], size=q.shape),
-    "uniform 1000": lambda rng, q: rng.uniform(-1e3, 1e3, size=q.shape),
+    "whole-turns": lambda rng, q: q + 2 * np.pi * rng.integers(-15, 16, size=q.shape),
+    "uniform-100": lambda rng, q: rng.uniform(-100.0, 100.0, size=q.shape),
+    "plus-minus-100": lambda rng, q: 100.0 * rng.choice([-1.0, 1.0], size=q.shape),
+    "uniform-1000": lambda rng, q: rng.uniform(-1e3, 1e3, size=q.shape),
     "1000": lambda rng, q: np.full(q.shape, 1e3),
     "zero": lambda rng, q: np.zeros(q.shape),
 }

@@ -116,7 +116,7 @@ DOUBLE_CASES = [
 DOUBLE_IDS = [f"{c[0]}-{c[1]}-{c[2]}{'-seeded' if c[3] else ''}" for c in DOUBLE_CASES]
 
 
-@functools.lru_cache(maxsize=4)
+@functools.cache
 def solved_near_two_sets(name: str, seed: int, n: int, seeded: bool, method: str):
     """Poses within 1e-8..1e-1 rad of two singular sets at once (q2 often exactly at its
     limit, pi) and their IK result: ``(robot, T, result)``."""
@@ -128,6 +128,13 @@ def solved_near_two_sets(name: str, seed: int, n: int, seeded: bool, method: str
     if seeded:
         sd = q + 2 * np.pi * np.random.default_rng(seed).integers(-2, 3, size=q.shape)
     return r, T, hiika.solve_ik(r, T, method=method, seed=sd)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _forget_solved():
+    """The two tests below share each solve (some 50 MB in all); freed after the module."""
+    yield
+    solved_near_two_sets.cache_clear()
 
 
 @pytest.mark.parametrize("method", ["hiika", "analytic"])
@@ -220,23 +227,23 @@ def test_solution_set_contains_every_exact_oracle_solution_near_singular_sets(
 HARD = {
     # theta4 = -2.2e-5, theta5 = -pi/2 - 1.2e-5: slot 4 held a second copy of the flip-1 branch
     # (q3 0.36, q5 +1.57) instead of the flip-0 branch (q3 -2.78, q5 -1.57).
-    "long-wide q4~2e-5 q5~-pi/2": ("long-wide", [
+    "long-wide-q4~2e-5-q5~-pi/2": ("long-wide", [
         1.911019804923547, 3.10931832230305, 0.36025485269030944, -2.1677372297224095e-05,
         -1.5708083195414764, -6.348692129254135], False),
     # theta2 = pi - 1.35e-6, theta4 = 1.4e-8: slot 2 held slot 0's shoulder branch again
     # (q1 -2.45) instead of the shoulder flip (q1 0.69).
-    "ceiling-short q2~pi-1e-6 q4~1e-8": ("ceiling-short", [
+    "ceiling-short-q2~pi-1e-6-q4~1e-8": ("ceiling-short", [
         0.68968847207145, 3.3079476688232874, 0.673708506708695, 0.45215346249642335,
         0.5484098021153905, -0.019111457803369092], False),
     # theta2 = pi - 5.8e-5, theta4 = -3.7e-8: slots 1 and 5 empty ("2 of 8 branches not
     # resolved"), where the closed form and the analytic method find all 8 exactly.
-    "ceiling-short q2~pi-6e-5 q4~4e-8": ("ceiling-short", [
+    "ceiling-short-q2~pi-6e-5-q4~4e-8": ("ceiling-short", [
         1.6314589357201983, 3.3078893558226627, 1.5147570478447374, 0.4521534117721139,
         -3.4668631783461232, -1.893210054451613], False),
     # The paper arm, seeded by the very configuration (theta4 = 2.3e-5, theta5 = -pi/2 + 2e-6):
     # slots 2 and 3 both hold (q3 1.156, q5 -1.571); the flip of slot 2 (q3 -1.986, q5 +1.571)
     # is lost. Unseeded, all 8 are there.
-    "paper-arm seeded q4~2e-5 q5~-pi/2": ("paper-arm", [
+    "paper-arm-seeded-q4~2e-5-q5~-pi/2": ("paper-arm", [
         1.2277762480877406, 3.127219004413444, 1.155923643965204, 2.336148366293192e-05,
         -1.5707984558105084, -2.076441504671366], True),
 }
