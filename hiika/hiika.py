@@ -18,14 +18,13 @@ from .core import (
     polish_q12,
     pose_constants,
     shoulder_gamma,
-    wrap,
 )
 from .fabrik import _elbow_at, estimate_q1
 from .generic import hiika_generic
 from .result import N_SLOTS, IKResult
 from .robot import Robot
-from .roots import find_roots_fast
-from .search import Coeffs, _periodic_roots, branch, coefficients
+from .roots import find_roots_fast, other_branch_roots
+from .search import Coeffs, coefficients
 from .subproblems import cross, dot3, norm3, rotation, sp1, sp2
 
 
@@ -90,8 +89,8 @@ def _shoulder_singular(
     There every q1 solves the level-2 equation on one q2 branch: g vanishes along it up to
     rounding, and the scan's roots there are noise. For such a pose the scan's roots are
     replaced by (a) one representative of that elbow point at the first estimate of q1 (the
-    seed's q1 when there is one), and (b) the roots of g on the other q2 branch, found by the same
-    scan on that branch alone.
+    seed's q1 when there is one), and (b) the roots of g on the other q2 branch, found by the
+    compiled search on that branch alone (:func:`hiika.roots.other_branch_roots`).
     """
     g = robot.geometry
     h1, h2 = g.axis_dirs[0], g.axis_dirs[1]
@@ -112,29 +111,10 @@ def _shoulder_singular(
         add_q1.append(est[hit, 0] if est.shape[1] else np.zeros(hit.size))
         add_q2.append(np.full(hit.size, q2s))
 
-        def fam(rows: np.ndarray, hit: np.ndarray = hit, q2s: float = q2s):
-            cr = cf.take(hit[rows])
-
-            def other(u: np.ndarray) -> np.ndarray:
-                out = []
-                for sg in (1.0, -1.0):
-                    c2, s2, gv = branch(cr, u, np.full(u.shape, sg))
-                    out.append((c2, s2, gv))
-                # The branch whose q2 is farther from the axis-1 elbow's q2 is the other one.
-                far = np.abs(wrap(np.arctan2(out[0][1], out[0][0]) - q2s))
-                far2 = np.abs(wrap(np.arctan2(out[1][1], out[1][0]) - q2s))
-                return np.where(far >= far2, out[0][2], out[1][2])
-
-            return other
-
-        rows, x, _ = _periodic_roots(fam, hit.size, np.zeros(hit.size), grid, 1e-13)
-        cr = cf.take(hit[rows])
-        cands = [branch(cr, x, np.full(x.shape, sg)) for sg in (1.0, -1.0)]
-        q2a = np.arctan2(cands[0][1], cands[0][0])
-        q2b = np.arctan2(cands[1][1], cands[1][0])
-        da = np.abs(wrap(q2a - q2s))
-        db = np.abs(wrap(q2b - q2s))
-        q2o = np.where(da >= db, q2a, q2b)
+        count, q1_all, q2_all = other_branch_roots(
+            np.ascontiguousarray(cf.M[:, hit]), cf.d5, q2s, int(grid), 12)
+        found = np.arange(q1_all.shape[1]) < count[:, None]
+        rows, x, q2o = np.nonzero(found)[0], q1_all[found], q2_all[found]
         # Where the two branches meet, the other branch passes through the axis-1 elbow point:
         # such a root is the representative's family again, not a new solution.
         E_o = rotation(h1, x) @ rotation(h2, q2o) @ p

@@ -177,25 +177,6 @@ def _links(
     return [c0, c1, c2], p
 
 
-def cos_sin(x: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """cos x and sin x from t = tan(x / 2), any shape [rad].
-
-    numpy's float64 sin and cos are scalar loops (about 8 ns per value here) while tan is
-    vectorised (1.5 ns): cos = (1 - t^2) / (1 + t^2), sin = 2 t / (1 + t^2) costs less than either
-    alone. Each is within a few units of rounding of 1 in absolute terms, the accuracy of cos x
-    and sin x for an x known to rounding; at x = +-pi, t is about 1e16 and the forms stay exact
-    to rounding. For verification and for the closed-form joints; forward_kinematics keeps
-    np.cos and np.sin so that the poses it makes do not change.
-    """
-    t = np.tan(0.5 * x)
-    t2 = t * t
-    inv = 1.0 / (1.0 + t2)
-    c = (1.0 - t2) * inv
-    t *= 2.0
-    t *= inv
-    return c, t
-
-
 def _frame6(robot: Robot, qs: FloatArray) -> tuple[list[list[Entry]], list[Entry]]:
     """Frame 6 in frame 0 as entries ``cols[col][row]`` and ``p[row]``, for qs (n, 6) [rad]."""
     # Joint by joint into a (6, n) array: numpy broadcasts a short trailing axis row by row.

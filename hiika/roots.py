@@ -12,7 +12,8 @@ their arithmetic costs.
 
 Functions of the search are told apart by a kind code (numba compiles no closures):
 ``_DOMAIN`` D(q1) / scale, ``_CIRCLE`` g on a whole-circle loop (q1 = lo + u, fixed sigma),
-``_INTERVAL`` g on an interval loop (q1 = lo + hs (1 - cos u), sigma = sign(sin u)).
+``_INTERVAL`` g on an interval loop (q1 = lo + hs (1 - cos u), sigma = sign(sin u)), ``_OTHER``
+g over the circle (q1 = u) on the q2 branch away from an elbow point on axis 1 (par: its q2).
 """
 
 from __future__ import annotations
@@ -22,10 +23,10 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from .kernels import _cos_sin, atan2, compiled
+from .kernels import _cos_sin, _wrap, atan2, compiled
 
 TWO_PI = 2.0 * math.pi
-_DOMAIN, _CIRCLE, _INTERVAL = 0, 1, 2
+_DOMAIN, _CIRCLE, _INTERVAL, _OTHER = 0, 1, 2, 3
 _GOLD = 0.5 * (math.sqrt(5.0) - 1.0)
 
 _kernel = compiled()
@@ -33,16 +34,9 @@ _helper = compiled(inline=True)
 
 
 @_helper
-def _trig(x, fast):
-    """cos x, sin x: the fast polynomial forms on the scan grid (which only places brackets),
-    libm where roots are polished (whose rounding the search was tuned on)."""
-    return _cos_sin(x)
-
-
-@_helper
-def _branch(m, d5, q1, sigma, fast):
+def _branch(m, d5, q1, sigma):
     """(cos q2, sin q2, g) on branch sigma at q1 for one pose's coefficients m (20,)."""
-    c, s = _trig(q1, fast)
+    c, s = _cos_sin(q1)
     a = (m[1] * c + m[0]) + m[2] * s
     A = (m[4] * c + m[3]) + m[5] * s
     B = (m[7] * c + m[6]) + m[8] * s
@@ -64,9 +58,9 @@ def _branch(m, d5, q1, sigma, fast):
 
 
 @_helper
-def _domain(m, scale, q1, fast):
+def _domain(m, scale, q1):
     """D(q1) / scale."""
-    c, s = _trig(q1, fast)
+    c, s = _cos_sin(q1)
     a = (m[1] * c + m[0]) + m[2] * s
     A = (m[4] * c + m[3]) + m[5] * s
     B = (m[7] * c + m[6]) + m[8] * s
@@ -75,21 +69,37 @@ def _domain(m, scale, q1, fast):
 
 
 @_helper
-def _loop_q1(kind, lo, par, u, fast):
+def _other_branch(m, d5, q1, q2_axis):
+    """(cos q2, sin q2, g) at q1 on the q2 branch farther from ``q2_axis`` (ties: sigma = +1).
+
+    For a pose with an elbow point on axis 1 (at q2 = ``q2_axis``), where every q1 solves the
+    level-2 equation on the other branch and the roots of g on this one are wanted.
+    """
+    c2a, s2a, ga = _branch(m, d5, q1, 1.0)
+    c2b, s2b, gb = _branch(m, d5, q1, -1.0)
+    if abs(_wrap(atan2(s2a, c2a) - q2_axis)) >= abs(_wrap(atan2(s2b, c2b) - q2_axis)):
+        return c2a, s2a, ga
+    return c2b, s2b, gb
+
+
+@_helper
+def _loop_q1(kind, lo, par, u):
     """q1 and the branch sign at u of a loop (par: hs of an interval, sigma of a circle)."""
     if kind == _CIRCLE:
         return lo + u, par
-    cu, su = _trig(u, fast)
+    cu, su = _cos_sin(u)
     return (1.0 - cu) * par + lo, 1.0 if su >= 0.0 else -1.0
 
 
 @_helper
-def _f(kind, m, d5, scale, lo, par, x, fast):
+def _f(kind, m, d5, scale, lo, par, x):
     """The search function of the given kind at x."""
     if kind == _DOMAIN:
-        return _domain(m, scale, x, fast)
-    q1, sg = _loop_q1(kind, lo, par, x, fast)
-    return _branch(m, d5, q1, sg, fast)[2]
+        return _domain(m, scale, x)
+    if kind == _OTHER:
+        return _other_branch(m, d5, x, par)[2]
+    q1, sg = _loop_q1(kind, lo, par, x)
+    return _branch(m, d5, q1, sg)[2]
 
 
 @_helper
@@ -128,19 +138,19 @@ def _refine_touch(m, q1, iters):
 def _golden(kind, m, d5, scale, lo, par, sgn, a, b, iters):
     """Golden-section minimum of sgn f on [a, b]: (x*, sgn f(x*))."""
     x1, x2 = b - _GOLD * (b - a), a + _GOLD * (b - a)
-    f1 = sgn * _f(kind, m, d5, scale, lo, par, x1, False)
-    f2 = sgn * _f(kind, m, d5, scale, lo, par, x2, False)
+    f1 = sgn * _f(kind, m, d5, scale, lo, par, x1)
+    f2 = sgn * _f(kind, m, d5, scale, lo, par, x2)
     for _ in range(iters):
         if f1 < f2:  # the minimum lies in [a, x2]
             b = x2
             x1, x2 = b - _GOLD * (b - a), x1
             f2 = f1
-            f1 = sgn * _f(kind, m, d5, scale, lo, par, x1, False)
+            f1 = sgn * _f(kind, m, d5, scale, lo, par, x1)
         else:
             a = x1
             x1, x2 = x2, a + _GOLD * (b - a)
             f1 = f2
-            f2 = sgn * _f(kind, m, d5, scale, lo, par, x2, False)
+            f2 = sgn * _f(kind, m, d5, scale, lo, par, x2)
     x = x1 if f1 < f2 else x2
     fmin = f1 if (f1 != f1 or not f2 < f1) and f2 == f2 else f2
     return x, fmin
@@ -149,8 +159,8 @@ def _golden(kind, m, d5, scale, lo, par, sgn, a, b, iters):
 @_helper
 def _illinois(kind, m, d5, scale, lo, par, a, b, iters):
     """Illinois (modified regula falsi) on a sign-changing bracket [a, b], then bisection."""
-    fa = _f(kind, m, d5, scale, lo, par, a, False)
-    fb = _f(kind, m, d5, scale, lo, par, b, False)
+    fa = _f(kind, m, d5, scale, lo, par, a)
+    fb = _f(kind, m, d5, scale, lo, par, b)
     xa = a if abs(fa) < abs(fb) else b
     prev = -1  # which end the previous step replaced: -1 none, 1 a, 0 b
     for _ in range(iters):
@@ -159,7 +169,7 @@ def _illinois(kind, m, d5, scale, lo, par, a, b, iters):
         xn = (a * fb - b * fa) / den if den != 0 else math.nan
         if not (xn > a and xn < b):
             xn = mid
-        fx = _f(kind, m, d5, scale, lo, par, xn, False)
+        fx = _f(kind, m, d5, scale, lo, par, xn)
         if _signbit(fx) == _signbit(fa):
             if prev == 1:
                 fb = 0.5 * fb
@@ -177,7 +187,7 @@ def _illinois(kind, m, d5, scale, lo, par, a, b, iters):
     # The slow brackets: bisection, which halves them every step whatever the shape.
     for _ in range(60):
         mid = 0.5 * (a + b)
-        fm = _f(kind, m, d5, scale, lo, par, mid, False)
+        fm = _f(kind, m, d5, scale, lo, par, mid)
         if _signbit(fm) == _signbit(fa):
             a, fa = mid, fm
         else:
@@ -199,7 +209,7 @@ def _periodic_roots(kind, m, d5, scale, lo, par, anchor, grid, double_tol, iters
     """
     step = TWO_PI / grid
     for j in range(grid):
-        F[j] = _f(kind, m, d5, scale, lo, par, anchor + step * j, True)
+        F[j] = _f(kind, m, d5, scale, lo, par, anchor + step * j)
     cap = out_x.shape[0]
     n = start
     for j in range(grid):
@@ -224,7 +234,7 @@ def _periodic_roots(kind, m, d5, scale, lo, par, anchor, grid, double_tol, iters
         xs, fs = _golden(kind, m, d5, scale, lo, par, sgn, a, b, 30)
         if refine:
             xr = _refine_touch(m, xs, 8)
-            fr = sgn * _domain(m, scale, xr, False)
+            fr = sgn * _domain(m, scale, xr)
             if fr < fs and xr > a and xr < b:
                 xs, fs = xr, fr
         if fs < 0:
@@ -288,12 +298,12 @@ def pose_roots(m, d5, anc, grid, domain_grid, iters, out_q1, out_q2, S):
     srt[:ns].sort()
     # 2. Loops: the whole circle twice (sigma = +-1), or the intervals where D >= 0.
     nl = 0
-    if ns == 0 and _domain(m, scale, anc, False) > 0:
+    if ns == 0 and _domain(m, scale, anc) > 0:
         loops[0, 0], loops[0, 1], loops[0, 2] = anc, anc + TWO_PI, 1.0
         loops[1, 0], loops[1, 1], loops[1, 2] = anc, anc + TWO_PI, -1.0
         nl = 2
     elif ns == 2 or ns == 4:
-        first_pos = _domain(m, scale, 0.5 * (srt[0] + srt[1]), False) > 0
+        first_pos = _domain(m, scale, 0.5 * (srt[0] + srt[1])) > 0
         for j in range(0, ns, 2):
             lo_ = srt[j] if first_pos else srt[(j + 1) % ns]
             hi_ = srt[j + 1] if first_pos else srt[(j + 2) % ns]
@@ -327,8 +337,8 @@ def pose_roots(m, d5, anc, grid, domain_grid, iters, out_q1, out_q2, S):
                 if k >= out_q1.shape[0]:
                     over = True
                     break
-                q1, sgn = _loop_q1(kinds[li], loops[li, 0], pars[li], xl[li, j], False)
-                c2, s2, _ = _branch(m, d5, q1, sgn, False)
+                q1, sgn = _loop_q1(kinds[li], loops[li, 0], pars[li], xl[li, j])
+                c2, s2, _ = _branch(m, d5, q1, sgn)
                 out_q1[k], out_q2[k] = q1, atan2(s2, c2)
                 k += 1
     # 4. A double root of D only touches zero: the single q1 there may be a solution (the
@@ -337,7 +347,7 @@ def pose_roots(m, d5, anc, grid, domain_grid, iters, out_q1, out_q2, S):
         if over or not dbl[j]:
             continue
         qt = _refine_touch(m, xb[j], 8)
-        c2, s2, gt = _branch(m, d5, qt, 0.0, False)
+        c2, s2, gt = _branch(m, d5, qt, 0.0)
         if abs(gt) <= 1e-5:
             if k >= out_q1.shape[0]:
                 over = True
@@ -376,6 +386,45 @@ def find_roots_compiled(M, d5, anchor, grid, domain_grid, iters, max_roots):
         count[i], full[i] = pose_roots(m, d5, anchor[i], grid, domain_grid, iters, q1s[i],
                                        q2s[i], S)
     return count, q1s, q2s, full
+
+
+@_kernel
+def other_branch_roots(M, d5, q2_axis, grid, iters):
+    """Every root of g on the q2 branch away from an elbow point on axis 1, per pose.
+
+    For poses with an elbow point on axis 1 at q2 = ``q2_axis`` [rad], where every q1 solves the
+    level-2 equation on one branch: the roots of g on the other branch, over the joint-1 circle
+    from q1 = 0, as :func:`pose_roots` finds the roots of one loop (double roots included).
+
+    Args:
+        M: Level-2 coefficients (20, n) (see :class:`hiika.search.Coeffs`).
+        d5: Wrist link length [m].
+        q2_axis: q2 of the elbow point on axis 1 [rad].
+        grid: Samples of the circle; iters: Illinois steps before the bisection tail.
+
+    Returns:
+        ``(count, q1, q2)``: roots per pose (n,), their q1 and the other branch's q2 (n, cap).
+    """
+    n = M.shape[1]
+    F, x, dbl = scratch(grid, grid)[:3]
+    cap = x.shape[0]
+    count = np.zeros(n, dtype=np.int64)
+    q1s = np.empty((n, cap))
+    q2s = np.empty((n, cap))
+    m = np.empty(20)
+    for i in range(n):
+        for r in range(20):
+            m[r] = M[r, i]
+        k = _periodic_roots(_OTHER, m, d5, 1.0, 0.0, q2_axis, 0.0, grid, 1e-13, iters, False,
+                            F, x, dbl, 0)
+        # A loop has at most one sign change per cell and two roots per sampled extremum: the
+        # buffer of scratch() holds them all.
+        assert k >= 0
+        for j in range(k):
+            c2, s2, _ = _other_branch(m, d5, x[j], q2_axis)
+            q1s[i, j], q2s[i, j] = x[j], atan2(s2, c2)
+        count[i] = k
+    return count, q1s, q2s
 
 
 #: Root capacity per pose of the compiled search (a generic pose has 4 roots); a pose with more
