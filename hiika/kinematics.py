@@ -1,4 +1,4 @@
-"""Vectorised forward kinematics and the checks shared by every solver."""
+"""Forward kinematics (vectorised) and the checks of joint vectors and poses."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .elementary import kernel
 from .errors import InvalidJoints, InvalidPose
-from .kernels import pose_faults
 from .robot import Robot
 
 FloatArray = NDArray[np.float64]
@@ -271,3 +271,36 @@ def pose_errors(T_a: ArrayLike, T_b: ArrayLike) -> tuple[FloatArray, FloatArray]
     )
     ang = np.arctan2(0.5 * np.linalg.norm(skew, axis=-1), 0.5 * (tr - 1.0))
     return dp, ang
+
+
+@kernel
+def pose_faults(T, tol):
+    """The first pose of T (n, 4, 4) failing each rigid-transform condition, or -1 (4,).
+
+    The conditions, in the order :func:`hiika.kinematics.check_poses` reports them: a
+    non-finite value; a bottom row off (0, 0, 0, 1) by more than ``tol``; a rotation block with
+    |R^T R - I| > tol (or NaN); det R < 0.
+    """
+    first = np.full(4, -1, dtype=np.int64)
+    for i in range(T.shape[0]):
+        finite = True
+        for r in range(4):
+            for c in range(4):
+                finite &= math.isfinite(T[i, r, c])
+        bottom = (abs(T[i, 3, 0]) > tol or abs(T[i, 3, 1]) > tol or abs(T[i, 3, 2]) > tol
+                  or abs(T[i, 3, 3] - 1.0) > tol)
+        ortho = True  # every |c_a . c_b - delta_ab| <= tol (NaN fails)
+        for a in range(3):
+            for b in range(a, 3):
+                x = T[i, 0, a] * T[i, 0, b] + T[i, 1, a] * T[i, 1, b] + T[i, 2, a] * T[i, 2, b]
+                if a == b:
+                    x -= 1.0
+                ortho &= abs(x) <= tol
+        R = T[i]
+        det = (R[0, 0] * (R[1, 1] * R[2, 2] - R[2, 1] * R[1, 2])
+               + R[1, 0] * (R[2, 1] * R[0, 2] - R[0, 1] * R[2, 2])
+               + R[2, 0] * (R[0, 1] * R[1, 2] - R[1, 1] * R[0, 2]))
+        for k, bad in enumerate((not finite, bottom, not ortho, det < 0)):
+            if bad and first[k] < 0:
+                first[k] = i
+    return first

@@ -9,14 +9,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .analytic import solve_analytic, solve_analytic_generic
-from .core import targets
+from .algorithm1 import solve_paper
+from .closed_form import solve_analytic, solve_analytic_generic
 from .errors import InvalidJoints
-from .hiika import solve_hiika, solve_hiika_generic
+from .hierarchical import solve_hiika, solve_hiika_generic
 from .kinematics import check_joints, check_poses
-from .paper import solve_paper
 from .result import IKResult
 from .robot import Robot
+from .targets import targets
 
 METHODS = ("hiika", "paper", "analytic")
 

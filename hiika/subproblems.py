@@ -1,12 +1,19 @@
-"""Vectorised rotation subproblems (Paden-Kahan) shared by the solvers.
+"""Rotations and the Paden-Kahan subproblems: compiled for one vector, vectorised for stacks.
 
-Every function works on stacks: vectors (k, 3), angles (k,), rotations (k, 3, 3).
+The compiled forms (:func:`rot_about`, :func:`sp1_args_about`, :func:`sp2_about`) rotate about
+the arm's own axes, given with codes that make a rotation about a coordinate axis exact; the
+kernels of every solver use them. The vectorised forms work on stacks (vectors (k, 3), angles
+(k,), rotations (k, 3, 3)) for the special poses handled in numpy.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
+
+from .elementary import atan2, helper
 
 FloatArray = NDArray[np.float64]
 Comps = tuple[FloatArray, FloatArray, FloatArray]
@@ -208,3 +215,110 @@ def _sp2(
         qb[:, col], cs[2][:, col], cs[3][:, col] = sp1_cs(hb, p, c)
         qa[:, col], cs[0][:, col], cs[1][:, col] = sp1_cs(ha, c, r)
     return qa, qb, gamma, gamma2, cs
+
+
+@helper
+def rot_about(H, ax, i, c, s, v0, v1, v2):
+    """v rotated about the unit axis H[i] by the angle with cosine c and sine s (Rodrigues).
+
+    ``ax[i]`` is m (0-2) for an axis +e_m, m + 3 for -e_m, -1 for any other: a rotation about
+    a coordinate axis leaves that component of v exactly as it is.
+    """
+    m = ax[i]
+    if m >= 3:
+        m -= 3
+        s = -s
+    if m == 0:
+        return v0, c * v1 - s * v2, s * v1 + c * v2
+    if m == 1:
+        return c * v0 + s * v2, v1, c * v2 - s * v0
+    if m == 2:
+        return c * v0 - s * v1, s * v0 + c * v1, v2
+    h = H[i]
+    hv = h[0] * v0 + h[1] * v1 + h[2] * v2
+    w = (1.0 - c) * hv
+    x0 = (h[1] * v2 - h[2] * v1) * s + c * v0 + w * h[0]
+    x1 = (h[2] * v0 - h[0] * v2) * s + c * v1 + w * h[1]
+    x2 = (h[0] * v1 - h[1] * v0) * s + c * v2 + w * h[2]
+    return x0, x1, x2
+
+
+@helper
+def sp1_args_about(H, ax, i, p0, p1, p2, q0, q1, q2):
+    """((p' x q') . h, p' . q') for the parts p', q' of p and q normal to the unit axis H[i]."""
+    m = ax[i]
+    if m >= 0:
+        sign = 1.0
+        if m >= 3:
+            m -= 3
+            sign = -1.0
+        if m == 0:
+            return sign * (p1 * q2 - p2 * q1), p1 * q1 + p2 * q2
+        if m == 1:
+            return sign * (p2 * q0 - p0 * q2), p2 * q2 + p0 * q0
+        return sign * (p0 * q1 - p1 * q0), p0 * q0 + p1 * q1
+    h = H[i]
+    ph = p0 * h[0] + p1 * h[1] + p2 * h[2]
+    qh = q0 * h[0] + q1 * h[1] + q2 * h[2]
+    a0, a1, a2 = p0 - ph * h[0], p1 - ph * h[1], p2 - ph * h[2]
+    b0, b1, b2 = q0 - qh * h[0], q1 - qh * h[1], q2 - qh * h[2]
+    y = (a1 * b2 - a2 * b1) * h[0] + (a2 * b0 - a0 * b2) * h[1] + (a0 * b1 - a1 * b0) * h[2]
+    x = a0 * b0 + a1 * b1 + a2 * b2
+    return y, x
+
+
+@helper
+def unit_cs(y, x):
+    """Cosine and sine of atan2(y, x) from its arguments; (1, 0) where both are zero."""
+    nrm = math.sqrt(x * x + y * y)
+    if nrm == 0.0:
+        return 1.0, 0.0
+    inv = 1.0 / nrm
+    return x * inv, y * inv
+
+
+@helper
+def sp2_about(H, ax, ia, ib, p, r0, r1, r2, out_q, out_cs, row):
+    """Both solutions of R(ha, qa) R(hb, qb) p = r into out_q[row, col, 0:2] = (qa, qb).
+
+    The axes are ha = H[ia], hb = H[ib] (codes ``ax`` as in :func:`rot_about`).
+
+    ``out_cs[row, col]`` gets (cos qa, sin qa, cos qb, sin qb). Returns gamma^2 (negative when
+    there is no solution), computed as in :func:`sp2`.
+    """
+    ha, hb = H[ia], H[ib]
+    n0 = ha[1] * hb[2] - ha[2] * hb[1]
+    n1 = ha[2] * hb[0] - ha[0] * hb[2]
+    n2 = ha[0] * hb[1] - ha[1] * hb[0]
+    cth = ha[0] * hb[0] + ha[1] * hb[1] + ha[2] * hb[2]
+    den = 1.0 - cth * cth
+    ra = r0 * ha[0] + r1 * ha[1] + r2 * ha[2]
+    pb = p[0] * hb[0] + p[1] * hb[1] + p[2] * hb[2]
+    alpha = (ra - cth * pb) / den
+    beta = (pb - cth * ra) / den
+    nn = n0 * n0 + n1 * n1 + n2 * n2
+    # The squared out-of-plane part from the components normal to each axis (preserved by the
+    # rotations), subtracting the smaller term: accurate where gamma is small.
+    if beta * beta <= alpha * alpha:
+        x0 = r1 * ha[2] - r2 * ha[1]
+        x1 = r2 * ha[0] - r0 * ha[2]
+        x2 = r0 * ha[1] - r1 * ha[0]
+        gamma2 = (x0 * x0 + x1 * x1 + x2 * x2) / nn - beta * beta
+    else:
+        x0 = p[1] * hb[2] - p[2] * hb[1]
+        x1 = p[2] * hb[0] - p[0] * hb[2]
+        x2 = p[0] * hb[1] - p[1] * hb[0]
+        gamma2 = (x0 * x0 + x1 * x1 + x2 * x2) / nn - alpha * alpha
+    gamma = math.sqrt(gamma2) if gamma2 > 0.0 else 0.0
+    for col in range(2):
+        sg = gamma if col == 0 else -gamma
+        c0 = alpha * ha[0] + beta * hb[0] + sg * n0
+        c1 = alpha * ha[1] + beta * hb[1] + sg * n1
+        c2 = alpha * ha[2] + beta * hb[2] + sg * n2
+        y, x = sp1_args_about(H, ax, ib, p[0], p[1], p[2], c0, c1, c2)
+        out_q[row, col, 1] = atan2(y, x)
+        out_cs[row, col, 2], out_cs[row, col, 3] = unit_cs(y, x)
+        y, x = sp1_args_about(H, ax, ia, c0, c1, c2, r0, r1, r2)
+        out_q[row, col, 0] = atan2(y, x)
+        out_cs[row, col, 0], out_cs[row, col, 1] = unit_cs(y, x)
+    return gamma2

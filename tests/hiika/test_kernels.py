@@ -8,10 +8,11 @@ import pytest
 from numba import njit
 
 import hiika
-from hiika import kernels
-from hiika.analytic import solve_analytic, solve_analytic_generic
-from hiika.core import targets
-from hiika.hiika import solve_hiika, solve_hiika_generic
+from hiika import elementary, level2_search
+from hiika.closed_form import solve_analytic, solve_analytic_generic
+from hiika.hierarchical import solve_hiika, solve_hiika_generic
+from hiika.level2 import coefficients
+from hiika.targets import targets
 
 from .conftest import PROMISED_ORIENTATION, PROMISED_POSITION, near_singular, wrapped
 
@@ -20,7 +21,7 @@ from .conftest import PROMISED_ORIENTATION, PROMISED_POSITION, near_singular, wr
 def _atan2_all(y: np.ndarray, x: np.ndarray) -> np.ndarray:
     out = np.empty(y.shape[0])
     for i in range(y.shape[0]):
-        out[i] = kernels.atan2(y[i], x[i])
+        out[i] = elementary.atan2(y[i], x[i])
     return out
 
 
@@ -28,7 +29,7 @@ def _atan2_all(y: np.ndarray, x: np.ndarray) -> np.ndarray:
 def _cos_sin_all(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     c, s = np.empty(x.shape[0]), np.empty(x.shape[0])
     for i in range(x.shape[0]):
-        c[i], s[i] = kernels._cos_sin(x[i])
+        c[i], s[i] = elementary.cos_sin(x[i])
     return c, s
 
 
@@ -134,7 +135,7 @@ def test_compiled_falls_back_to_no_cache_where_numba_has_no_cache_location(
 
     monkeypatch.setattr(numba, "njit", njit)
 
-    @kernels.compiled()
+    @elementary.compiled()
     def twice(x: float) -> float:
         return 2.0 * x
 
@@ -145,16 +146,21 @@ def test_compiled_falls_back_to_no_cache_where_numba_has_no_cache_location(
 def test_warm_up_compiles_every_kernel_that_solving_uses(robot: hiika.Robot) -> None:
     # After warm_up, no solve (generic or special poses, any method, with or without a seed)
     # may compile a kernel again: a compile in a request would cost seconds.
+    import importlib
+    import pkgutil
+
     from numba.core.registry import CPUDispatcher
 
-    from hiika import generic, roots
+    modules = [importlib.import_module(f"hiika.{m.name}")
+               for m in pkgutil.iter_modules(hiika.__path__)]
 
     def signatures() -> dict[str, int]:
         return {
             f"{mod.__name__}.{name}": len(f.signatures)
-            for mod in (kernels, roots, generic)
+            for mod in modules
             for name, f in vars(mod).items()
             if isinstance(f, CPUDispatcher) and not f.targetoptions.get("forceinline")
+            and f.__module__ == mod.__name__
         }
 
     hiika.warm_up(robot)
@@ -191,15 +197,12 @@ def test_level_one_estimates_lie_near_an_in_limit_root(robot: hiika.Robot) -> No
 def test_a_pose_with_more_roots_than_the_first_capacity_is_searched_again(
     robot: hiika.Robot, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from hiika import roots
-    from hiika.search import coefficients
-
     T = _poses(robot)[:400]
     cf = coefficients(robot, targets(robot, T))
     anchor = np.zeros(T.shape[0])
-    ref = roots.find_roots_fast(cf.M, cf.d5, anchor, 24)
-    monkeypatch.setattr(roots, "MAX_ROOTS", 2)  # every pose with 3 or more roots overflows
-    again = roots.find_roots_fast(cf.M, cf.d5, anchor, 24)
+    ref = level2_search.find_roots_fast(cf.M, cf.d5, anchor, 24)
+    monkeypatch.setattr(level2_search, "MAX_ROOTS", 2)  # every pose with 3 or more roots overflows
+    again = level2_search.find_roots_fast(cf.M, cf.d5, anchor, 24)
     assert np.bincount(ref[0]).max() > 2
     order_ref, order_again = np.lexsort((ref[1], ref[0])), np.lexsort((again[1], again[0]))
     for a, b in zip(ref, again, strict=True):

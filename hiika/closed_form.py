@@ -9,25 +9,19 @@ This is the independent cross-check of HIIKA and its speed reference.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from .core import (
-    ORIENTATION_TOL,
-    POSITION_TOL,
-    Targets,
-    assemble,
-    chain_constants,
-    complete,
-    dh_constants,
-    generic_result,
-    polish_q12,
-    pose_constants,
-    reach_reasons,
-)
-from .kernels import analytic_generic
+from .completion import chain_constants, complete, complete_one
+from .elementary import kernel
+from .level2 import polish_q12
 from .result import N_SLOTS, IKResult
 from .robot import Robot
-from .subproblems import dot3, norm3, sp2_cs
+from .slots import assemble, generic_result
+from .subproblems import dot3, norm3, sp2_about, sp2_cs
+from .targets import Targets, pose_constants, pose_frame, reach_reasons
+from .verify import ORIENTATION_TOL, POSITION_TOL, dh_constants, fill_slots
 
 
 def solve_analytic(
@@ -97,7 +91,7 @@ def solve_analytic_generic(
 ) -> tuple[IKResult, np.ndarray]:
     """The closed form for the generic poses of a batch in one compiled pass.
 
-    Generic poses (see :func:`hiika.kernels.analytic_generic`: in reach, away from every
+    Generic poses (see :func:`hiika.closed_form.analytic_generic`: in reach, away from every
     singular set and every special case of :func:`solve_analytic`, all 8 solutions meeting the
     FK bounds) are solved here, with the same subproblems and the same verification as
     :func:`solve_analytic`; the others are left to it.
@@ -126,3 +120,105 @@ def solve_analytic_generic(
         q, within, dp, dr,
     )
     return generic_result(q, within, dp, dr, "analytic", np.empty((n, 0))), special
+
+
+@kernel
+def analytic_generic(h, hs, ax, O, E0, p45, ua, ub, vs, d3, d5, c56, singular_tol, wrist6, z6,
+                     Tbi, Bi, a, ca, sa, d, off, b, BRt, lo, hi, pos_tol, ori_tol,
+                     T, seed, has_seed, q, within, dp, dr):
+    """The closed form (see :func:`solve_analytic`) for the generic poses of a batch, in one pass.
+
+    A pose is generic when none of the closed form's special cases applies: it is within reach
+    with a line that crosses the sphere well away from its tangent, neither elbow point is on
+    axis 1 or at full stretch, no solution is within ``singular_tol`` of a singular set, and all
+    8 solutions meet the FK bounds. For those, the 8 slots are filled here: ``q`` (n, 8, 6) [rad]
+    mapped into the limits, ``within``, ``dp`` [m], ``dr`` [rad] (n, 8). Every other pose is
+    returned as special, its outputs unspecified, for the general (numpy) path.
+
+    Args:
+        h, hs, O, E0, p45, ua, ub, vs, d3, d5, singular_tol: As :func:`complete_batch`.
+        c56: (E - W) . z6 [m]; wrist6, z6: W and axis 6 in frame 6, (3,) each.
+        Tbi, Bi: inverses of T_world_base and T_6_tool, (4, 4).
+        a, ca, sa, d, off, b, lo, hi: As :func:`limits_and_errors`; BRt the tool rotation's
+            transpose, (3, 3).
+        pos_tol, ori_tol: The accuracy bounds [m], [rad].
+        T: Tool poses (n, 4, 4); seed (n, 6) when ``has_seed``.
+
+    Returns:
+        ``special`` (n,) bool.
+    """
+    n = T.shape[0]
+    special = np.zeros(n, dtype=np.bool_)
+    q12 = np.empty((1, 2, 2))
+    cs12 = np.empty((1, 2, 4))
+    q34 = np.empty((1, 2, 2))
+    cs34 = np.empty((1, 2, 4))
+    A = np.empty((3, 4))
+    R06 = np.empty((3, 3))
+    Tp = np.empty(3)
+    TR = np.empty((3, 3))
+    w = np.empty(3)
+    ld = np.empty(3)
+    S = np.empty((2, 6))
+    pel = np.empty(3)
+    for r in range(3):
+        pel[r] = E0[r] - O[r]
+    scale = d3 + d5
+    tol = 1e-9 * scale
+    z = np.empty(3)
+    for i in range(n):
+        if not pose_frame(T[i], Tbi, Bi, BRt, wrist6, z6, O, A, R06, w, z, ld, Tp, TR):
+            special[i] = True
+            continue
+        z0, z1, z2 = z[0], z[1], z[2]
+        # The line of elbow points and the sphere |E - O| = d3 (see targets.reach_reasons).
+        ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+        nw = math.sqrt(ww)
+        kw = 0.5 * (d3 * d3 + nw * nw - d5 * d5)
+        wz = w[0] * z0 + w[1] * z1 + w[2] * z2
+        kz = wz + c56
+        zz = z0 * z0 + z1 * z1 + z2 * z2
+        det = ww * zz - wz * wz
+        if (nw > d3 + d5 + tol or nw < abs(d3 - d5) - tol or not det > 1e-24 * max(ww, 1e-300)
+                or abs(nw - (d3 + d5)) <= 1e-12 * scale or abs(nw - abs(d3 - d5)) <= 1e-12 * scale):
+            special[i] = True  # out of reach, or at full stretch / fully folded
+            continue
+        al = (kw * zz - kz * wz) / det
+        be = (kz * ww - kw * wz) / det
+        P0 = al * w[0] + be * z0
+        P1 = al * w[1] + be * z1
+        P2 = al * w[2] + be * z2
+        t2 = d3 * d3 - (P0 * P0 + P1 * P1 + P2 * P2)
+        t = math.sqrt(t2) if t2 > 0.0 else 0.0
+        if t < 1e-4 * d3:  # near the tangent: the general path polishes (q1, q2)
+            special[i] = True
+            continue
+        bad = False
+        for e in range(2):
+            sg = t if e == 0 else -t
+            Ex, Ey, Ez = P0 + sg * ld[0], P1 + sg * ld[1], P2 + sg * ld[2]
+            gam2 = sp2_about(hs, ax, 0, 1, pel, Ex, Ey, Ez, q12, cs12, 0)
+            Eh = Ex * h[0, 0] + Ey * h[0, 1] + Ez * h[0, 2]
+            x0, x1, x2 = Ex - Eh * h[0, 0], Ey - Eh * h[0, 1], Ez - Eh * h[0, 2]
+            if gam2 < -(1e-12 * d3) ** 2 or math.sqrt(x0 * x0 + x1 * x1 + x2 * x2) <= 1e-13 * d3:
+                bad = True  # shoulder subproblem at its limit, or E on axis 1 (q1 free)
+                break
+            for col in range(2):
+                slot = 4 * e + 2 * col
+                ok, f = complete_one(
+                    h, hs, ax, O, E0, p45, ua, ub, vs, d3, d5, singular_tol, w, R06, ld,
+                    q12[0, col, 0], q12[0, col, 1], cs12[0, col, 0], cs12[0, col, 1],
+                    cs12[0, col, 2], cs12[0, col, 3], seed[i, 2] if has_seed else 0.0,
+                    has_seed, q[i, slot:slot + 2], q34, cs34)
+                if not ok or f != 0:
+                    bad = True
+                    break
+            if bad:
+                break
+        if bad:
+            special[i] = True
+            continue
+        bad = not fill_slots(q[i], within[i], dp[i], dr[i], seed[i] if has_seed else seed[0],
+                             has_seed, lo, hi, a, ca, sa, d, off, b, Tp, TR, S, pos_tol, ori_tol)
+        special[i] = bad
+    return special

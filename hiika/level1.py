@@ -25,14 +25,11 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from .core import Targets
-from .kernels import compiled
+from .elementary import helper, kernel
 from .kinematics import link_frames
 from .robot import Robot
 from .subproblems import sp2
-
-_kernel = compiled()
-_helper = compiled(inline=True)
+from .targets import Targets
 
 FloatArray = NDArray[np.float64]
 
@@ -60,7 +57,7 @@ def estimate_q1(robot: Robot, tg: Targets, *, delta: float, tau: int) -> FloatAr
     starts = (robot.q_min[0], robot.q_max[0])
     E = np.empty((2, n, 3))
     for col, q1_start in enumerate(starts):
-        E[col] = _elbow_at(robot, q1_start)
+        E[col] = elbow_at_start(robot, q1_start)
     E = reach_batch(E, np.ascontiguousarray(W_t), np.ascontiguousarray(z),
                     np.ascontiguousarray(O), float(g.c56), float(radial), float(g.d3),
                     float(g.d5), math.cos(half), math.sin(half), float(delta), int(tau))
@@ -77,7 +74,7 @@ def estimate_q1(robot: Robot, tg: Targets, *, delta: float, tau: int) -> FloatAr
     return out
 
 
-@_helper
+@helper
 def _unit(x, y, w):
     n = math.sqrt((x * x + y * y) + w * w)
     if n == 0:
@@ -85,7 +82,7 @@ def _unit(x, y, w):
     return x / n, y / n, w / n
 
 
-@_helper
+@helper
 def reach(e0, e1, e2, W, z, O, c56, radial, d3, d5, ch, sh, delta, tau):
     """Level 1 for one pose from one start elbow point e: the final elbow point [m].
 
@@ -125,7 +122,7 @@ def reach(e0, e1, e2, W, z, O, c56, radial, d3, d5, ch, sh, delta, tau):
     return e0, e1, e2
 
 
-@_kernel
+@kernel
 def reach_batch(E, W, z, O, c56, radial, d3, d5, ch, sh, delta, tau):
     """:func:`reach` for every pose from both starts: E (2, n, 3) start points -> final [m]."""
     out = np.empty(E.shape)
@@ -142,7 +139,7 @@ def reach_batch(E, W, z, O, c56, radial, d3, d5, ch, sh, delta, tau):
 _START_CACHE: dict[int, tuple[Robot, dict[float, FloatArray]]] = {}
 
 
-def _elbow_at(robot: Robot, q1_start: float) -> FloatArray:
+def elbow_at_start(robot: Robot, q1_start: float) -> FloatArray:
     """The elbow point E at the home pose with joint 1 at ``q1_start``, frame 0, (3,) [m]."""
     entry = _START_CACHE.get(id(robot))
     if entry is None or entry[0] is not robot:

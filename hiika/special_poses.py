@@ -1,80 +1,23 @@
-"""HIIKA: level 1 (constrained FABRIK estimate of joint 1) then level 2 (exact 1-D search)."""
+"""HIIKA's special poses: where the 1-D search alone cannot give every branch exactly.
+
+An elbow point on axis 1 (q1 free, :func:`shoulder_singular`), the wrist at full stretch or fully
+folded (q3 free, :func:`stretched`), and roots whose partner branch is lost to rounding
+(:func:`partners`). Each replaces or adds (pose, q1, q2) candidates before joints 3-6 follow.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-from .core import (
-    ORIENTATION_TOL,
-    POSITION_TOL,
-    Targets,
-    assemble,
-    chain_constants,
-    complete,
-    dh_constants,
-    elbow_bit,
-    generic_result,
-    per_robot,
-    polish_q12,
-    pose_constants,
-    shoulder_gamma,
-)
-from .fabrik import _elbow_at, estimate_q1
-from .generic import hiika_generic
-from .result import N_SLOTS, IKResult
+from .level2 import Coeffs, polish_q12
+from .level2_search import other_branch_roots
 from .robot import Robot
-from .roots import find_roots_fast, other_branch_roots
-from .search import Coeffs, coefficients
-from .subproblems import cross, dot3, norm3, rotation, sp1, sp2
+from .slots import elbow_bit, shoulder_gamma
+from .subproblems import dot3, norm3, rotation, sp1, sp2
+from .targets import Targets
 
 
-def solve_hiika(
-    robot: Robot,
-    tg: Targets,
-    *,
-    seed: np.ndarray | None,
-    singular_tol: float,
-    delta: float = 1e-7,
-    tau: int = 5,
-    grid: int = 24,
-) -> IKResult:
-    """Every exact IK solution of a batch by HIIKA's two levels.
-
-    Args:
-        robot: The arm.
-        tg: Targets of n poses.
-        seed: Seeds (n, 6) or None; a seed's q1 is the first estimate (a path's previous point).
-        singular_tol: Relative tolerance that flags a singularity.
-        delta: Level-1 position tolerance [m] (Table 4).
-        tau: Level-1 iteration limit (Table 4).
-        grid: Samples per loop of the level-2 residual.
-    """
-    g = robot.geometry
-    est = estimate_q1(robot, tg, delta=delta, tau=tau)
-    if seed is not None:
-        est = np.concatenate([seed[:, :1], est], axis=1)
-    cf = coefficients(robot, tg)
-    anchor = est[:, 0] if est.shape[1] else np.zeros(est.shape[0])
-    idx, q1, q2 = find_roots_fast(cf.M, cf.d5, anchor, grid)
-    idx, q1, q2 = _shoulder_singular(robot, tg, cf, idx, q1, q2, est, grid)
-    idx, q1, q2 = _stretched(robot, tg, idx, q1, q2)
-    q1, q2, res = polish_q12(robot, tg, idx, q1, q2)
-    # Best first: where candidates compete for a slot, the exact one must win it.
-    order = np.argsort(res, kind="stable")
-    idx, q1, q2, res = idx[order], q1[order], q2[order], res[order]
-    E_rel = rotation(g.axis_dirs[0], q1) @ rotation(g.axis_dirs[1], q2) @ (g.elbow - g.shoulder)
-    t = elbow_bit(tg, idx, E_rel)
-    gam = shoulder_gamma(robot, q2)
-    idx, q1, q2, E_rel, t, gam = _partners(robot, tg, idx, q1, q2, E_rel, t, gam, res <= 1e-10)
-    e_bit = (t < 0).astype(np.int64)
-    s_bit = (gam < 0).astype(np.int64)
-    flip_first = np.where(np.abs(gam) < np.abs(t), 2, 4)
-    cand = complete(robot, tg, idx, q1, q2, seed=seed, singular_tol=singular_tol)
-    return assemble(robot, tg, cand, e_bit, s_bit, seed=seed, method="hiika", reasons=None,
-                    q1_estimates=est, flip_first=flip_first)
-
-
-def _shoulder_singular(
+def shoulder_singular(
     robot: Robot,
     tg: Targets,
     cf: Coeffs,
@@ -90,7 +33,7 @@ def _shoulder_singular(
     rounding, and the scan's roots there are noise. For such a pose the scan's roots are
     replaced by (a) one representative of that elbow point at the first estimate of q1 (the
     seed's q1 when there is one), and (b) the roots of g on the other q2 branch, found by the
-    compiled search on that branch alone (:func:`hiika.roots.other_branch_roots`).
+    compiled search on that branch alone (:func:`hiika.level2_search.other_branch_roots`).
     """
     g = robot.geometry
     h1, h2 = g.axis_dirs[0], g.axis_dirs[1]
@@ -125,7 +68,7 @@ def _shoulder_singular(
     return _replace_roots(idx, q1, q2, special, add_i, add_q1, add_q2)
 
 
-def _stretched(
+def stretched(
     robot: Robot, tg: Targets, idx: np.ndarray, q1: np.ndarray, q2: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Exact (q1, q2) for poses with the wrist at full stretch or fully folded (q4 = 0 or pi).
@@ -165,7 +108,7 @@ def _stretched(
     return _replace_roots(idx, q1, q2, special, add_i, add_q1, add_q2)
 
 
-def _partners(robot, tg, idx, q1, q2, E_rel, t, gam, exact):
+def partners(robot, tg, idx, q1, q2, E_rel, t, gam, exact):
     """Add the missing partners of exact roots: the other shoulder branch, the other elbow point.
 
     Both shoulder branches of one elbow point E are the two solutions of the shoulder
@@ -233,65 +176,3 @@ def _replace_roots(
         np.concatenate([q1[keep], *add_q1]),
         np.concatenate([q2[keep], *add_q2]),
     )
-
-
-def solve_hiika_generic(
-    robot: Robot,
-    T: np.ndarray,
-    *,
-    seed: np.ndarray | None,
-    singular_tol: float,
-    delta: float = 1e-7,
-    tau: int = 5,
-    grid: int = 24,
-) -> tuple[IKResult, np.ndarray]:
-    """HIIKA for the generic poses of a batch in one compiled pass (see :mod:`hiika.generic`).
-
-    Args:
-        robot: The arm.
-        T: Tool poses (n, 4, 4), checked, C-contiguous.
-        seed: Seeds (n, 6) or None.
-        singular_tol, delta, tau, grid: As :func:`solve_hiika`.
-
-    Returns:
-        ``(result, special)``: the batch result, valid where ``special`` (n,) is False.
-    """
-    n = T.shape[0]
-    q = np.empty((n, N_SLOTS, 6))
-    within = np.empty((n, N_SLOTS), dtype=bool)
-    dp = np.empty((n, N_SLOTS))
-    dr = np.empty((n, N_SLOTS))
-    has_seed = seed is not None
-    est = np.empty((n, 3 if has_seed else 2))
-    d3, d5, c56, wrist6, z6, Tbi, Bi, BRt = pose_constants(robot)
-    E_start, starts, radial, half, cm, cmh, cmx = _generic_constants(robot)
-    special = hiika_generic(
-        *chain_constants(robot), d3, d5, c56, float(singular_tol), wrist6, z6, Tbi, Bi,
-        *dh_constants(robot), BRt, robot.q_min, robot.q_max, POSITION_TOL, ORIENTATION_TOL,
-        E_start, starts, radial, half, float(delta), int(tau), cm, cmh, cmx, int(grid), 24, 12, T,
-        seed if has_seed else np.zeros((1, 6)), has_seed, q, within, dp, dr, est,
-    )
-    return generic_result(q, within, dp, dr, "hiika", est), special
-
-
-@per_robot
-def _generic_constants(robot: Robot) -> tuple[
-    np.ndarray, np.ndarray, float, float, np.ndarray, np.ndarray, np.ndarray,
-]:
-    """Level 1's starts and the level-2 coefficient vectors of :func:`hiika_generic`.
-
-    Returns:
-        ``(E_start, q1_start, radial, half, cm, cmh, cmx)``, see :func:`hiika_generic`.
-    """
-    g = robot.geometry
-    h1, h2 = g.axis_dirs[0], g.axis_dirs[1]
-    p = g.elbow - g.shoulder
-    m_a = (p @ h2) * h2
-    cm = np.array([m_a, p - m_a, cross(h2, p)])
-    cmx = np.array([cross(mj, h1) for mj in cm])
-    starts = np.array([robot.q_min[0], robot.q_max[0]])
-    E_start = np.array([_elbow_at(robot, float(s)) for s in starts])
-    q4_lim = float(np.max(np.abs([robot.q_min[3], robot.q_max[3]])))
-    half = min(q4_lim, float(np.deg2rad(89.0)))
-    radial = float(np.sqrt(max(g.d5**2 - g.c56**2, 0.0)))
-    return E_start, starts, radial, half, cm, cm @ h1, cmx

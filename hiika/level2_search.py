@@ -1,12 +1,12 @@
-"""HIIKA level 2 compiled: every root of g over the joint-1 circle, one pose at a time.
+"""HIIKA level 2, the search: every root of g over the joint-1 circle, one pose at a time.
 
-The functions are those of :mod:`hiika.search` (see its docstring: the residual g, the domain D
+The functions are those of :mod:`hiika.level2` (see its docstring: the residual g, the domain D
 of the two q2 branches, the loops). The branch points are the roots of D(q1); each interval
 where D >= 0 (or the whole circle, twice) becomes a smooth periodic loop in u; each loop is
 scanned on a grid anchored at the level-1 estimate, every sampled local minimum of |f| is
 refined by golden section (splitting close root pairs), and every bracket is polished by
 Illinois steps with a bisection tail (then a guarded Newton step on (q1, q2),
-:func:`hiika.core.polish_q12`). Compiled, each pose's search runs in
+:func:`hiika.level2.polish_q12`). Compiled, each pose's search runs in
 registers with no per-step array passes, so the scan, the refinement and the polish cost what
 their arithmetic costs.
 
@@ -23,118 +23,55 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from .kernels import _cos_sin, _wrap, atan2, compiled
+from .elementary import atan2, cos_sin, helper, kernel
+from .level2 import branch_one, domain_one, domain_slope, other_branch_one
 
 TWO_PI = 2.0 * math.pi
 _DOMAIN, _CIRCLE, _INTERVAL, _OTHER = 0, 1, 2, 3
 _GOLD = 0.5 * (math.sqrt(5.0) - 1.0)
 
-_kernel = compiled()
-_helper = compiled(inline=True)
 
-
-@_helper
-def _branch(m, d5, q1, sigma):
-    """(cos q2, sin q2, g) on branch sigma at q1 for one pose's coefficients m (20,)."""
-    c, s = _cos_sin(q1)
-    a = (m[1] * c + m[0]) + m[2] * s
-    A = (m[4] * c + m[3]) + m[5] * s
-    B = (m[7] * c + m[6]) + m[8] * s
-    az = (m[10] * c + m[9]) + m[11] * s
-    Az = (m[13] * c + m[12]) + m[14] * s
-    Bz = (m[16] * c + m[15]) + m[17] * s
-    km = m[18] - a
-    rho2 = A * A + B * B
-    root = rho2 - km * km
-    if not (root >= 0.0 or root != root):
-        root = 0.0
-    root = math.sqrt(root) * sigma
-    if not rho2 > 0.0:
-        rho2 = 1.0
-    inv = 1.0 / rho2
-    c2 = (A * km - B * root) * inv
-    s2 = (B * km + A * root) * inv
-    return c2, s2, (((az + m[19]) + Az * c2) + Bz * s2) / d5
-
-
-@_helper
-def _domain(m, scale, q1):
-    """D(q1) / scale."""
-    c, s = _cos_sin(q1)
-    a = (m[1] * c + m[0]) + m[2] * s
-    A = (m[4] * c + m[3]) + m[5] * s
-    B = (m[7] * c + m[6]) + m[8] * s
-    km = m[18] - a
-    return (A * A + B * B - km * km) / scale
-
-
-@_helper
-def _other_branch(m, d5, q1, q2_axis):
-    """(cos q2, sin q2, g) at q1 on the q2 branch farther from ``q2_axis`` (ties: sigma = +1).
-
-    For a pose with an elbow point on axis 1 (at q2 = ``q2_axis``), where every q1 solves the
-    level-2 equation on the other branch and the roots of g on this one are wanted.
-    """
-    c2a, s2a, ga = _branch(m, d5, q1, 1.0)
-    c2b, s2b, gb = _branch(m, d5, q1, -1.0)
-    if abs(_wrap(atan2(s2a, c2a) - q2_axis)) >= abs(_wrap(atan2(s2b, c2b) - q2_axis)):
-        return c2a, s2a, ga
-    return c2b, s2b, gb
-
-
-@_helper
+@helper
 def _loop_q1(kind, lo, par, u):
     """q1 and the branch sign at u of a loop (par: hs of an interval, sigma of a circle)."""
     if kind == _CIRCLE:
         return lo + u, par
-    cu, su = _cos_sin(u)
+    cu, su = cos_sin(u)
     return (1.0 - cu) * par + lo, 1.0 if su >= 0.0 else -1.0
 
 
-@_helper
+@helper
 def _f(kind, m, d5, scale, lo, par, x):
     """The search function of the given kind at x."""
     if kind == _DOMAIN:
-        return _domain(m, scale, x)
+        return domain_one(m, scale, x)
     if kind == _OTHER:
-        return _other_branch(m, d5, x, par)[2]
+        return other_branch_one(m, d5, x, par)[2]
     q1, sg = _loop_q1(kind, lo, par, x)
-    return _branch(m, d5, q1, sg)[2]
+    return branch_one(m, d5, q1, sg)[2]
 
 
-@_helper
+@helper
 def _signbit(x):
     return math.copysign(1.0, x) < 0.0
 
 
-@_helper
-def _slope(m, q1):
-    """dD/dq1 (unscaled)."""
-    c, s = math.cos(q1), math.sin(q1)
-    a = (m[1] * c + m[0]) + m[2] * s
-    A = (m[4] * c + m[3]) + m[5] * s
-    B = (m[7] * c + m[6]) + m[8] * s
-    km = m[18] - a
-    da, dA, dB = m[2] * c - m[1] * s, m[5] * c - m[4] * s, m[8] * c - m[7] * s
-    return 2.0 * ((A * dA + B * dB) + km * da)
-
-
-@_helper
+@helper
 def _refine_touch(m, q1, iters):
     """Secant steps on dD/dq1 = 0 from a golden-section estimate of a double root of D."""
     x0, x1 = q1 - 1e-6, q1 + 1e-6
-    f0, f1 = _slope(m, x0), _slope(m, x1)
+    f0, f1 = domain_slope(m, x0), domain_slope(m, x1)
     for _ in range(iters):
         den = f1 - f0
         x2 = x1 - f1 * (x1 - x0) / den if den != 0 else x1
         if not abs(x2 - q1) < 1e-4:
             x2 = x1
         x0, f0, x1 = x1, f1, x2
-        f1 = _slope(m, x1)
+        f1 = domain_slope(m, x1)
     return x1
 
 
-@_helper
+@helper
 def _golden(kind, m, d5, scale, lo, par, sgn, a, b, iters):
     """Golden-section minimum of sgn f on [a, b]: (x*, sgn f(x*))."""
     x1, x2 = b - _GOLD * (b - a), a + _GOLD * (b - a)
@@ -156,7 +93,7 @@ def _golden(kind, m, d5, scale, lo, par, sgn, a, b, iters):
     return x, fmin
 
 
-@_helper
+@helper
 def _illinois(kind, m, d5, scale, lo, par, a, b, iters):
     """Illinois (modified regula falsi) on a sign-changing bracket [a, b], then bisection."""
     fa = _f(kind, m, d5, scale, lo, par, a)
@@ -197,7 +134,7 @@ def _illinois(kind, m, d5, scale, lo, par, a, b, iters):
     return 0.5 * (a + b)
 
 
-@_helper
+@helper
 def _periodic_roots(kind, m, d5, scale, lo, par, anchor, grid, double_tol, iters, refine,
                     F, out_x, out_dbl, start):
     """All roots of one periodic function on [anchor, anchor + 2 pi), appended to ``out_x``.
@@ -234,7 +171,7 @@ def _periodic_roots(kind, m, d5, scale, lo, par, anchor, grid, double_tol, iters
         xs, fs = _golden(kind, m, d5, scale, lo, par, sgn, a, b, 30)
         if refine:
             xr = _refine_touch(m, xs, 8)
-            fr = sgn * _domain(m, scale, xr)
+            fr = sgn * domain_one(m, scale, xr)
             if fr < fs and xr > a and xr < b:
                 xs, fs = xr, fr
         if fs < 0:
@@ -257,7 +194,7 @@ def _periodic_roots(kind, m, d5, scale, lo, par, anchor, grid, double_tol, iters
     return n + n_dbl
 
 
-@_helper
+@helper
 def scratch(grid, domain_grid):
     """Scratch arrays of :func:`pose_roots` for scans of the given sizes."""
     cap = 4 * max(grid, domain_grid) + 8
@@ -267,12 +204,12 @@ def scratch(grid, domain_grid):
             np.zeros(4, dtype=np.int64))
 
 
-@_helper
+@helper
 def pose_roots(m, d5, anc, grid, domain_grid, iters, out_q1, out_q2, S):
     """Every root of g over the joint-1 circle for one pose, into ``out_q1``, ``out_q2``.
 
     Args:
-        m: The pose's level-2 coefficients (20,) (a column of :class:`hiika.search.Coeffs`).
+        m: The pose's level-2 coefficients (20,) (a column of :class:`hiika.level2.Coeffs`).
         d5: Wrist link length [m].
         anc: Where the scans start (the first estimate of q1) [rad].
         grid, domain_grid: Samples per loop of g and of D.
@@ -298,12 +235,12 @@ def pose_roots(m, d5, anc, grid, domain_grid, iters, out_q1, out_q2, S):
     srt[:ns].sort()
     # 2. Loops: the whole circle twice (sigma = +-1), or the intervals where D >= 0.
     nl = 0
-    if ns == 0 and _domain(m, scale, anc) > 0:
+    if ns == 0 and domain_one(m, scale, anc) > 0:
         loops[0, 0], loops[0, 1], loops[0, 2] = anc, anc + TWO_PI, 1.0
         loops[1, 0], loops[1, 1], loops[1, 2] = anc, anc + TWO_PI, -1.0
         nl = 2
     elif ns == 2 or ns == 4:
-        first_pos = _domain(m, scale, 0.5 * (srt[0] + srt[1])) > 0
+        first_pos = domain_one(m, scale, 0.5 * (srt[0] + srt[1])) > 0
         for j in range(0, ns, 2):
             lo_ = srt[j] if first_pos else srt[(j + 1) % ns]
             hi_ = srt[j + 1] if first_pos else srt[(j + 2) % ns]
@@ -338,7 +275,7 @@ def pose_roots(m, d5, anc, grid, domain_grid, iters, out_q1, out_q2, S):
                     over = True
                     break
                 q1, sgn = _loop_q1(kinds[li], loops[li, 0], pars[li], xl[li, j])
-                c2, s2, _ = _branch(m, d5, q1, sgn)
+                c2, s2, _ = branch_one(m, d5, q1, sgn)
                 out_q1[k], out_q2[k] = q1, atan2(s2, c2)
                 k += 1
     # 4. A double root of D only touches zero: the single q1 there may be a solution (the
@@ -347,7 +284,7 @@ def pose_roots(m, d5, anc, grid, domain_grid, iters, out_q1, out_q2, S):
         if over or not dbl[j]:
             continue
         qt = _refine_touch(m, xb[j], 8)
-        c2, s2, gt = _branch(m, d5, qt, 0.0)
+        c2, s2, gt = branch_one(m, d5, qt, 0.0)
         if abs(gt) <= 1e-5:
             if k >= out_q1.shape[0]:
                 over = True
@@ -357,12 +294,12 @@ def pose_roots(m, d5, anc, grid, domain_grid, iters, out_q1, out_q2, S):
     return k, over
 
 
-@_kernel
+@kernel
 def find_roots_compiled(M, d5, anchor, grid, domain_grid, iters, max_roots):
     """Every root of g over the joint-1 circle for each pose (see the module docstring).
 
     Args:
-        M: Level-2 coefficients (20, n) (see :class:`hiika.search.Coeffs`).
+        M: Level-2 coefficients (20, n) (see :class:`hiika.level2.Coeffs`).
         d5: Wrist link length [m].
         anchor: Where each pose's scans start (its first estimate of q1), (n,) [rad].
         grid, domain_grid: Samples per loop of g and of D.
@@ -388,7 +325,7 @@ def find_roots_compiled(M, d5, anchor, grid, domain_grid, iters, max_roots):
     return count, q1s, q2s, full
 
 
-@_kernel
+@kernel
 def other_branch_roots(M, d5, q2_axis, grid, iters):
     """Every root of g on the q2 branch away from an elbow point on axis 1, per pose.
 
@@ -397,7 +334,7 @@ def other_branch_roots(M, d5, q2_axis, grid, iters):
     from q1 = 0, as :func:`pose_roots` finds the roots of one loop (double roots included).
 
     Args:
-        M: Level-2 coefficients (20, n) (see :class:`hiika.search.Coeffs`).
+        M: Level-2 coefficients (20, n) (see :class:`hiika.level2.Coeffs`).
         d5: Wrist link length [m].
         q2_axis: q2 of the elbow point on axis 1 [rad].
         grid: Samples of the circle; iters: Illinois steps before the bisection tail.
@@ -421,7 +358,7 @@ def other_branch_roots(M, d5, q2_axis, grid, iters):
         # buffer of scratch() holds them all.
         assert k >= 0
         for j in range(k):
-            c2, s2, _ = _other_branch(m, d5, x[j], q2_axis)
+            c2, s2, _ = other_branch_one(m, d5, x[j], q2_axis)
             q1s[i, j], q2s[i, j] = x[j], atan2(s2, c2)
         count[i] = k
     return count, q1s, q2s
@@ -446,7 +383,7 @@ def find_roots_fast(
     """Every root of g for each pose, as flat arrays ``(idx, q1, q2)`` (k,) pose by pose.
 
     Args:
-        M: Level-2 coefficients (20, n) (see :class:`hiika.search.Coeffs`).
+        M: Level-2 coefficients (20, n) (see :class:`hiika.level2.Coeffs`).
         d5: Wrist link length [m].
         anchor: Where each pose's scans start, (n,) [rad].
         grid, domain_grid, iters: See :func:`find_roots_compiled`.

@@ -1,15 +1,11 @@
-"""HIIKA for generic poses in one compiled pass: both levels, the polish, the slots, the check.
+"""HIIKA: level 1 (the constrained reaching estimate of joint 1), then level 2 (the exact search).
 
-:func:`hiika.hiika.solve_hiika` is the general path: vectorised over a batch, with the special
-cases of the search (an elbow point on axis 1, the wrist at full stretch, roots found twice or a
-partner lost to rounding). Most poses meet none of them, and for those this kernel does the same
-work one pose at a time: level 1 (the constrained reaching of :mod:`hiika.fabrik`, both starts),
-the level-2 coefficients and search (:func:`hiika.roots.pose_roots`), the Newton polish of
-(q1, q2) (:func:`hiika.core.polish_q12`), the slot bits, joints 3-6, the limits and the FK check.
-A pose is generic when the search gives exactly 4 roots, each exact after the polish and each
-filling its own (elbow point, shoulder flip) pair, with no singular flag and all 8 slots meeting
-the bounds; any other pose is returned as special, for the general path.
-
+Two paths with the same steps. :func:`solve_hiika_generic` solves the ordinary poses of a batch in
+one compiled pass, one pose at a time (:func:`hiika_generic`); :func:`solve_hiika` is the general
+path, vectorised over a batch, with the special poses (:mod:`hiika.special_poses`). A pose is
+ordinary when the search gives exactly 4 roots, each exact after the polish and each filling its
+own (elbow point, shoulder flip) pair, with no singular flag and all 8 slots meeting the bounds;
+any other pose goes to the general path.
 """
 
 from __future__ import annotations
@@ -18,66 +14,129 @@ import math
 
 import numpy as np
 
-from .fabrik import reach
-from .kernels import _complete_one, _rot, _sp2, compiled, fill_slots, pose_frame
-from .roots import pose_roots, scratch
+from .completion import chain_constants, complete, complete_one
+from .elementary import kernel
+from .level1 import elbow_at_start, estimate_q1, reach
+from .level2 import coefficients, elbow_point, polish_one, polish_q12
+from .level2_search import find_roots_fast, pose_roots, scratch
+from .result import N_SLOTS, IKResult
+from .robot import Robot
+from .slots import assemble, elbow_bit, generic_result, shoulder_gamma
+from .special_poses import partners, shoulder_singular, stretched
+from .subproblems import cross, rot_about, rotation, sp2_about
+from .targets import Targets, per_robot, pose_constants, pose_frame
+from .verify import ORIENTATION_TOL, POSITION_TOL, dh_constants, fill_slots
 
-_kernel = compiled()
-_helper = compiled(inline=True)
 
+def solve_hiika(
+    robot: Robot,
+    tg: Targets,
+    *,
+    seed: np.ndarray | None,
+    singular_tol: float,
+    delta: float = 1e-7,
+    tau: int = 5,
+    grid: int = 24,
+) -> IKResult:
+    """Every exact IK solution of a batch by HIIKA's two levels.
 
-@_helper
-def _elbow(hs, ax, pel, c1, s1, c2, s2):
-    """E - O = R1 R2 (E0 - O)."""
-    b0, b1, b2 = _rot(hs, ax, 1, c2, s2, pel[0], pel[1], pel[2])
-    return _rot(hs, ax, 0, c1, s1, b0, b1, b2)
-
-
-@_helper
-def _polish(hs, ax, pel, w, z, k, kz, q1, q2, tol):
-    """Guarded Newton steps on (q1, q2) for E . w = k, E . z = kz (see core.polish_q12).
-
-    Returns ``(q1, q2, |residual|)``.
+    Args:
+        robot: The arm.
+        tg: Targets of n poses.
+        seed: Seeds (n, 6) or None; a seed's q1 is the first estimate (a path's previous point).
+        singular_tol: Relative tolerance that flags a singularity.
+        delta: Level-1 position tolerance [m] (Table 4).
+        tau: Level-1 iteration limit (Table 4).
+        grid: Samples per loop of the level-2 residual.
     """
-    E0, E1, E2 = _elbow(hs, ax, pel, math.cos(q1), math.sin(q1), math.cos(q2), math.sin(q2))
-    f1 = E0 * w[0] + E1 * w[1] + E2 * w[2] - k
-    f2 = E0 * z[0] + E1 * z[1] + E2 * z[2] - kz
-    fn = math.hypot(f1, f2)
-    for _ in range(3):
-        if not fn > tol:
-            break
-        c1, s1 = math.cos(q1), math.sin(q1)
-        h0 = hs[0]
-        d10 = h0[1] * E2 - h0[2] * E1
-        d11 = h0[2] * E0 - h0[0] * E2
-        d12 = h0[0] * E1 - h0[1] * E0
-        a0, a1, a2 = _rot(hs, ax, 0, c1, s1, hs[1, 0], hs[1, 1], hs[1, 2])
-        d20 = a1 * E2 - a2 * E1
-        d21 = a2 * E0 - a0 * E2
-        d22 = a0 * E1 - a1 * E0
-        j11 = d10 * w[0] + d11 * w[1] + d12 * w[2]
-        j12 = d20 * w[0] + d21 * w[1] + d22 * w[2]
-        j21 = d10 * z[0] + d11 * z[1] + d12 * z[2]
-        j22 = d20 * z[0] + d21 * z[1] + d22 * z[2]
-        det = j11 * j22 - j12 * j21
-        if not abs(det) > 1e-300:
-            break
-        dq1 = (j22 * f1 - j12 * f2) / det
-        dq2 = (j11 * f2 - j21 * f1) / det
-        if not (abs(dq1) < 1e-5 and abs(dq2) < 1e-5):
-            break  # only the last digits: the root is already located
-        n1, n2 = q1 - dq1, q2 - dq2
-        F0, F1, F2 = _elbow(hs, ax, pel, math.cos(n1), math.sin(n1), math.cos(n2), math.sin(n2))
-        g1 = F0 * w[0] + F1 * w[1] + F2 * w[2] - k
-        g2 = F0 * z[0] + F1 * z[1] + F2 * z[2] - kz
-        gn = math.hypot(g1, g2)
-        if not gn < fn:
-            break
-        q1, q2, E0, E1, E2, f1, f2, fn = n1, n2, F0, F1, F2, g1, g2, gn
-    return q1, q2, fn
+    g = robot.geometry
+    est = estimate_q1(robot, tg, delta=delta, tau=tau)
+    if seed is not None:
+        est = np.concatenate([seed[:, :1], est], axis=1)
+    cf = coefficients(robot, tg)
+    anchor = est[:, 0] if est.shape[1] else np.zeros(est.shape[0])
+    idx, q1, q2 = find_roots_fast(cf.M, cf.d5, anchor, grid)
+    idx, q1, q2 = shoulder_singular(robot, tg, cf, idx, q1, q2, est, grid)
+    idx, q1, q2 = stretched(robot, tg, idx, q1, q2)
+    q1, q2, res = polish_q12(robot, tg, idx, q1, q2)
+    # Best first: where candidates compete for a slot, the exact one must win it.
+    order = np.argsort(res, kind="stable")
+    idx, q1, q2, res = idx[order], q1[order], q2[order], res[order]
+    E_rel = rotation(g.axis_dirs[0], q1) @ rotation(g.axis_dirs[1], q2) @ (g.elbow - g.shoulder)
+    t = elbow_bit(tg, idx, E_rel)
+    gam = shoulder_gamma(robot, q2)
+    idx, q1, q2, E_rel, t, gam = partners(robot, tg, idx, q1, q2, E_rel, t, gam, res <= 1e-10)
+    e_bit = (t < 0).astype(np.int64)
+    s_bit = (gam < 0).astype(np.int64)
+    flip_first = np.where(np.abs(gam) < np.abs(t), 2, 4)
+    cand = complete(robot, tg, idx, q1, q2, seed=seed, singular_tol=singular_tol)
+    return assemble(robot, tg, cand, e_bit, s_bit, seed=seed, method="hiika", reasons=None,
+                    q1_estimates=est, flip_first=flip_first)
 
 
-@_kernel
+def solve_hiika_generic(
+    robot: Robot,
+    T: np.ndarray,
+    *,
+    seed: np.ndarray | None,
+    singular_tol: float,
+    delta: float = 1e-7,
+    tau: int = 5,
+    grid: int = 24,
+) -> tuple[IKResult, np.ndarray]:
+    """HIIKA for the generic poses of a batch in one compiled pass (see :func:`hiika_generic`).
+
+    Args:
+        robot: The arm.
+        T: Tool poses (n, 4, 4), checked, C-contiguous.
+        seed: Seeds (n, 6) or None.
+        singular_tol, delta, tau, grid: As :func:`solve_hiika`.
+
+    Returns:
+        ``(result, special)``: the batch result, valid where ``special`` (n,) is False.
+    """
+    n = T.shape[0]
+    q = np.empty((n, N_SLOTS, 6))
+    within = np.empty((n, N_SLOTS), dtype=bool)
+    dp = np.empty((n, N_SLOTS))
+    dr = np.empty((n, N_SLOTS))
+    has_seed = seed is not None
+    est = np.empty((n, 3 if has_seed else 2))
+    d3, d5, c56, wrist6, z6, Tbi, Bi, BRt = pose_constants(robot)
+    E_start, starts, radial, half, cm, cmh, cmx = generic_constants(robot)
+    special = hiika_generic(
+        *chain_constants(robot), d3, d5, c56, float(singular_tol), wrist6, z6, Tbi, Bi,
+        *dh_constants(robot), BRt, robot.q_min, robot.q_max, POSITION_TOL, ORIENTATION_TOL,
+        E_start, starts, radial, half, float(delta), int(tau), cm, cmh, cmx, int(grid), 24, 12, T,
+        seed if has_seed else np.zeros((1, 6)), has_seed, q, within, dp, dr, est,
+    )
+    return generic_result(q, within, dp, dr, "hiika", est), special
+
+
+@per_robot
+def generic_constants(robot: Robot) -> tuple[
+    np.ndarray, np.ndarray, float, float, np.ndarray, np.ndarray, np.ndarray,
+]:
+    """Level 1's starts and the level-2 coefficient vectors of :func:`hiika_generic`.
+
+    Returns:
+        ``(E_start, q1_start, radial, half, cm, cmh, cmx)``, see :func:`hiika_generic`.
+    """
+    g = robot.geometry
+    h1, h2 = g.axis_dirs[0], g.axis_dirs[1]
+    p = g.elbow - g.shoulder
+    m_a = (p @ h2) * h2
+    cm = np.array([m_a, p - m_a, cross(h2, p)])
+    cmx = np.array([cross(mj, h1) for mj in cm])
+    starts = np.array([robot.q_min[0], robot.q_max[0]])
+    E_start = np.array([elbow_at_start(robot, float(s)) for s in starts])
+    q4_lim = float(np.max(np.abs([robot.q_min[3], robot.q_max[3]])))
+    half = min(q4_lim, float(np.deg2rad(89.0)))
+    radial = float(np.sqrt(max(g.d5**2 - g.c56**2, 0.0)))
+    return E_start, starts, radial, half, cm, cm @ h1, cmx
+
+
+@kernel
 def hiika_generic(h, hs, ax, O, E0, p45, ua, ub, vs, d3, d5, c56, singular_tol, wrist6, z6,
                   Tbi, Bi, a, ca, sa, d, off, b, BRt, lo, hi, pos_tol, ori_tol,
                   E_start, q1_start, radial, half, delta, tau, cm, cmh, cmx,
@@ -85,12 +144,12 @@ def hiika_generic(h, hs, ax, O, E0, p45, ua, ub, vs, d3, d5, c56, singular_tol, 
     """HIIKA for the generic poses of a batch (see the module docstring).
 
     Args:
-        h ... ori_tol: As :func:`hiika.kernels.analytic_generic`.
+        h ... ori_tol: As :func:`hiika.closed_form.analytic_generic`.
         E_start: Level 1's start elbow points (2, 3) [m], joint 1 at ``q1_start`` (2,) [rad].
         radial, half, delta, tau: Level 1's circle radius [m], cone half-angle [rad], stop
             distance [m] and iteration limit.
         cm, cmh, cmx: The level-2 coefficient vectors m_j (3, 3), m_j . h1 (3,), m_j x h1 (3, 3)
-            (see :func:`hiika.search.coefficients`).
+            (see :func:`hiika.level2.coefficients`).
         grid, domain_grid, iters: The search's samples per loop of g and of D, Illinois steps.
         T: Tool poses (n, 4, 4); seed (n, 6) when ``has_seed``.
         q, within, dp, dr: Outputs (n, 8, 6) [rad], (n, 8), (n, 8) [m], (n, 8) [rad].
@@ -160,7 +219,7 @@ def hiika_generic(h, hs, ax, O, E0, p45, ua, ub, vs, d3, d5, c56, singular_tol, 
         for col in range(2):
             e0, e1, e2 = reach(E_start[col, 0], E_start[col, 1], E_start[col, 2], W, z, O,
                                 c56, radial, d3, d5, ch, sh, delta, tau)
-            _sp2(hs, ax, 0, 1, pel, e0 - O[0], e1 - O[1], e2 - O[2], q12, cs12, 0)
+            sp2_about(hs, ax, 0, 1, pel, e0 - O[0], e1 - O[1], e2 - O[2], q12, cs12, 0)
             ok0 = lo[1] <= q12[0, 0, 1] <= hi[1]
             ok1 = lo[1] <= q12[0, 1, 1] <= hi[1]
             if ok0 != ok1:
@@ -191,7 +250,7 @@ def hiika_generic(h, hs, ax, O, E0, p45, ua, ub, vs, d3, d5, c56, singular_tol, 
         tol = 1e-15 * scale * scale
         exact = True
         for j in range(4):
-            rq1[j], rq2[j], fn = _polish(hs, ax, pel, w, z, kk, kz, rq1[j], rq2[j], tol)
+            rq1[j], rq2[j], fn = polish_one(hs, ax, pel, w, z, kk, kz, rq1[j], rq2[j], tol)
             res[j] = fn / (scale * scale)
             exact &= res[j] <= 1e-10
         if not exact:
@@ -203,16 +262,16 @@ def hiika_generic(h, hs, ax, O, E0, p45, ua, ub, vs, d3, d5, c56, singular_tol, 
         for jj in range(4):
             j = order[jj]
             c1, s1, c2, s2 = math.cos(rq1[j]), math.sin(rq1[j]), math.cos(rq2[j]), math.sin(rq2[j])
-            e0, e1, e2 = _elbow(hs, ax, pel, c1, s1, c2, s2)
+            e0, e1, e2 = elbow_point(hs, ax, pel, c1, s1, c2, s2)
             t = e0 * ld[0] + e1 * ld[1] + e2 * ld[2]
-            b0, b1, b2 = _rot(hs, ax, 1, c2, s2, pel[0], pel[1], pel[2])
-            gam = b0 * n01[0] + b1 * n01[1] + b2 * n01[2]  # see core.shoulder_gamma
+            b0, b1, b2 = rot_about(hs, ax, 1, c2, s2, pel[0], pel[1], pel[2])
+            gam = b0 * n01[0] + b1 * n01[1] + b2 * n01[2]  # see slots.shoulder_gamma
             key = 2 * (1 if t < 0 else 0) + (1 if gam < 0 else 0)
             if used & (1 << key):
                 bad = True
                 break
             used |= 1 << key
-            ok, f = _complete_one(
+            ok, f = complete_one(
                 h, hs, ax, O, E0, p45, ua, ub, vs, d3, d5, singular_tol, w, R06, ld,
                 rq1[j], rq2[j], c1, s1, c2, s2, seed[i, 2] if has_seed else 0.0, has_seed,
                 q[i, 2 * key:2 * key + 2], q34, cs34)

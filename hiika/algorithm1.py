@@ -16,13 +16,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from .core import Candidates, Targets, assemble, complete, elbow_bit, reach_reasons, shoulder_gamma
-from .fabrik import estimate_q1
+from .completion import Candidates, complete
 from .kinematics import forward_kinematics, pose_errors
+from .level1 import estimate_q1
+from .level2 import branch, coefficients, domain
 from .result import IKResult
 from .robot import Robot
-from .search import branch, coefficients, domain
+from .slots import assemble, elbow_bit, shoulder_gamma
 from .subproblems import rotation
+from .targets import Targets, reach_reasons
 
 
 def solve_paper(

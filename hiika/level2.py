@@ -1,0 +1,313 @@
+"""HIIKA level 2: the 1-D search over joint 1 in which joints 2-6 follow analytically.
+
+For a given q1 the elbow point is E = O + R1(q1) R2(q2) p (p = E0 - O). The wrist distance
+|E - W| = d5 is linear in (cos q2, sin q2):  A cos q2 + B sin q2 = k - a,  with a, A, B affine in
+(cos q1, sin q1). It has two q2 branches (sigma = +-1), real where
+D(q1) = A^2 + B^2 - (k - a)^2 >= 0.
+The remaining condition, axis 5 at its fixed angle to axis 6, is the signed residual
+
+    g(q1) = ((E - W) . z6 - c56) / d5,
+
+a root of which is an exact solution (the paper's eqs. (3)-(7) in general form). Inside a domain
+interval [l, r] the two branches meet at square-root branch points; the substitution
+q1 = l + (r - l)(1 - cos u) / 2 with sigma = sign(sin u) turns the pair into one smooth periodic
+loop in u. The search over these loops is :mod:`hiika.level2_search`.
+
+This module holds the equations: their coefficients for a batch (:class:`Coeffs`), the compiled
+functions of one pose (:func:`branch_one`, :func:`domain_one`, ...), the same vectorised over
+poses for the paper's Algorithm 1 (:func:`domain`, :func:`branch`), and the Newton polish of a
+root on (q1, q2) (:func:`polish_one`, :func:`polish_q12`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .elementary import atan2, cos_sin, helper, wrap_angle
+from .robot import Robot
+from .subproblems import cross, dot3, rot_about, rotation
+from .targets import Targets
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Coeffs:
+    """Affine-in-(cos q1, sin q1) coefficients of n poses, stored as one array.
+
+    Attributes:
+        M: Rows (X0, Xc, Xs) of a, A, B, az, Az, Bz, then k and K = -(w . z) - c56: shape
+            (20, n), so that gathering the poses of a bracket set is a single ``take`` and every
+            row stays contiguous.
+        d5: The wrist link length [m].
+    """
+
+    M: FloatArray
+    d5: float
+
+    a = property(lambda self: self.M[0:3])
+    A = property(lambda self: self.M[3:6])
+    B = property(lambda self: self.M[6:9])
+    az = property(lambda self: self.M[9:12])
+    Az = property(lambda self: self.M[12:15])
+    Bz = property(lambda self: self.M[15:18])
+    k = property(lambda self: self.M[18])
+    K = property(lambda self: self.M[19])
+
+    def take(self, idx: NDArray[np.int64]) -> Coeffs:
+        """The coefficients of poses ``idx`` (gathered once, then broadcast)."""
+        return Coeffs(np.take(self.M, idx, axis=1), self.d5)
+
+
+def coefficients(robot: Robot, tg: Targets) -> Coeffs:
+    """Coefficients of the level-2 functions for every pose of the batch."""
+    g = robot.geometry
+    h1, h2 = g.axis_dirs[0], g.axis_dirs[1]
+    p = g.elbow - g.shoulder
+    m_a = (p @ h2) * h2
+    ms = (m_a, p - m_a, cross(h2, p))
+    w, z = tg.w, tg.z
+    M = np.empty((20, w.shape[0]))
+
+    def affine(row: int, v: FloatArray, m: FloatArray) -> None:
+        x0 = (m @ h1) * (v @ h1)
+        M[row] = x0
+        M[row + 1] = v @ m - x0
+        M[row + 2] = -(v @ cross(m, h1))
+
+    for j, m in enumerate(ms):
+        affine(3 * j, w, m)
+        affine(9 + 3 * j, z, m)
+    M[18] = 0.5 * (g.d3**2 + dot3(w, w) - g.d5**2)
+    M[19] = -dot3(w, z) - g.c56
+    return Coeffs(M, g.d5)
+
+
+def _col(x: FloatArray, like: FloatArray) -> FloatArray:
+    return x[:, None] if like.ndim == 2 else x
+
+
+def _ev_rows(M: FloatArray, m: int, c: FloatArray, s: FloatArray) -> FloatArray:
+    """X0 + Xc cos q1 + Xs sin q1 for the first ``m`` coefficient triples X of M (20, k), at
+    angles (k,) or (k, G): shape (m, k[, G]).
+
+    Three whole-block operations instead of four per triple; the same arithmetic per element
+    ((X0 + Xc c) + Xs s, addition being commutative), so the same rounding.
+    """
+    X = M[: 3 * m].reshape(m, 3, -1)
+    if c.ndim == 2:
+        X = X[..., None]
+    out = X[:, 1] * c
+    out += X[:, 0]
+    out += X[:, 2] * s
+    return out
+
+
+def domain(cf: Coeffs, q1: FloatArray) -> FloatArray:
+    """D(q1) = A^2 + B^2 - (k - a)^2 for gathered coefficients (k rows) at q1 (k,) or (k, G)."""
+    c, s = np.cos(q1), np.sin(q1)
+    a, A, B = _ev_rows(cf.M, 3, c, s)
+    km = _col(cf.k, c) - a
+    return A * A + B * B - km * km
+
+
+def branch(
+    cf: Coeffs, q1: FloatArray, sigma: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(cos q2, sin q2, g) on branch ``sigma`` for gathered coefficients at q1 (same shape)."""
+    c, s = np.cos(q1), np.sin(q1)
+    a, A, B, az, Az, Bz = _ev_rows(cf.M, 6, c, s)
+    km = _col(cf.k, c) - a
+    rho2 = A * A + B * B
+    root = rho2 - km * km
+    np.maximum(root, 0.0, out=root)
+    np.sqrt(root, out=root)
+    root *= sigma
+    rho2[~(rho2 > 0)] = 1.0
+    inv = np.divide(1.0, rho2, out=rho2)
+    c2 = A * km - B * root
+    c2 *= inv
+    s2 = B * km + A * root
+    s2 *= inv
+    az += _col(cf.K, c)
+    az += Az * c2
+    az += Bz * s2
+    az /= cf.d5
+    return c2, s2, az
+
+
+@helper
+def branch_one(m, d5, q1, sigma):
+    """(cos q2, sin q2, g) on branch sigma at q1 for one pose's coefficients m (20,)."""
+    c, s = cos_sin(q1)
+    a = (m[1] * c + m[0]) + m[2] * s
+    A = (m[4] * c + m[3]) + m[5] * s
+    B = (m[7] * c + m[6]) + m[8] * s
+    az = (m[10] * c + m[9]) + m[11] * s
+    Az = (m[13] * c + m[12]) + m[14] * s
+    Bz = (m[16] * c + m[15]) + m[17] * s
+    km = m[18] - a
+    rho2 = A * A + B * B
+    root = rho2 - km * km
+    if not (root >= 0.0 or root != root):
+        root = 0.0
+    root = math.sqrt(root) * sigma
+    if not rho2 > 0.0:
+        rho2 = 1.0
+    inv = 1.0 / rho2
+    c2 = (A * km - B * root) * inv
+    s2 = (B * km + A * root) * inv
+    return c2, s2, (((az + m[19]) + Az * c2) + Bz * s2) / d5
+
+
+@helper
+def domain_one(m, scale, q1):
+    """D(q1) / scale."""
+    c, s = cos_sin(q1)
+    a = (m[1] * c + m[0]) + m[2] * s
+    A = (m[4] * c + m[3]) + m[5] * s
+    B = (m[7] * c + m[6]) + m[8] * s
+    km = m[18] - a
+    return (A * A + B * B - km * km) / scale
+
+
+@helper
+def other_branch_one(m, d5, q1, q2_axis):
+    """(cos q2, sin q2, g) at q1 on the q2 branch farther from ``q2_axis`` (ties: sigma = +1).
+
+    For a pose with an elbow point on axis 1 (at q2 = ``q2_axis``), where every q1 solves the
+    level-2 equation on the other branch and the roots of g on this one are wanted.
+    """
+    c2a, s2a, ga = branch_one(m, d5, q1, 1.0)
+    c2b, s2b, gb = branch_one(m, d5, q1, -1.0)
+    if abs(wrap_angle(atan2(s2a, c2a) - q2_axis)) >= abs(wrap_angle(atan2(s2b, c2b) - q2_axis)):
+        return c2a, s2a, ga
+    return c2b, s2b, gb
+
+
+@helper
+def domain_slope(m, q1):
+    """dD/dq1 (unscaled)."""
+    c, s = math.cos(q1), math.sin(q1)
+    a = (m[1] * c + m[0]) + m[2] * s
+    A = (m[4] * c + m[3]) + m[5] * s
+    B = (m[7] * c + m[6]) + m[8] * s
+    km = m[18] - a
+    da, dA, dB = m[2] * c - m[1] * s, m[5] * c - m[4] * s, m[8] * c - m[7] * s
+    return 2.0 * ((A * dA + B * dB) + km * da)
+
+
+@helper
+def elbow_point(hs, ax, pel, c1, s1, c2, s2):
+    """E - O = R1 R2 (E0 - O)."""
+    b0, b1, b2 = rot_about(hs, ax, 1, c2, s2, pel[0], pel[1], pel[2])
+    return rot_about(hs, ax, 0, c1, s1, b0, b1, b2)
+
+
+@helper
+def polish_one(hs, ax, pel, w, z, k, kz, q1, q2, tol):
+    """Guarded Newton steps on (q1, q2) for E . w = k, E . z = kz (see :func:`polish_q12`).
+
+    Returns ``(q1, q2, |residual|)``.
+    """
+    E0, E1, E2 = elbow_point(hs, ax, pel, math.cos(q1), math.sin(q1), math.cos(q2), math.sin(q2))
+    f1 = E0 * w[0] + E1 * w[1] + E2 * w[2] - k
+    f2 = E0 * z[0] + E1 * z[1] + E2 * z[2] - kz
+    fn = math.hypot(f1, f2)
+    for _ in range(3):
+        if not fn > tol:
+            break
+        c1, s1 = math.cos(q1), math.sin(q1)
+        h0 = hs[0]
+        d10 = h0[1] * E2 - h0[2] * E1
+        d11 = h0[2] * E0 - h0[0] * E2
+        d12 = h0[0] * E1 - h0[1] * E0
+        a0, a1, a2 = rot_about(hs, ax, 0, c1, s1, hs[1, 0], hs[1, 1], hs[1, 2])
+        d20 = a1 * E2 - a2 * E1
+        d21 = a2 * E0 - a0 * E2
+        d22 = a0 * E1 - a1 * E0
+        j11 = d10 * w[0] + d11 * w[1] + d12 * w[2]
+        j12 = d20 * w[0] + d21 * w[1] + d22 * w[2]
+        j21 = d10 * z[0] + d11 * z[1] + d12 * z[2]
+        j22 = d20 * z[0] + d21 * z[1] + d22 * z[2]
+        det = j11 * j22 - j12 * j21
+        if not abs(det) > 1e-300:
+            break
+        dq1 = (j22 * f1 - j12 * f2) / det
+        dq2 = (j11 * f2 - j21 * f1) / det
+        if not (abs(dq1) < 1e-5 and abs(dq2) < 1e-5):
+            break  # only the last digits: the root is already located
+        n1, n2 = q1 - dq1, q2 - dq2
+        F0, F1, F2 = elbow_point(hs, ax, pel, math.cos(n1), math.sin(n1), math.cos(n2),
+                                 math.sin(n2))
+        g1 = F0 * w[0] + F1 * w[1] + F2 * w[2] - k
+        g2 = F0 * z[0] + F1 * z[1] + F2 * z[2] - kz
+        gn = math.hypot(g1, g2)
+        if not gn < fn:
+            break
+        q1, q2, E0, E1, E2, f1, f2, fn = n1, n2, F0, F1, F2, g1, g2, gn
+    return q1, q2, fn
+
+
+def polish_q12(
+    robot: Robot, tg: Targets, idx: NDArray[np.int64], q1: FloatArray, q2: FloatArray,
+    iters: int = 3,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Newton steps on (q1, q2) for the two elbow conditions, kept only where they help.
+
+    The conditions: E . w = k (so |E - W| = d5) and (E - W) . z = c56. A root of the 1-D residual
+    can carry the rounding of sqrt(D) into q2 when the pose is near a branch point (the arm near
+    full stretch); these steps bring both residuals to rounding level. Shapes (k,) [rad].
+
+    Returns:
+        ``(q1, q2, residual)``, the last a relative size of the two conditions' residual (k,).
+    """
+    g = robot.geometry
+    h1, h2 = g.axis_dirs[0], g.axis_dirs[1]
+    p = g.elbow - g.shoulder
+    w, z = tg.w[idx], tg.z[idx]
+    k = 0.5 * (g.d3**2 + dot3(w, w) - g.d5**2)
+    kz = dot3(w, z) + g.c56
+
+    def residual(a: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        R1 = rotation(h1, a)
+        E = np.einsum("kij,kj->ki", R1, rotation(h2, b) @ p)
+        return E, dot3(E, w) - k, dot3(E, z) - kz
+
+    E, f1, f2 = residual(q1, q2)
+    q1, q2 = q1.copy(), q2.copy()
+    tol = 1e-15 * (g.d3 + g.d5) ** 2
+    act = np.nonzero(np.hypot(f1, f2) > tol)[0]  # most roots are already at rounding level
+    for _ in range(iters):
+        if act.size == 0:
+            break
+        a1, a2, Ea, fa1, fa2 = q1[act], q2[act], E[act], f1[act], f2[act]
+        wa, za = w[act], z[act]
+        dE1 = cross(h1, Ea)
+        dE2 = cross(rotation(h1, a1) @ h2, Ea)
+        j11, j12 = dot3(dE1, wa), dot3(dE2, wa)
+        j21, j22 = dot3(dE1, za), dot3(dE2, za)
+        det = j11 * j22 - j12 * j21
+        ok = np.abs(det) > 1e-300
+        sd = np.where(ok, det, 1.0)
+        d1 = np.where(ok, (j22 * fa1 - j12 * fa2) / sd, 0.0)
+        d2 = np.where(ok, (j11 * fa2 - j21 * fa1) / sd, 0.0)
+        # Only small corrections: the root is already located, this is the last digits.
+        small = (np.abs(d1) < 1e-5) & (np.abs(d2) < 1e-5)
+        n1, n2 = a1 - np.where(small, d1, 0.0), a2 - np.where(small, d2, 0.0)
+        R1 = rotation(h1, n1)
+        En = np.einsum("kij,kj->ki", R1, rotation(h2, n2) @ p)
+        g1 = dot3(En, wa) - k[act]
+        g2 = dot3(En, za) - kz[act]
+        better = np.hypot(g1, g2) < np.hypot(fa1, fa2)
+        q1[act] = np.where(better, n1, a1)
+        q2[act] = np.where(better, n2, a2)
+        E[act] = np.where(better[:, None], En, Ea)
+        f1[act] = np.where(better, g1, fa1)
+        f2[act] = np.where(better, g2, fa2)
+        act = act[better & (np.hypot(g1, g2) > tol)]
+    return q1, q2, np.hypot(f1, f2) / (g.d3 + g.d5) ** 2

@@ -1,0 +1,227 @@
+"""Branch slots and the result: candidates placed in the 8 fixed slots, verified, assembled.
+
+Slot ``4 e + 2 s + f``: ``e`` which of the two elbow points (the sign of its position along the
+line of elbow points, :func:`elbow_bit`), ``s`` the shoulder flip (:func:`shoulder_gamma`), ``f``
+the elbow-axis flip (the column of :mod:`hiika.completion`). A slot means the same arm
+configuration from pose to pose.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .completion import Candidates
+from .kinematics import forward_kinematics, pose_errors
+from .result import N_SLOTS, SHOULDER, WRIST, IKResult
+from .robot import Robot
+from .subproblems import cross, dot3, rotation
+from .targets import Targets, reach_reasons
+from .verify import ORIENTATION_TOL, POSITION_TOL, newton_refine, slot_limits_errors, wrap
+
+FloatArray = NDArray[np.float64]
+
+
+def elbow_bit(tg: Targets, idx: NDArray[np.int64], E_rel: FloatArray) -> FloatArray:
+    """Signed position of the elbow point along its line, (k,) [m]; >= 0 is elbow slot 0."""
+    return dot3(E_rel, tg.line_dir[idx])
+
+
+def shoulder_gamma(robot: Robot, q2: FloatArray) -> FloatArray:
+    """Out-of-plane component of R2 p for the shoulder subproblem, (k,); >= 0 is shoulder slot 0."""
+    g = robot.geometry
+    h1, h2 = g.axis_dirs[0], g.axis_dirs[1]
+    p = g.elbow - g.shoulder
+    Rp = rotation(h2, q2) @ p
+    return Rp @ cross(h1, h2)
+
+
+def place(
+    cand: Candidates, base: NDArray[np.int64], n: int, flip_first: NDArray[np.int64]
+) -> NDArray[np.int64]:
+    """Final slot key per candidate, or -1 to drop it.
+
+    The first candidate aimed at a slot takes it. A later one that is the same configuration is
+    dropped (a root found twice); a different one goes to the partner slot across the bit its
+    sign was least sure of (``flip_first``: 4 for the elbow point, 2 for the shoulder), then
+    across the other: where two branches nearly coincide, the sign that tells them apart is lost
+    in rounding.
+    """
+    out = np.full(base.shape, -1, dtype=np.int64)
+    taken = np.full((n, N_SLOTS), -1, dtype=np.int64)
+    for attempt in range(3):
+        todo = np.nonzero((out < 0) & (base >= 0))[0]
+        if todo.size == 0:  # the usual case after the first attempt: every candidate placed
+            break
+        if attempt == 0:
+            target = base[todo]
+        else:
+            occ = taken[cand.idx[todo], base[todo]]
+            same = np.max(np.abs(wrap(cand.q[todo, 0] - cand.q[occ, 0])), axis=1) < 1e-11
+            base[todo[same]] = -1
+            todo = todo[~same]
+            bit = flip_first[todo] if attempt == 1 else 6 - flip_first[todo]
+            target = base[todo] ^ bit
+        free = taken[cand.idx[todo], target] < 0
+        todo, target = todo[free], target[free]
+        _, first = np.unique(cand.idx[todo] * N_SLOTS + target, return_index=True)
+        todo, target = todo[first], target[first]
+        out[todo] = target
+        taken[cand.idx[todo], target] = todo
+    return out
+
+
+def assemble(
+    robot: Robot,
+    tg: Targets,
+    cand: Candidates,
+    e_bit: NDArray[np.int64],
+    s_bit: NDArray[np.int64],
+    *,
+    seed: FloatArray | None,
+    method: str,
+    reasons: list[str] | None,
+    q1_estimates: FloatArray,
+    accept: bool = True,
+    only_col: NDArray[np.int64] | None = None,
+    flip_first: NDArray[np.int64] | None = None,
+) -> IKResult:
+    """Scatter candidates into the 8 fixed slots, measure them by FK, build the batch result.
+
+    Args:
+        robot: The arm.
+        tg: Targets of the batch (n poses).
+        cand: Candidate solutions (k, 2, 6).
+        e_bit, s_bit: Elbow and shoulder slot bit per candidate, (k,).
+        seed: Seed (n, 6) or None.
+        method: Name for the result.
+        reasons: Per pose reason used when no slot is filled ("" otherwise filled in here), or
+            None to take them from :func:`reach_reasons` (only when some pose needs one).
+        q1_estimates: Level-1 estimates (n, m) [rad].
+        accept: Keep only solutions meeting the accuracy bounds (False for the paper's method,
+            which returns what its own acceptance test accepts).
+        only_col: Per candidate, the one elbow-axis column to place (None: both).
+        flip_first: Per candidate, the slot bit (4 elbow, 2 shoulder) whose sign was least
+            certain (see :func:`place`); None: the elbow bit.
+    """
+    n = tg.T06.shape[0]
+    q = np.full((n, N_SLOTS, 6), np.nan)
+    flags = np.zeros((n, N_SLOTS), dtype=np.int64)
+    filled = np.zeros((n, N_SLOTS), dtype=bool)
+    extra = 0 if only_col is None else only_col
+    if flip_first is None:
+        flip_first = np.full(cand.idx.shape, 4, dtype=np.int64)
+    base = place(cand, np.where(cand.ok, 4 * e_bit + 2 * s_bit + extra, -1), n, flip_first)
+    keep = base >= 0
+    # Scatter by flat slot index (one fancy index instead of two).
+    q_flat, flags_flat, filled_flat = q.reshape(-1, 6), flags.reshape(-1), filled.reshape(-1)
+    for col in range(2):
+        sel = keep if only_col is None else keep & (only_col == col)
+        i, sl = cand.idx[sel], (base[sel] + col) if only_col is None else base[sel]
+        flat = i * N_SLOTS + sl
+        q_flat[flat] = cand.q[sel, col]
+        flags_flat[flat] = cand.flags[sel, col]
+        filled_flat[flat] = True
+    # Where the two elbow points (or the two shoulder branches) coincide, the partner slot holds
+    # the same configuration: fill it rather than leave a branch empty.
+    for bit, flag in ((4, WRIST), (2, SHOULDER)):
+        if not (flags & flag).any():  # the usual case: nothing to copy
+            continue
+        for s in range(N_SLOTS):
+            partner = s ^ bit
+            copy = ~filled[:, s] & filled[:, partner] & ((flags[:, partner] & flag) > 0)
+            q[copy, s] = q[copy, partner]
+            flags[copy, s] = flags[copy, partner]
+            filled[copy, s] = True
+    raw = q.copy() if accept else q  # the candidates before the limits' clip
+    within, dp, dr = slot_limits_errors(robot, q, filled, tg.T_world_tool, seed)
+    exists = filled.copy()
+    if accept:
+        good = (dp <= POSITION_TOL) & (dr <= ORIENTATION_TOL)
+        miss = filled & ~good
+        if miss.any():
+            # Last digits lost near two singular sets at once, or an exact solution a hair
+            # outside a limit that the clip into the limits spoilt (near a singular set the
+            # solutions are determined only to ~1e-10 rad, q2 = pi is a limit of the paper arm):
+            # refine from the candidate, keep only what then meets the bounds (it is an exact
+            # solution, not a least-squares one).
+            Tm = np.broadcast_to(tg.T_world_tool[:, None], (n, N_SLOTS, 4, 4))[miss]
+            ref = None if seed is None else np.broadcast_to(seed[:, None], (n, N_SLOTS, 6))[miss]
+            qi, wi = newton_refine(robot, raw[miss], Tm, ref=ref, project=True)
+            dpi, dri = pose_errors(forward_kinematics(robot, qi), Tm)
+            bad = np.nonzero((dpi > POSITION_TOL) | (dri > ORIENTATION_TOL))[0]
+            if bad.size:
+                # Unconstrained steps (out of the limits and back) where held joints are stuck.
+                qb, wb = newton_refine(robot, raw[miss][bad], Tm[bad],
+                                       ref=None if ref is None else ref[bad], project=False)
+                qi[bad], wi[bad] = qb, wb
+                dpi[bad], dri[bad] = pose_errors(forward_kinematics(robot, qb), Tm[bad])
+            q[miss], within[miss], dp[miss], dr[miss] = qi, wi, dpi, dri
+            good = (dp <= POSITION_TOL) & (dr <= ORIENTATION_TOL)
+        exists &= good
+        if not exists.all():
+            # A slot whose own candidate failed, where its branch coincides with the partner
+            # slot's (flagged as above), holds the partner's verified solution.
+            for bit, flag in ((4, WRIST), (2, SHOULDER)):
+                for s in range(N_SLOTS):
+                    partner = s ^ bit
+                    copy = ~exists[:, s] & exists[:, partner] & (
+                        (flags[:, partner] & flag) > 0)
+                    if copy.any():
+                        for arr in (q, within, dp, dr, flags):
+                            arr[copy, s] = arr[copy, partner]
+                        exists[copy, s] = True
+    if not exists.all():  # the usual case: every slot holds a verified solution
+        q[~exists] = np.nan
+        dp = np.where(exists, dp, np.nan)
+        dr = np.where(exists, dr, np.nan)
+        within &= exists
+        flags[~exists] = 0
+    count = np.count_nonzero(exists, axis=1)
+    # Strings only for the (few) poses with a missing branch.
+    lacking = np.nonzero(count < N_SLOTS)[0]
+    if lacking.size and reasons is None:
+        reasons = reach_reasons(robot, tg)[0]
+    out = [""] * n
+    for i in lacking:
+        if count[i] == 0:
+            out[i] = (reasons[i] if reasons is not None else "") or "no exact solution"
+        elif accept:
+            out[i] = (
+                f"{N_SLOTS - count[i]} of {N_SLOTS} branches not resolved to {POSITION_TOL:g} m "
+                f"and {ORIENTATION_TOL:g} rad (a pose at two singular sets at once)"
+            )
+    out_reasons = tuple(out)
+    return IKResult(
+        q=q,
+        exists=exists,
+        within_limits=within,
+        position_error=dp,
+        orientation_error=dr,
+        singular=flags,
+        reason=out_reasons,
+        method=method,
+        q1_estimates=q1_estimates,
+    )
+
+
+def generic_result(
+    q: FloatArray, within: NDArray[np.bool_], dp: FloatArray, dr: FloatArray, method: str,
+    q1_estimates: FloatArray,
+) -> IKResult:
+    """The batch result of a generic pass: every slot exact, nothing singular, no reason.
+
+    Rows of the poses the pass left special are filled in later (see ``solve._splice``).
+    """
+    n = q.shape[0]
+    return IKResult(
+        q=q,
+        exists=np.ones((n, N_SLOTS), dtype=bool),
+        within_limits=within,
+        position_error=dp,
+        orientation_error=dr,
+        singular=np.zeros((n, N_SLOTS), dtype=np.int64),
+        reason=("",) * n,
+        method=method,
+        q1_estimates=q1_estimates,
+    )

@@ -1,0 +1,348 @@
+"""Every candidate mapped into the joint limits and measured by FK, against the accuracy bounds.
+
+The bounds are the product's promise: every returned solution reproduces the pose to
+:data:`POSITION_TOL` and :data:`ORIENTATION_TOL` by forward kinematics. The few candidates that
+miss them (digits lost near two singular sets at once, or spoilt by the clip into the limits)
+are refined by Gauss-Newton steps on the full FK residual, and kept only if they then meet them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .elementary import TWO_PI, cos_sin, helper, kernel, wrap_angle
+from .kinematics import forward_kinematics, pose_errors
+from .robot import Robot
+from .subproblems import cross
+from .targets import per_robot, tool_targets
+
+FloatArray = NDArray[np.float64]
+
+#: Bounds every returned solution must meet (FK error), the product's accuracy promise.
+POSITION_TOL = 1e-10  # m
+ORIENTATION_TOL = 1e-9  # rad
+
+
+@per_robot
+def dh_constants(robot: Robot) -> tuple[
+    FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
+]:
+    """The arm's FK constants for the compiled kernels (see :func:`limits_and_errors`).
+
+    Returns:
+        ``(a, cos alpha, sin alpha, d, theta offset, b)``, b the tool point in frame 6.
+    """
+    return (robot.dh_a, np.cos(robot.dh_alpha), np.sin(robot.dh_alpha), robot.dh_d,
+            robot.dh_theta_offset, np.ascontiguousarray(robot.T_6_tool[:3, 3]))
+
+
+def slot_limits_errors(
+    robot: Robot, q: FloatArray, filled: NDArray[np.bool_], T: FloatArray,
+    seed: FloatArray | None,
+) -> tuple[NDArray[np.bool_], FloatArray, FloatArray]:
+    """Map filled slots q (n, 8, 6) into the limits in place (as :func:`into_limits`), measure FK.
+
+    Args:
+        robot: The arm.
+        q: Slot joint vectors (n, 8, 6) [rad], C-contiguous; filled slots are mapped in place.
+        filled: (n, 8) whether a slot holds a candidate.
+        T: Requested tool poses (n, 4, 4).
+        seed: Reference joint vectors (n, 6) for the 2*pi-equivalents, or None for mid-range.
+
+    Returns:
+        ``(within, dp, dr)``, each (n, 8): within the limits, FK position [m] and orientation
+        [rad] error (NaN for empty slots).
+    """
+    has_ref = seed is not None
+    return limits_and_errors(
+        *dh_constants(robot), robot.q_min, robot.q_max, q,
+        np.ascontiguousarray(filled), *tool_targets(robot, T),
+        np.ascontiguousarray(seed) if has_ref else np.zeros((1, 6)), has_ref,
+    )
+
+
+def newton_refine(
+    robot: Robot, q: FloatArray, T: FloatArray, *, ref: FloatArray | None = None,
+    iters: int = 40, project: bool = True,
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Gauss-Newton steps on the full FK residual for solutions that miss the bounds.
+
+    Used only for the few solutions that lose digits near two singular sets at once (rounding
+    amplified by the near-singular Jacobian), or that the clip into the limits moved off the
+    solution; the caller keeps a refined solution only if FK then meets the accuracy bounds, so
+    it never passes off a least-squares answer. Near a singular root Newton converges only
+    linearly, and its first steps may even raise the error: up to ``iters`` steps, a row
+    stopping once FK is at rounding level or after 12 steps without a better iterate; each row's
+    best iterate is returned, measured as returned (mapped into the limits).
+
+    ``project``: the iterates stay within the limits (a joint with a 2*pi-equivalent within them
+    is clipped to them and, while at a limit, held there if its step points out). An exact
+    solution a hair outside a limit, which the clip spoils, is so replaced by one on the limit
+    where the (singular) pose admits one. Otherwise the steps are free and each iterate is
+    mapped into the limits only to be measured (a path out of the limits and back).
+
+    Args:
+        robot: The arm.
+        q: Joint vectors (m, 6) [rad].
+        T: Target tool poses (m, 4, 4).
+        ref: Reference vectors (m, 6) for the 2*pi-equivalents (None: mid-range).
+        iters: Most steps per row.
+        project: Projected (True) or free steps.
+
+    Returns:
+        ``(q, within)``: the refined vectors mapped into the limits (m, 6) and whether all six
+        joints are within them, as :func:`into_limits` returns them.
+    """
+    from .kinematics import link_frames
+
+    lo, hi = robot.q_min, robot.q_max
+    q = into_limits(robot, q, ref)[0]
+    keep_in = (q >= lo) & (q <= hi)  # joints with an in-limit equivalent
+    T0 = np.linalg.inv(robot.T_world_base) @ T  # targets in frame 0
+    m = q.shape[0]
+
+    def errors(qq: FloatArray, rows: NDArray[np.int64]) -> FloatArray:
+        dp, dr = pose_errors(forward_kinematics(robot, qq), T[rows])
+        return np.maximum(dp / POSITION_TOL, dr / ORIENTATION_TOL)
+
+    best = q.copy()
+    best_err = errors(q, np.arange(m))
+    act = np.nonzero(best_err > 1e-4)[0]  # rounding level: nothing to gain
+    cur = q[act]
+    stall = np.zeros(act.size, dtype=np.int64)
+    for _ in range(iters):
+        if act.size == 0:
+            break
+        F = link_frames(robot, cur)
+        Tt = F[:, 5] @ robot.T_6_tool
+        p = Tt[:, :3, 3]
+        z = F[:, :, :3, 2]  # (k, 6, 3) joint axes
+        o = F[:, :, :3, 3]
+        J = np.concatenate([cross(z, p[:, None, :] - o), z], axis=2)  # (k, 6, 6) rows=joints
+        dp = T0[act, :3, 3] - p
+        Re = T0[act, :3, :3] @ np.swapaxes(Tt[:, :3, :3], 1, 2)
+        w = 0.5 * np.stack([Re[:, 2, 1] - Re[:, 1, 2], Re[:, 0, 2] - Re[:, 2, 0],
+                            Re[:, 1, 0] - Re[:, 0, 1]], axis=1)
+        e = np.concatenate([dp, w], axis=1)
+        if project:
+            ka = keep_in[act]
+            held = np.zeros(cur.shape, dtype=bool)
+            for _pass in range(3):  # a joint at a limit whose step points out is held there
+                Jf = np.where(held[:, :, None], 0.0, J)
+                dq = np.einsum("kij,kj->ki",
+                               np.linalg.pinv(np.swapaxes(Jf, 1, 2), rcond=1e-12), e)
+                out = ka & ~held & (((cur <= lo) & (dq < 0)) | ((cur >= hi) & (dq > 0)))
+                if not out.any():
+                    break
+                held |= out
+            new = cur + np.where(held, 0.0, dq)
+            new = mapped = np.where(ka, np.clip(new, lo, hi), new)
+        else:
+            new = cur + np.einsum("kij,kj->ki",
+                                  np.linalg.pinv(np.swapaxes(J, 1, 2), rcond=1e-12), e)
+            # Measured as returned: mapped into the limits (a clip there may cost digits).
+            mapped = into_limits(robot, new, None if ref is None else ref[act])[0]
+        err = errors(mapped, act)
+        better = err < best_err[act]
+        best[act[better]] = mapped[better]
+        best_err[act[better]] = err[better]
+        stall = np.where(better, 0, stall + 1)
+        go = (best_err[act] > 1e-4) & (stall < 12) & np.all(np.isfinite(new), axis=1)
+        act, cur, stall = act[go], new[go], stall[go]
+    return into_limits(robot, best, ref)
+
+
+def wrap(q: FloatArray) -> FloatArray:
+    """Angles wrapped to [-pi, pi] (the nearest whole-turn equivalent of 0)."""
+    return q - TWO_PI * np.round(q * (1.0 / TWO_PI))
+
+
+def into_limits(robot: Robot, q: FloatArray, ref: FloatArray | None) -> tuple[FloatArray, NDArray]:
+    """Map each angle to its 2*pi-equivalent within the joint limits, nearest to ``ref``.
+
+    Args:
+        robot: The arm.
+        q: Joint vectors (..., 6) [rad] (NaN rows pass through).
+        ref: Reference vectors broadcastable to ``q`` (a seed), or None for mid-range.
+
+    Returns:
+        ``(q_mapped, within)``: angles inside the limits where some equivalent is, else wrapped to
+        [-pi, pi) (nearest to the range); ``within`` (...,) whether all six joints fit.
+    """
+    lo, hi = robot.q_min, robot.q_max
+    tol = 1e-9
+    if ref is None:
+        # The equivalent nearest to mid-range is mid + x with x = wrap(q - mid) in [-pi, pi]; a
+        # range narrower than 2 pi holds an equivalent only if that one is inside (any other is
+        # at least pi from mid), a wider range always holds it. Same result as the general
+        # branch below, in a third of the operations.
+        # Joint by joint: numpy broadcasts a short trailing axis row by row, several times
+        # slower than a strided column with a scalar.
+        qf = q.reshape(-1, 6)
+        out = np.empty(qf.shape)
+        ok = np.ones(qf.shape[0], dtype=bool)
+        for j in range(6):
+            m, half = 0.5 * (lo[j] + hi[j]), 0.5 * (hi[j] - lo[j]) + tol
+            qj = qf[:, j]
+            x = qj - m
+            y = x * (1.0 / TWO_PI)
+            np.round(y, out=y)
+            y *= TWO_PI
+            x -= y
+            fit = None
+            if half < np.pi:
+                fit = np.abs(x, out=y) <= half
+                ok &= fit
+            x += m
+            np.clip(x, lo[j], hi[j], out=x)
+            if fit is not None and not fit.all():
+                bad = ~fit
+                x[bad] = wrap(qj[bad])
+            out[:, j] = x
+        return out.reshape(q.shape), ok.reshape(q.shape[:-1])
+    mid = ref
+    # Equivalent nearest to the reference, then pulled into the range by whole turns if possible.
+    near = mid + wrap(q - mid)
+    up = near + TWO_PI * np.ceil((lo - tol - near) / TWO_PI).clip(min=0)
+    down = up - TWO_PI * np.ceil((up - hi - tol) / TWO_PI).clip(min=0)
+    fits = (down >= lo - tol) & (down <= hi + tol)
+    out = np.where(fits, np.clip(down, lo, hi), wrap(q))
+    # Clipping only removes the tolerance band, never more than 1e-9 rad.
+    return out, np.all(fits, axis=-1)
+
+
+@helper
+def fk_error(a, ca, sa, d, off, b, qrow, Tp, TR, S):
+    """FK position [m] and orientation [rad] error of one joint vector against a target.
+
+    Args:
+        a, ca, sa, d, off: DH a, cos alpha, sin alpha, d, theta offset, each (6,).
+        b: The tool point in frame 6, (3,) [m].
+        qrow: Joint vector (6,) [rad].
+        Tp: Target tool point in frame 0, (3,) [m].
+        TR: Target tool rotation in frame 0 times the tool rotation's transpose, (3, 3).
+        S: A (2, 6) scratch array.
+    """
+    # Columns (x, y, z) of the rotation and the origin, joint by joint:
+    # modified DH, T_i = Rot_x(alpha) Trans_x(a) Rot_z(theta) Trans_z(d).
+    x0, x1, x2 = 1.0, 0.0, 0.0
+    y0, y1, y2 = 0.0, 1.0, 0.0
+    z0, z1, z2 = 0.0, 0.0, 1.0
+    p0, p1, p2 = 0.0, 0.0, 0.0
+    # The cosines and sines first, then the chain.
+    for i in range(6):
+        S[0, i], S[1, i] = cos_sin(qrow[i] + off[i])
+    for i in range(6):
+        ct, st = S[0, i], S[1, i]
+        p0 += a[i] * x0
+        p1 += a[i] * x1
+        p2 += a[i] * x2
+        c, s = ca[i], sa[i]
+        y0, z0 = c * y0 + s * z0, c * z0 - s * y0
+        y1, z1 = c * y1 + s * z1, c * z1 - s * y1
+        y2, z2 = c * y2 + s * z2, c * z2 - s * y2
+        x0, y0 = ct * x0 + st * y0, ct * y0 - st * x0
+        x1, y1 = ct * x1 + st * y1, ct * y1 - st * x1
+        x2, y2 = ct * x2 + st * y2, ct * y2 - st * x2
+        p0 += d[i] * z0
+        p1 += d[i] * z1
+        p2 += d[i] * z2
+    # The tool point p6 + R6 b against the target's, the rotation R6 against TR = R_0_tool B^T:
+    # the distances of the tool pose to the target, as rigid motions preserve them.
+    e0 = p0 + x0 * b[0] + y0 * b[1] + z0 * b[2] - Tp[0]
+    e1 = p1 + x1 * b[0] + y1 * b[1] + z1 * b[2] - Tp[1]
+    e2 = p2 + x2 * b[0] + y2 * b[1] + z2 * b[2] - Tp[2]
+    f2 = ((x0 - TR[0, 0]) ** 2 + (x1 - TR[1, 0]) ** 2 + (x2 - TR[2, 0]) ** 2
+          + (y0 - TR[0, 1]) ** 2 + (y1 - TR[1, 1]) ** 2 + (y2 - TR[2, 1]) ** 2
+          + (z0 - TR[0, 2]) ** 2 + (z1 - TR[1, 2]) ** 2 + (z2 - TR[2, 2]) ** 2)
+    # The angle of R_a^T R_b from the Frobenius distance |R_a - R_b| = 2 sqrt(2) sin(angle / 2);
+    # asin by its series where that is exact to rounding (s < 1e-3: next term below 1e-19 s).
+    s = min(math.sqrt(f2) * (1.0 / (2.0 * math.sqrt(2.0))), 1.0)
+    if s < 1e-3:
+        s2 = s * s
+        ang = s + s * s2 * (1.0 / 6.0 + s2 * (3.0 / 40.0))
+    else:
+        ang = math.asin(s)
+    return math.sqrt(e0 * e0 + e1 * e1 + e2 * e2), 2.0 * ang
+
+
+@kernel
+def limits_and_errors(a, ca, sa, d, off, b, lo, hi, q, filled, Tp, TR, ref, has_ref):
+    """Map the slots into the joint limits and measure them by FK, in place.
+
+    Args:
+        a, ca, sa, d, off: DH a, cos alpha, sin alpha, d, theta offset, each (6,).
+        b: The tool point in frame 6, (3,) [m].
+        lo, hi: Joint limits, (6,) [rad].
+        q: Slot joint vectors (n, 8, 6) [rad], mapped in place (see :func:`into_limits`).
+        filled: (n, 8) whether the slot holds a candidate (others are left alone).
+        Tp, TR: Requested tool points in frame 0 (n, 3) [m] and tool rotations in frame 0 times
+            the tool rotation's transpose (n, 3, 3) (see :func:`fk_error`).
+        ref: Reference vectors (n, 6) for the 2*pi-equivalents (mid-range when not ``has_ref``).
+
+    Returns:
+        ``(within, dp, dr)``: (n, 8) bool and the FK position [m] and orientation [rad] errors
+        (n, 8) (NaN for empty slots).
+    """
+    n, m = q.shape[0], q.shape[1]
+    within = np.zeros((n, m), dtype=np.bool_)
+    dp = np.full((n, m), np.nan)
+    dr = np.full((n, m), np.nan)
+    S = np.empty((2, 6))
+    for i in range(n):
+        for s in range(m):
+            if not filled[i, s]:
+                continue
+            fit_all = True
+            for j in range(6):
+                mid = ref[i, j] if has_ref else 0.5 * (lo[j] + hi[j])
+                x, fit = into_limits_one(q[i, s, j], mid, lo[j], hi[j])
+                q[i, s, j] = x
+                fit_all &= fit
+            within[i, s] = fit_all
+            dp[i, s], dr[i, s] = fk_error(a, ca, sa, d, off, b, q[i, s], Tp[i], TR[i], S)
+    return within, dp, dr
+
+
+@helper
+def into_limits_one(x, mid, lo, hi):
+    """The 2*pi-equivalent of x within [lo, hi] nearest to mid, and whether there is one.
+
+    Where none is, x wrapped to [-pi, pi] (see :func:`into_limits`; tolerance 1e-9 rad).
+    """
+    tol = 1e-9
+    near = mid + wrap_angle(x - mid)
+    if lo - tol <= near <= hi + tol:  # the usual case: no whole turn to add
+        return min(max(near, lo), hi), True
+    up = near + TWO_PI * max(math.ceil((lo - tol - near) / TWO_PI), 0.0)
+    down = up - TWO_PI * max(math.ceil((up - hi - tol) / TWO_PI), 0.0)
+    if lo - tol <= down <= hi + tol:
+        return min(max(down, lo), hi), True
+    return wrap_angle(x), False
+
+
+@helper
+def fill_slots(q, within, dp, dr, seed, has_seed, lo, hi, a, ca, sa, d, off, b, Tp, TR, S,
+               pos_tol, ori_tol):
+    """Map a pose's 8 slots q (8, 6) into the limits and measure them by FK, in place.
+
+    ``seed`` (6,) picks the 2*pi-equivalents when ``has_seed`` (else mid-range). Returns
+    whether every slot meets the bounds ``pos_tol`` [m] and ``ori_tol`` [rad].
+    """
+    good = True
+    for s in range(8):
+        fit_all = True
+        for j in range(6):
+            mid = seed[j] if has_seed else 0.5 * (lo[j] + hi[j])
+            x, fit = into_limits_one(q[s, j], mid, lo[j], hi[j])
+            q[s, j] = x
+            fit_all &= fit
+        within[s] = fit_all
+        ep, er = fk_error(a, ca, sa, d, off, b, q[s], Tp, TR, S)
+        dp[s], dr[s] = ep, er
+        if not (ep <= pos_tol and er <= ori_tol):
+            good = False
+    return good
