@@ -13,15 +13,15 @@ import math
 
 import numpy as np
 
-from .completion import chain_constants, complete, complete_one
-from .elementary import kernel
+from .completion import complete, complete_one
+from .elementary import helper, kernel
 from .level2 import polish_q12
 from .result import N_SLOTS, IKResult
 from .robot import Robot
 from .slots import assemble, generic_result
 from .subproblems import dot3, norm3, sp2_about, sp2_cs
-from .targets import Targets, pose_constants, pose_frame, reach_reasons
-from .verify import ORIENTATION_TOL, POSITION_TOL, dh_constants, fill_slots
+from .targets import Targets, pose_frame, reach_reasons
+from .verify import ORIENTATION_TOL, POSITION_TOL, fill_slots
 
 
 def solve_analytic(
@@ -111,21 +111,78 @@ def solve_analytic_generic(
     dp = np.empty((n, N_SLOTS))
     dr = np.empty((n, N_SLOTS))
     has_seed = seed is not None
-    d3, d5, c56, wrist6, z6, Tbi, Bi, BRt = pose_constants(robot)
     special = analytic_generic(
-        *chain_constants(robot), d3, d5, c56, float(singular_tol), wrist6, z6, Tbi, Bi,
-        *dh_constants(robot), BRt,
-        robot.q_min, robot.q_max, POSITION_TOL, ORIENTATION_TOL, np.ascontiguousarray(T),
-        np.ascontiguousarray(seed) if has_seed else np.zeros((1, 6)), has_seed,
-        q, within, dp, dr,
+        robot.constants, float(singular_tol), POSITION_TOL, ORIENTATION_TOL,
+        np.ascontiguousarray(T), np.ascontiguousarray(seed) if has_seed else np.zeros((1, 6)),
+        has_seed, q, within, dp, dr,
     )
     return generic_result(q, within, dp, dr, "analytic", np.empty((n, 0))), special
 
 
+@helper
+def _elbow_line(arm, w, z):
+    """The line of elbow points against the sphere |E - O| = d3 (see targets.reach_reasons).
+
+    ``w`` = W - O and ``z`` axis 6, (3,). Returns ``(P0, P1, P2, t)``: the line point nearest O
+    [m] and the half chord t [m], or t = -1 for the closed form's special cases: out of reach,
+    at full stretch or fully folded, or near the tangent (the general path polishes (q1, q2)).
+    """
+    d3, d5, c56 = arm.d3, arm.d5, arm.c56
+    scale = d3 + d5
+    tol = 1e-9 * scale
+    z0, z1, z2 = z[0], z[1], z[2]
+    ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    nw = math.sqrt(ww)
+    kw = 0.5 * (d3 * d3 + nw * nw - d5 * d5)
+    wz = w[0] * z0 + w[1] * z1 + w[2] * z2
+    kz = wz + c56
+    zz = z0 * z0 + z1 * z1 + z2 * z2
+    det = ww * zz - wz * wz
+    if (nw > d3 + d5 + tol or nw < abs(d3 - d5) - tol or not det > 1e-24 * max(ww, 1e-300)
+            or abs(nw - (d3 + d5)) <= 1e-12 * scale or abs(nw - abs(d3 - d5)) <= 1e-12 * scale):
+        return 0.0, 0.0, 0.0, -1.0  # out of reach, or at full stretch / fully folded
+    al = (kw * zz - kz * wz) / det
+    be = (kz * ww - kw * wz) / det
+    P0 = al * w[0] + be * z0
+    P1 = al * w[1] + be * z1
+    P2 = al * w[2] + be * z2
+    t2 = d3 * d3 - (P0 * P0 + P1 * P1 + P2 * P2)
+    t = math.sqrt(t2) if t2 > 0.0 else 0.0
+    if t < 1e-4 * d3:  # near the tangent
+        return P0, P1, P2, -1.0
+    return P0, P1, P2, t
+
+
+@helper
+def _elbow_slots(arm, singular_tol, w, R06, ld, P0, P1, P2, t, seed3, has_seed, qi, q12, cs12,
+                 q34, cs34):
+    """Both elbow points E = P +- t L, both shoulder flips, joints 3-6: the 8 slots of ``qi``.
+
+    Returns False where the shoulder subproblem is at its limit, E is on axis 1 (q1 free), the
+    elbow-axis subproblem fails or a solution is flagged singular.
+    """
+    h, d3 = arm.h, arm.d3
+    for e in range(2):
+        sg = t if e == 0 else -t
+        Ex, Ey, Ez = P0 + sg * ld[0], P1 + sg * ld[1], P2 + sg * ld[2]
+        gam2 = sp2_about(arm.hs, arm.ax, 0, 1, arm.pel, Ex, Ey, Ez, q12, cs12, 0)
+        Eh = Ex * h[0, 0] + Ey * h[0, 1] + Ez * h[0, 2]
+        x0, x1, x2 = Ex - Eh * h[0, 0], Ey - Eh * h[0, 1], Ez - Eh * h[0, 2]
+        if gam2 < -(1e-12 * d3) ** 2 or math.sqrt(x0 * x0 + x1 * x1 + x2 * x2) <= 1e-13 * d3:
+            return False
+        for col in range(2):
+            slot = 4 * e + 2 * col
+            ok, f = complete_one(
+                arm, singular_tol, w, R06, ld, q12[0, col, 0], q12[0, col, 1], cs12[0, col, 0],
+                cs12[0, col, 1], cs12[0, col, 2], cs12[0, col, 3], seed3, has_seed,
+                qi[slot:slot + 2], q34, cs34)
+            if not ok or f != 0:
+                return False
+    return True
+
+
 @kernel
-def analytic_generic(h, hs, ax, O, E0, p45, ua, ub, vs, d3, d5, c56, singular_tol, wrist6, z6,
-                     Tbi, Bi, a, ca, sa, d, off, b, BRt, lo, hi, pos_tol, ori_tol,
-                     T, seed, has_seed, q, within, dp, dr):
+def analytic_generic(K, singular_tol, pos_tol, ori_tol, T, seed, has_seed, q, within, dp, dr):
     """The closed form (see :func:`solve_analytic`) for the generic poses of a batch, in one pass.
 
     A pose is generic when none of the closed form's special cases applies: it is within reach
@@ -136,17 +193,15 @@ def analytic_generic(h, hs, ax, O, E0, p45, ua, ub, vs, d3, d5, c56, singular_to
     returned as special, its outputs unspecified, for the general (numpy) path.
 
     Args:
-        h, hs, O, E0, p45, ua, ub, vs, d3, d5, singular_tol: As :func:`complete_batch`.
-        c56: (E - W) . z6 [m]; wrist6, z6: W and axis 6 in frame 6, (3,) each.
-        Tbi, Bi: inverses of T_world_base and T_6_tool, (4, 4).
-        a, ca, sa, d, off, b, lo, hi: As :func:`limits_and_errors`; BRt the tool rotation's
-            transpose, (3, 3).
+        K: The arm's record (:mod:`hiika.constants`).
+        singular_tol: Relative tolerance of the singularity flags.
         pos_tol, ori_tol: The accuracy bounds [m], [rad].
         T: Tool poses (n, 4, 4); seed (n, 6) when ``has_seed``.
 
     Returns:
         ``special`` (n,) bool.
     """
+    arm = K[0]
     n = T.shape[0]
     special = np.zeros(n, dtype=np.bool_)
     q12 = np.empty((1, 2, 2))
@@ -160,65 +215,18 @@ def analytic_generic(h, hs, ax, O, E0, p45, ua, ub, vs, d3, d5, c56, singular_to
     w = np.empty(3)
     ld = np.empty(3)
     S = np.empty((2, 6))
-    pel = np.empty(3)
-    for r in range(3):
-        pel[r] = E0[r] - O[r]
-    scale = d3 + d5
-    tol = 1e-9 * scale
     z = np.empty(3)
     for i in range(n):
-        if not pose_frame(T[i], Tbi, Bi, BRt, wrist6, z6, O, A, R06, w, z, ld, Tp, TR):
+        if not pose_frame(arm, T[i], A, R06, w, z, ld, Tp, TR):
             special[i] = True
             continue
-        z0, z1, z2 = z[0], z[1], z[2]
-        # The line of elbow points and the sphere |E - O| = d3 (see targets.reach_reasons).
-        ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
-        nw = math.sqrt(ww)
-        kw = 0.5 * (d3 * d3 + nw * nw - d5 * d5)
-        wz = w[0] * z0 + w[1] * z1 + w[2] * z2
-        kz = wz + c56
-        zz = z0 * z0 + z1 * z1 + z2 * z2
-        det = ww * zz - wz * wz
-        if (nw > d3 + d5 + tol or nw < abs(d3 - d5) - tol or not det > 1e-24 * max(ww, 1e-300)
-                or abs(nw - (d3 + d5)) <= 1e-12 * scale or abs(nw - abs(d3 - d5)) <= 1e-12 * scale):
-            special[i] = True  # out of reach, or at full stretch / fully folded
-            continue
-        al = (kw * zz - kz * wz) / det
-        be = (kz * ww - kw * wz) / det
-        P0 = al * w[0] + be * z0
-        P1 = al * w[1] + be * z1
-        P2 = al * w[2] + be * z2
-        t2 = d3 * d3 - (P0 * P0 + P1 * P1 + P2 * P2)
-        t = math.sqrt(t2) if t2 > 0.0 else 0.0
-        if t < 1e-4 * d3:  # near the tangent: the general path polishes (q1, q2)
+        P0, P1, P2, t = _elbow_line(arm, w, z)
+        if t < 0.0 or not _elbow_slots(arm, singular_tol, w, R06, ld, P0, P1, P2, t,
+                                       seed[i, 2] if has_seed else 0.0, has_seed, q[i], q12,
+                                       cs12, q34, cs34):
             special[i] = True
             continue
-        bad = False
-        for e in range(2):
-            sg = t if e == 0 else -t
-            Ex, Ey, Ez = P0 + sg * ld[0], P1 + sg * ld[1], P2 + sg * ld[2]
-            gam2 = sp2_about(hs, ax, 0, 1, pel, Ex, Ey, Ez, q12, cs12, 0)
-            Eh = Ex * h[0, 0] + Ey * h[0, 1] + Ez * h[0, 2]
-            x0, x1, x2 = Ex - Eh * h[0, 0], Ey - Eh * h[0, 1], Ez - Eh * h[0, 2]
-            if gam2 < -(1e-12 * d3) ** 2 or math.sqrt(x0 * x0 + x1 * x1 + x2 * x2) <= 1e-13 * d3:
-                bad = True  # shoulder subproblem at its limit, or E on axis 1 (q1 free)
-                break
-            for col in range(2):
-                slot = 4 * e + 2 * col
-                ok, f = complete_one(
-                    h, hs, ax, O, E0, p45, ua, ub, vs, d3, d5, singular_tol, w, R06, ld,
-                    q12[0, col, 0], q12[0, col, 1], cs12[0, col, 0], cs12[0, col, 1],
-                    cs12[0, col, 2], cs12[0, col, 3], seed[i, 2] if has_seed else 0.0,
-                    has_seed, q[i, slot:slot + 2], q34, cs34)
-                if not ok or f != 0:
-                    bad = True
-                    break
-            if bad:
-                break
-        if bad:
-            special[i] = True
-            continue
-        bad = not fill_slots(q[i], within[i], dp[i], dr[i], seed[i] if has_seed else seed[0],
-                             has_seed, lo, hi, a, ca, sa, d, off, b, Tp, TR, S, pos_tol, ori_tol)
-        special[i] = bad
+        special[i] = not fill_slots(arm, q[i], within[i], dp[i], dr[i],
+                                    seed[i] if has_seed else seed[0], has_seed, Tp, TR, S,
+                                    pos_tol, ori_tol)
     return special

@@ -16,8 +16,8 @@ from numpy.typing import NDArray
 from .elementary import atan2, helper, kernel
 from .result import ELBOW, SHOULDER, WRIST
 from .robot import Robot
-from .subproblems import cross, rot_about, sp1_args_about, sp2_about, unit_cs
-from .targets import Targets, per_robot
+from .subproblems import rot_about, sp1_args_about, sp2_about, unit_cs
+from .targets import Targets
 
 FloatArray = NDArray[np.float64]
 
@@ -37,45 +37,6 @@ class Candidates:
     q: FloatArray
     ok: NDArray[np.bool_]
     flags: NDArray[np.int64]
-
-
-@per_robot
-def chain_constants(robot: Robot) -> tuple[
-    FloatArray, FloatArray, NDArray[np.int64], FloatArray, FloatArray, FloatArray, FloatArray,
-    FloatArray, FloatArray,
-]:
-    """The arm's constants of joints 3-6 for the compiled kernels (see :func:`complete_batch`).
-
-    Returns:
-        ``(h, hs, ax, O, E0, p45, ua, ub, vs)``: the axes at q = 0 (6, 3), the same with
-        components at rounding level set to 0, their codes (see
-        :func:`hiika.subproblems.rot_about`), the shoulder and elbow points and W0 - E0 (3,)
-        [m], R0z^T z6 and R0z^T v for a unit v normal to axis 6, and v with rounding-level
-        components set to 0.
-    """
-    g = robot.geometry
-    h = np.ascontiguousarray(g.axis_dirs)
-    # Joints 5 and 6 take (R1 R2 R3 R4)^T R06 R0z^T; only its action on two vectors is needed:
-    # on axis 6 (which joint 5 must turn into place) and on a vector v normal to it (joint 6).
-    R0z = g.T_0_6_zero[:3, :3]
-    v = cross(h[5], np.array([1.0, 0.0, 0.0]))
-    if np.linalg.norm(v) < 0.5:
-        v = cross(h[5], np.array([0.0, 1.0, 0.0]))
-    v /= np.linalg.norm(v)
-    # Axis components at rounding level (cos 90 deg = 6e-17) taken as 0 in this chain: a change
-    # of the order of 1e-16 rad, and every solution is verified by FK.
-    hs = np.where(np.abs(h) < 1e-15, 0.0, h)
-    hs /= np.sqrt(np.sum(hs * hs, axis=1))[:, None]
-    vs = np.where(np.abs(v) < 1e-15, 0.0, v)
-    vs /= np.linalg.norm(vs)
-    # Axis codes of the kernels: m for +e_m, m + 3 for -e_m, -1 for any other axis.
-    ax = np.full(6, -1, dtype=np.int64)
-    for i in range(6):
-        nz = np.flatnonzero(hs[i])
-        if nz.size == 1 and abs(hs[i, nz[0]]) == 1.0:
-            ax[i] = nz[0] + (3 if hs[i, nz[0]] < 0 else 0)
-    return (h, hs, ax, np.ascontiguousarray(g.shoulder), np.ascontiguousarray(g.elbow),
-            g.wrist - g.elbow, R0z.T @ h[5], R0z.T @ v, vs)
 
 
 def complete(
@@ -100,7 +61,6 @@ def complete(
         singular_tol: Relative tolerance (times the link length) that flags a singularity.
         cs12: cos q1, sin q1, cos q2, sin q2 if known (k,) each; else computed here.
     """
-    g = robot.geometry
     k = idx.shape[0]
     cs = np.empty((k, 4))
     if cs12 is None:
@@ -111,9 +71,9 @@ def complete(
             cs[:, i] = cs12[i]
     has_seed = seed is not None
     q, ok, flags = complete_batch(
-        *chain_constants(robot), float(g.d3), float(g.d5), float(singular_tol),
-        np.ascontiguousarray(tg.w), np.ascontiguousarray(tg.T06[:, :3, :3]),
-        np.ascontiguousarray(tg.line_dir), np.ascontiguousarray(idx, dtype=np.int64),
+        robot.constants, float(singular_tol), np.ascontiguousarray(tg.w),
+        np.ascontiguousarray(tg.T06[:, :3, :3]), np.ascontiguousarray(tg.line_dir),
+        np.ascontiguousarray(idx, dtype=np.int64),
         np.ascontiguousarray(q1, dtype=np.float64), np.ascontiguousarray(q2, dtype=np.float64),
         cs, np.ascontiguousarray(seed) if has_seed else np.zeros((1, 6)), has_seed,
     )
@@ -121,14 +81,17 @@ def complete(
 
 
 @helper
-def complete_one(h, hs, ax, O, E0, p45, ua, ub, vs, d3, d5, singular_tol, w, R06, line_dir,
-                  q1, q2, c1, s1, c2, s2, seed3, use_seed, out, q34, cs34):
+def complete_one(arm, singular_tol, w, R06, line_dir, q1, q2, c1, s1, c2, s2, seed3, use_seed,
+                 out, q34, cs34):
     """Joints 3-6 of one (q1, q2) candidate, both elbow-axis branches, into ``out`` (2, 6).
 
-    ``w`` (3,) is W - O, ``R06`` (3, 3) frame 6's rotation, ``line_dir`` (3,) the elbow line;
+    ``arm`` is the arm's record (:mod:`hiika.constants`), ``w`` (3,) is W - O, ``R06`` (3, 3)
+    frame 6's rotation, ``line_dir`` (3,) the elbow line;
     ``q34`` (1, 2, 2) and ``cs34`` (1, 2, 4) are scratch. Returns ``(ok, flags)``: whether the
     elbow-axis subproblem has a solution, and the singularity bits (the same for both branches).
     """
+    h, hs, ax, O, E0, p45 = arm.h, arm.hs, arm.ax, arm.O, arm.E0, arm.p45
+    ua, ub, vs, d3, d5 = arm.ua, arm.ub, arm.vs, arm.d3, arm.d5
     # W moved back through joints 1-2, relative to E0: joints 3-4 carry W0 - E0 onto it.
     a0, a1, a2 = rot_about(hs, ax, 0, c1, -s1, w[0], w[1], w[2])
     r0, r1, r2 = rot_about(hs, ax, 1, c2, -s2, a0, a1, a2)
@@ -189,17 +152,12 @@ def complete_one(h, hs, ax, O, E0, p45, ua, ub, vs, d3, d5, singular_tol, w, R06
 
 
 @kernel
-def complete_batch(h, hs, ax, O, E0, p45, ua, ub, vs, d3, d5, singular_tol,
-                   w, R06, line_dir, idx, q1, q2, cs12, seed, has_seed):
+def complete_batch(K, singular_tol, w, R06, line_dir, idx, q1, q2, cs12, seed, has_seed):
     """Joints 3-6 for each (q1, q2) candidate, both elbow-axis branches (see :func:`complete`).
 
     Args:
-        h: Joint axes at q = 0 in frame 0, (6, 3); ``hs`` the same with components at rounding
-            level set to 0 (the orientation chain), (6, 3).
-        O, E0, p45: Shoulder point, elbow point at q = 0, and W0 - E0, each (3,) [m].
-        ua, ub: R0z^T z6 and R0z^T v (v normal to axis 6), (3,) each.
-        vs: v with rounding-level components set to 0, (3,).
-        d3, d5: Link lengths [m]; singular_tol: relative tolerance of the flags.
+        K: The arm's record (:mod:`hiika.constants`).
+        singular_tol: Relative tolerance of the flags.
         w: W - O per pose, (n, 3) [m]; R06: frame 6 rotation per pose, (n, 3, 3);
             line_dir: elbow line direction per pose, (n, 3).
         idx: Pose of each candidate, (k,); q1, q2: (k,) [rad]; cs12: (k, 4) their
@@ -209,6 +167,7 @@ def complete_batch(h, hs, ax, O, E0, p45, ua, ub, vs, d3, d5, singular_tol,
     Returns:
         ``(q, ok, flags)``: (k, 2, 6) [rad], (k,) bool, (k, 2) int64.
     """
+    arm = K[0]
     k = idx.shape[0]
     q = np.empty((k, 2, 6))
     ok = np.empty(k, dtype=np.bool_)
@@ -218,9 +177,8 @@ def complete_batch(h, hs, ax, O, E0, p45, ua, ub, vs, d3, d5, singular_tol,
     for i in range(k):
         j = idx[i]
         ok[i], f = complete_one(
-            h, hs, ax, O, E0, p45, ua, ub, vs, d3, d5, singular_tol, w[j], R06[j], line_dir[j],
-            q1[i], q2[i], cs12[i, 0], cs12[i, 1], cs12[i, 2], cs12[i, 3],
-            seed[j, 2] if has_seed else 0.0, has_seed, q[i], q34, cs34)
+            arm, singular_tol, w[j], R06[j], line_dir[j], q1[i], q2[i], cs12[i, 0], cs12[i, 1],
+            cs12[i, 2], cs12[i, 3], seed[j, 2] if has_seed else 0.0, has_seed, q[i], q34, cs34)
         flags[i, 0] = f
         flags[i, 1] = f
     return q, ok, flags

@@ -14,18 +14,18 @@ import math
 
 import numpy as np
 
-from .completion import chain_constants, complete, complete_one
-from .elementary import kernel
-from .level1 import elbow_at_start, estimate_q1, reach
-from .level2 import coefficients, elbow_point, polish_one, polish_q12
+from .completion import complete, complete_one
+from .elementary import helper, kernel
+from .level1 import estimate_one, estimate_q1
+from .level2 import coefficients, coefficients_one, elbow_point, polish_one, polish_q12
 from .level2_search import find_roots_fast, pose_roots, scratch
 from .result import N_SLOTS, IKResult
 from .robot import Robot
 from .slots import assemble, elbow_bit, generic_result, shoulder_gamma
 from .special_poses import partners, shoulder_singular, stretched
-from .subproblems import cross, rot_about, rotation, sp2_about
-from .targets import Targets, per_robot, pose_constants, pose_frame
-from .verify import ORIENTATION_TOL, POSITION_TOL, dh_constants, fill_slots
+from .subproblems import rot_about, rotation
+from .targets import Targets, pose_frame
+from .verify import ORIENTATION_TOL, POSITION_TOL, fill_slots
 
 
 def solve_hiika(
@@ -102,54 +102,94 @@ def solve_hiika_generic(
     dr = np.empty((n, N_SLOTS))
     has_seed = seed is not None
     est = np.empty((n, 3 if has_seed else 2))
-    d3, d5, c56, wrist6, z6, Tbi, Bi, BRt = pose_constants(robot)
-    E_start, starts, radial, half, cm, cmh, cmx = generic_constants(robot)
     special = hiika_generic(
-        *chain_constants(robot), d3, d5, c56, float(singular_tol), wrist6, z6, Tbi, Bi,
-        *dh_constants(robot), BRt, robot.q_min, robot.q_max, POSITION_TOL, ORIENTATION_TOL,
-        E_start, starts, radial, half, float(delta), int(tau), cm, cmh, cmx, int(grid), 24, 12, T,
-        seed if has_seed else np.zeros((1, 6)), has_seed, q, within, dp, dr, est,
+        robot.constants, float(singular_tol), POSITION_TOL, ORIENTATION_TOL, float(delta),
+        int(tau), int(grid), 24, 12, T, seed if has_seed else np.zeros((1, 6)), has_seed,
+        q, within, dp, dr, est,
     )
     return generic_result(q, within, dp, dr, "hiika", est), special
 
 
-@per_robot
-def generic_constants(robot: Robot) -> tuple[
-    np.ndarray, np.ndarray, float, float, np.ndarray, np.ndarray, np.ndarray,
-]:
-    """Level 1's starts and the level-2 coefficient vectors of :func:`hiika_generic`.
+@helper
+def _special_case(arm, w, z):
+    """Whether a pose is one of the general path's special cases (w = W - O, z axis 6, (3,)).
 
-    Returns:
-        ``(E_start, q1_start, radial, half, cm, cmh, cmx)``, see :func:`hiika_generic`.
+    Out of reach (the general path gives the reason), near full stretch or fully folded, or an
+    elbow point on axis 1 (q1 free).
     """
-    g = robot.geometry
-    h1, h2 = g.axis_dirs[0], g.axis_dirs[1]
-    p = g.elbow - g.shoulder
-    m_a = (p @ h2) * h2
-    cm = np.array([m_a, p - m_a, cross(h2, p)])
-    cmx = np.array([cross(mj, h1) for mj in cm])
-    starts = np.array([robot.q_min[0], robot.q_max[0]])
-    E_start = np.array([elbow_at_start(robot, float(s)) for s in starts])
-    q4_lim = float(np.max(np.abs([robot.q_min[3], robot.q_max[3]])))
-    half = min(q4_lim, float(np.deg2rad(89.0)))
-    radial = float(np.sqrt(max(g.d5**2 - g.c56**2, 0.0)))
-    return E_start, starts, radial, half, cm, cm @ h1, cmx
+    d3, d5, c56, h = arm.d3, arm.d5, arm.c56, arm.h
+    scale = d3 + d5
+    nw = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+    if nw > scale - 1e-9 * scale or nw < abs(d3 - d5) + 1e-9 * scale:
+        return True
+    on_axis = False
+    for sg in (1.0, -1.0):
+        x0 = sg * d3 * h[0, 0] - w[0]
+        x1 = sg * d3 * h[0, 1] - w[1]
+        x2 = sg * d3 * h[0, 2] - w[2]
+        r1 = abs(x0 * x0 + x1 * x1 + x2 * x2 - d5 * d5) / (d5 * d5)
+        r2 = abs(x0 * z[0] + x1 * z[1] + x2 * z[2] - c56) / d5
+        on_axis |= r1 <= 1e-9 and r2 <= 1e-9
+    return on_axis
+
+
+@helper
+def _polish_roots(arm, w, z, m, rq1, rq2, res):
+    """The Newton polish of the pose's 4 roots (rq1, rq2) in place; whether all are exact.
+
+    ``m`` (20,) holds the pose's level-2 coefficients; ``res`` (4,) receives the residuals
+    relative to (d3 + d5)^2.
+    """
+    scale = arm.d3 + arm.d5
+    kk = m[18]
+    kz = -m[19]
+    tol = 1e-15 * scale * scale
+    exact = True
+    for j in range(4):
+        rq1[j], rq2[j], fn = polish_one(arm, w, z, kk, kz, rq1[j], rq2[j], tol)
+        res[j] = fn / (scale * scale)
+        exact &= res[j] <= 1e-10
+    return exact
+
+
+@helper
+def _complete_roots(arm, singular_tol, w, R06, ld, rq1, rq2, order, seed3, has_seed, qi, q34,
+                    cs34):
+    """Joints 3-6 of the pose's 4 roots, best first, into their slots of ``qi`` (8, 6).
+
+    Returns False where two roots aim at one (elbow point, shoulder flip) pair, the elbow-axis
+    subproblem fails or a solution is flagged singular: the pose is then special.
+    """
+    pel, n01 = arm.pel, arm.n01
+    used = 0
+    for jj in range(4):
+        j = order[jj]
+        c1, s1, c2, s2 = math.cos(rq1[j]), math.sin(rq1[j]), math.cos(rq2[j]), math.sin(rq2[j])
+        e0, e1, e2 = elbow_point(arm, c1, s1, c2, s2)
+        t = e0 * ld[0] + e1 * ld[1] + e2 * ld[2]
+        b0, b1, b2 = rot_about(arm.hs, arm.ax, 1, c2, s2, pel[0], pel[1], pel[2])
+        gam = b0 * n01[0] + b1 * n01[1] + b2 * n01[2]  # see slots.shoulder_gamma
+        key = 2 * (1 if t < 0 else 0) + (1 if gam < 0 else 0)
+        if used & (1 << key):
+            return False
+        used |= 1 << key
+        ok, f = complete_one(arm, singular_tol, w, R06, ld, rq1[j], rq2[j], c1, s1, c2, s2,
+                             seed3, has_seed, qi[2 * key:2 * key + 2], q34, cs34)
+        if not ok or f != 0:
+            return False
+    return True
 
 
 @kernel
-def hiika_generic(h, hs, ax, O, E0, p45, ua, ub, vs, d3, d5, c56, singular_tol, wrist6, z6,
-                  Tbi, Bi, a, ca, sa, d, off, b, BRt, lo, hi, pos_tol, ori_tol,
-                  E_start, q1_start, radial, half, delta, tau, cm, cmh, cmx,
-                  grid, domain_grid, iters, T, seed, has_seed, q, within, dp, dr, est):
+def hiika_generic(K, singular_tol, pos_tol, ori_tol, delta, tau, grid, domain_grid, iters, T,
+                  seed, has_seed, q, within, dp, dr, est):
     """HIIKA for the generic poses of a batch (see the module docstring).
 
     Args:
-        h ... ori_tol: As :func:`hiika.closed_form.analytic_generic`.
-        E_start: Level 1's start elbow points (2, 3) [m], joint 1 at ``q1_start`` (2,) [rad].
-        radial, half, delta, tau: Level 1's circle radius [m], cone half-angle [rad], stop
-            distance [m] and iteration limit.
-        cm, cmh, cmx: The level-2 coefficient vectors m_j (3, 3), m_j . h1 (3,), m_j x h1 (3, 3)
-            (see :func:`hiika.level2.coefficients`).
+        K: The arm's record (:mod:`hiika.constants`).
+        singular_tol: Relative tolerance of the singularity flags.
+        pos_tol, ori_tol: The accuracy bounds [m], [rad].
+        delta, tau: Level 1's stop distance [m] and iteration limit.
         grid, domain_grid, iters: The search's samples per loop of g and of D, Illinois steps.
         T: Tool poses (n, 4, 4); seed (n, 6) when ``has_seed``.
         q, within, dp, dr: Outputs (n, 8, 6) [rad], (n, 8), (n, 8) [m], (n, 8) [rad].
@@ -158,6 +198,7 @@ def hiika_generic(h, hs, ax, O, E0, p45, ua, ub, vs, d3, d5, c56, singular_tol, 
     Returns:
         ``special`` (n,) bool: poses left to the general path (their outputs unspecified).
     """
+    arm = K[0]
     n = T.shape[0]
     special = np.zeros(n, dtype=np.bool_)
     A = np.empty((3, 4))
@@ -169,7 +210,6 @@ def hiika_generic(h, hs, ax, O, E0, p45, ua, ub, vs, d3, d5, c56, singular_tol, 
     W = np.empty(3)
     ld = np.empty(3)
     S = np.empty((2, 6))
-    pel = np.empty(3)
     m = np.empty(20)
     q12 = np.empty((1, 2, 2))
     cs12 = np.empty((1, 2, 4))
@@ -180,108 +220,31 @@ def hiika_generic(h, hs, ax, O, E0, p45, ua, ub, vs, d3, d5, c56, singular_tol, 
     res = np.empty(4)
     order = np.empty(4, dtype=np.int64)
     SR = scratch(grid, domain_grid)
-    for r in range(3):
-        pel[r] = E0[r] - O[r]
-    n01 = np.empty(3)
-    n01[0] = h[0, 1] * h[1, 2] - h[0, 2] * h[1, 1]
-    n01[1] = h[0, 2] * h[1, 0] - h[0, 0] * h[1, 2]
-    n01[2] = h[0, 0] * h[1, 1] - h[0, 1] * h[1, 0]
-    scale = d3 + d5
-    ch, sh = math.cos(half), math.sin(half)
     off_est = 1 if has_seed else 0
     for i in range(n):
-        if not pose_frame(T[i], Tbi, Bi, BRt, wrist6, z6, O, A, R06, w, z, ld, Tp, TR):
-            special[i] = True
-            continue
-        ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
-        nw = math.sqrt(ww)
-        # Out of reach (the general path gives the reason), or near full stretch / fully
-        # folded, or an elbow point on axis 1 (q1 free): the general path's special cases.
-        if (nw > scale - 1e-9 * scale or nw < abs(d3 - d5) + 1e-9 * scale):
-            special[i] = True
-            continue
-        on_axis = False
-        for sg in (1.0, -1.0):
-            x0 = sg * d3 * h[0, 0] - w[0]
-            x1 = sg * d3 * h[0, 1] - w[1]
-            x2 = sg * d3 * h[0, 2] - w[2]
-            r1 = abs(x0 * x0 + x1 * x1 + x2 * x2 - d5 * d5) / (d5 * d5)
-            r2 = abs(x0 * z[0] + x1 * z[1] + x2 * z[2] - c56) / d5
-            on_axis |= r1 <= 1e-9 and r2 <= 1e-9
-        if on_axis:
+        if not pose_frame(arm, T[i], A, R06, w, z, ld, Tp, TR) or _special_case(arm, w, z):
             special[i] = True
             continue
         # Level 1: the two estimates of q1 (Fig. 6), after the seed's.
         if has_seed:
             est[i, 0] = seed[i, 0]
         for r in range(3):
-            W[r] = w[r] + O[r]
+            W[r] = w[r] + arm.O[r]
         for col in range(2):
-            e0, e1, e2 = reach(E_start[col, 0], E_start[col, 1], E_start[col, 2], W, z, O,
-                                c56, radial, d3, d5, ch, sh, delta, tau)
-            sp2_about(hs, ax, 0, 1, pel, e0 - O[0], e1 - O[1], e2 - O[2], q12, cs12, 0)
-            ok0 = lo[1] <= q12[0, 0, 1] <= hi[1]
-            ok1 = lo[1] <= q12[0, 1, 1] <= hi[1]
-            if ok0 != ok1:
-                pick = 0 if ok0 else 1
-            else:
-                st = q1_start[col]
-                da = abs((q12[0, 0, 0] - st + math.pi) % (2.0 * math.pi) - math.pi)
-                db = abs((q12[0, 1, 0] - st + math.pi) % (2.0 * math.pi) - math.pi)
-                pick = 1 if db < da else 0
-            est[i, off_est + col] = q12[0, pick, 0]
-        # Level 2: the coefficients (affine in cos q1, sin q1), then every root.
-        for j in range(3):
-            for v, row in ((w, 3 * j), (z, 9 + 3 * j)):
-                vh = v[0] * h[0, 0] + v[1] * h[0, 1] + v[2] * h[0, 2]
-                x0 = cmh[j] * vh
-                m[row] = x0
-                m[row + 1] = (v[0] * cm[j, 0] + v[1] * cm[j, 1] + v[2] * cm[j, 2]) - x0
-                m[row + 2] = -(v[0] * cmx[j, 0] + v[1] * cmx[j, 1] + v[2] * cmx[j, 2])
-        m[18] = 0.5 * (d3 * d3 + ww - d5 * d5)
-        m[19] = -(w[0] * z[0] + w[1] * z[1] + w[2] * z[2]) - c56
-        nr, over = pose_roots(m, d5, est[i, 0], grid, domain_grid, iters, rq1, rq2, SR)
-        if over or nr != 4:
-            special[i] = True
-            continue
-        # The polish, then the slot bits: each root must fill its own (elbow, shoulder) pair.
-        kk = m[18]
-        kz = -m[19]
-        tol = 1e-15 * scale * scale
-        exact = True
-        for j in range(4):
-            rq1[j], rq2[j], fn = polish_one(hs, ax, pel, w, z, kk, kz, rq1[j], rq2[j], tol)
-            res[j] = fn / (scale * scale)
-            exact &= res[j] <= 1e-10
-        if not exact:
+            est[i, off_est + col] = estimate_one(arm, W, z, col, delta, tau, q12, cs12)
+        # Level 2: the coefficients (affine in cos q1, sin q1), then every root, polished; each
+        # root must fill its own (elbow point, shoulder flip) pair.
+        coefficients_one(arm, w, z, m)
+        nr, over = pose_roots(m, arm.d5, est[i, 0], grid, domain_grid, iters, rq1, rq2, SR)
+        if over or nr != 4 or not _polish_roots(arm, w, z, m, rq1, rq2, res):
             special[i] = True
             continue
         order[:] = np.argsort(res, kind="mergesort")
-        used = 0
-        bad = False
-        for jj in range(4):
-            j = order[jj]
-            c1, s1, c2, s2 = math.cos(rq1[j]), math.sin(rq1[j]), math.cos(rq2[j]), math.sin(rq2[j])
-            e0, e1, e2 = elbow_point(hs, ax, pel, c1, s1, c2, s2)
-            t = e0 * ld[0] + e1 * ld[1] + e2 * ld[2]
-            b0, b1, b2 = rot_about(hs, ax, 1, c2, s2, pel[0], pel[1], pel[2])
-            gam = b0 * n01[0] + b1 * n01[1] + b2 * n01[2]  # see slots.shoulder_gamma
-            key = 2 * (1 if t < 0 else 0) + (1 if gam < 0 else 0)
-            if used & (1 << key):
-                bad = True
-                break
-            used |= 1 << key
-            ok, f = complete_one(
-                h, hs, ax, O, E0, p45, ua, ub, vs, d3, d5, singular_tol, w, R06, ld,
-                rq1[j], rq2[j], c1, s1, c2, s2, seed[i, 2] if has_seed else 0.0, has_seed,
-                q[i, 2 * key:2 * key + 2], q34, cs34)
-            if not ok or f != 0:
-                bad = True
-                break
-        if bad:
+        if not _complete_roots(arm, singular_tol, w, R06, ld, rq1, rq2, order,
+                               seed[i, 2] if has_seed else 0.0, has_seed, q[i], q34, cs34):
             special[i] = True
             continue
-        special[i] = not fill_slots(q[i], within[i], dp[i], dr[i],
-                                    seed[i] if has_seed else seed[0], has_seed, lo, hi, a, ca,
-                                    sa, d, off, b, Tp, TR, S, pos_tol, ori_tol)
+        special[i] = not fill_slots(arm, q[i], within[i], dp[i], dr[i],
+                                    seed[i] if has_seed else seed[0], has_seed, Tp, TR, S,
+                                    pos_tol, ori_tol)
     return special

@@ -26,9 +26,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .elementary import helper, kernel
-from .kinematics import link_frames
 from .robot import Robot
-from .subproblems import sp2
+from .subproblems import sp2, sp2_about
 from .targets import Targets
 
 FloatArray = NDArray[np.float64]
@@ -44,29 +43,24 @@ def estimate_q1(robot: Robot, tg: Targets, *, delta: float, tau: int) -> FloatAr
         tau: Maximum number of iterations.
     """
     g = robot.geometry
+    K = robot.constants
     n = tg.w.shape[0]
     O = g.shoulder
     W_t = tg.w + O
-    z = tg.z
-    # Largest |q4| the limits allow, as the cone half-angle at the elbow (kept below 90 deg so that
-    # the cone stays a cone).
-    q4_lim = float(np.max(np.abs([robot.q_min[3], robot.q_max[3]])))
-    half = min(q4_lim, np.deg2rad(89.0))
-    radial = np.sqrt(max(g.d5**2 - g.c56**2, 0.0))
-    # Both starts; each pose stops on its own criterion (its wrist within delta).
-    starts = (robot.q_min[0], robot.q_max[0])
+    # Both starts (joint 1 at its limits, Fig. 5); each pose stops on its own criterion (its
+    # wrist within delta).
+    starts = K["q1_start"][0]
     E = np.empty((2, n, 3))
-    for col, q1_start in enumerate(starts):
-        E[col] = elbow_at_start(robot, q1_start)
-    E = reach_batch(E, np.ascontiguousarray(W_t), np.ascontiguousarray(z),
-                    np.ascontiguousarray(O), float(g.c56), float(radial), float(g.d3),
-                    float(g.d5), math.cos(half), math.sin(half), float(delta), int(tau))
+    for col in range(2):
+        E[col] = K["E_start"][0, col]
+    E = reach_batch(K, E, np.ascontiguousarray(W_t), np.ascontiguousarray(tg.z), float(delta),
+                    int(tau))
     # q1 of the final elbow point (Fig. 6): the shoulder subproblem gives two (q1, q2); keep
     # the one whose q2 is within its limits, else the one nearer the start.
     q1s, q2s, _, _ = sp2(g.axis_dirs[0], g.axis_dirs[1], g.elbow - O, (E - O).reshape(-1, 3))
     q1s, q2s = q1s.reshape(2, n, 2), q2s.reshape(2, n, 2)
     ok2 = (q2s >= robot.q_min[1]) & (q2s <= robot.q_max[1])
-    start = np.array(starts)[:, None, None]
+    start = starts[:, None, None]
     d_start = np.abs((q1s - start + np.pi) % (2 * np.pi) - np.pi)
     pick = np.where(ok2[..., 0] != ok2[..., 1], np.where(ok2[..., 0], 0, 1),
                     np.argmin(d_start, axis=-1))
@@ -83,16 +77,18 @@ def _unit(x, y, w):
 
 
 @helper
-def reach(e0, e1, e2, W, z, O, c56, radial, d3, d5, ch, sh, delta, tau):
+def reach(arm, e0, e1, e2, W, z, delta, tau):
     """Level 1 for one pose from one start elbow point e: the final elbow point [m].
 
     Args:
+        arm: The arm's record (:mod:`hiika.constants`): the shoulder O, c56 and ``radial`` (the
+            elbow's offset along axis 6 and its distance from it), the link lengths, and ``ch``,
+            ``sh`` (cosine and sine of the joint-4 cone's half-angle).
         e0, e1, e2: The start elbow point [m].
-        W, z: The target wrist point [m] and axis 6, (3,) each; O the shoulder (3,) [m].
-        c56, radial: The elbow's offset along axis 6 and its distance from it [m].
-        d3, d5: Link lengths [m]; ch, sh: cosine and sine of the joint-4 cone's half-angle.
+        W, z: The target wrist point [m] and axis 6, (3,) each.
         delta, tau: Stop when the reached wrist is within delta [m]; at most tau iterations.
     """
+    O, c56, radial, d3, d5, ch, sh = arm.O, arm.c56, arm.radial, arm.d3, arm.d5, arm.ch, arm.sh
     w0, w1, w2 = W[0], W[1], W[2]
     z0, z1, z2 = z[0], z[1], z[2]
     o0, o1, o2 = O[0], O[1], O[2]
@@ -122,38 +118,41 @@ def reach(e0, e1, e2, W, z, O, c56, radial, d3, d5, ch, sh, delta, tau):
     return e0, e1, e2
 
 
+@helper
+def estimate_one(arm, W, z, col, delta, tau, q12, cs12):
+    """Level 1 for one pose from start ``col`` (0: joint 1 at its minimum, 1: maximum) [rad].
+
+    The estimate is q1 of the final elbow point (Fig. 6): the shoulder subproblem gives two
+    (q1, q2); the one whose q2 is within its limits is kept, else the one nearer the start.
+    ``arm`` is the arm's record, ``W``, ``z`` the target wrist point [m] and axis 6 (3,);
+    ``q12`` (1, 2, 2), ``cs12`` (1, 2, 4) are scratch.
+    """
+    O, E, lo, hi = arm.O, arm.E_start, arm.lo, arm.hi
+    e0, e1, e2 = reach(arm, E[col, 0], E[col, 1], E[col, 2], W, z, delta, tau)
+    sp2_about(arm.hs, arm.ax, 0, 1, arm.pel, e0 - O[0], e1 - O[1], e2 - O[2], q12, cs12, 0)
+    ok0 = lo[1] <= q12[0, 0, 1] <= hi[1]
+    ok1 = lo[1] <= q12[0, 1, 1] <= hi[1]
+    if ok0 != ok1:
+        pick = 0 if ok0 else 1
+    else:
+        st = arm.q1_start[col]
+        da = abs((q12[0, 0, 0] - st + math.pi) % (2.0 * math.pi) - math.pi)
+        db = abs((q12[0, 1, 0] - st + math.pi) % (2.0 * math.pi) - math.pi)
+        pick = 1 if db < da else 0
+    return q12[0, pick, 0]
+
+
 @kernel
-def reach_batch(E, W, z, O, c56, radial, d3, d5, ch, sh, delta, tau):
-    """:func:`reach` for every pose from both starts: E (2, n, 3) start points -> final [m]."""
+def reach_batch(K, E, W, z, delta, tau):
+    """:func:`reach` for every pose from both starts: E (2, n, 3) start points -> final [m].
+
+    ``K`` is the arm's record (:mod:`hiika.constants`), ``W``, ``z`` the target wrist points
+    [m] and axes 6, (n, 3) each.
+    """
+    arm = K[0]
     out = np.empty(E.shape)
     for col in range(E.shape[0]):
         for i in range(W.shape[0]):
             out[col, i, 0], out[col, i, 1], out[col, i, 2] = reach(
-                E[col, i, 0], E[col, i, 1], E[col, i, 2], W[i], z[i], O, c56, radial, d3, d5,
-                ch, sh, delta, tau)
+                arm, E[col, i, 0], E[col, i, 1], E[col, i, 2], W[i], z[i], delta, tau)
     return out
-
-
-#: Start elbow points per arm: ``id(robot) -> (robot, {q1_start: E})`` (the arm is frozen; it is
-#: kept in the entry so that its id is not reused while the entry lives).
-_START_CACHE: dict[int, tuple[Robot, dict[float, FloatArray]]] = {}
-
-
-def elbow_at_start(robot: Robot, q1_start: float) -> FloatArray:
-    """The elbow point E at the home pose with joint 1 at ``q1_start``, frame 0, (3,) [m]."""
-    entry = _START_CACHE.get(id(robot))
-    if entry is None or entry[0] is not robot:
-        if len(_START_CACHE) > 64:
-            _START_CACHE.clear()
-        entry = _START_CACHE[id(robot)] = (robot, {})
-    E = entry[1].get(float(q1_start))
-    if E is None:
-        g = robot.geometry
-        q = np.array(robot.home, dtype=np.float64)
-        q[0] = q1_start
-        F = link_frames(robot, q[None])[0]
-        # E is fixed in link 3: carry its zero-configuration coordinates in frame 3 along.
-        T3_zero = link_frames(robot, np.zeros((1, 6)))[0, 2]
-        e_in_3 = np.linalg.solve(T3_zero, np.append(g.elbow, 1.0))
-        E = entry[1][float(q1_start)] = (F[2] @ e_in_3)[:3]
-    return E

@@ -202,19 +202,40 @@ def domain_slope(m, q1):
 
 
 @helper
-def elbow_point(hs, ax, pel, c1, s1, c2, s2):
-    """E - O = R1 R2 (E0 - O)."""
+def elbow_point(arm, c1, s1, c2, s2):
+    """E - O = R1 R2 (E0 - O) for the arm's record ``arm`` and cos, sin of q1 and q2 [m]."""
+    hs, ax, pel = arm.hs, arm.ax, arm.pel
     b0, b1, b2 = rot_about(hs, ax, 1, c2, s2, pel[0], pel[1], pel[2])
     return rot_about(hs, ax, 0, c1, s1, b0, b1, b2)
 
 
 @helper
-def polish_one(hs, ax, pel, w, z, k, kz, q1, q2, tol):
+def coefficients_one(arm, w, z, m):
+    """The level-2 coefficients of one pose into ``m`` (20,) (a column of :class:`Coeffs`).
+
+    ``arm`` is the arm's record (:mod:`hiika.constants`), ``w`` = W - O and ``z`` axis 6, (3,).
+    """
+    h, cm, cmh, cmx, d3, d5 = arm.h, arm.cm, arm.cmh, arm.cmx, arm.d3, arm.d5
+    for j in range(3):
+        for v, row in ((w, 3 * j), (z, 9 + 3 * j)):
+            vh = v[0] * h[0, 0] + v[1] * h[0, 1] + v[2] * h[0, 2]
+            x0 = cmh[j] * vh
+            m[row] = x0
+            m[row + 1] = (v[0] * cm[j, 0] + v[1] * cm[j, 1] + v[2] * cm[j, 2]) - x0
+            m[row + 2] = -(v[0] * cmx[j, 0] + v[1] * cmx[j, 1] + v[2] * cmx[j, 2])
+    ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    m[18] = 0.5 * (d3 * d3 + ww - d5 * d5)
+    m[19] = -(w[0] * z[0] + w[1] * z[1] + w[2] * z[2]) - arm.c56
+
+
+@helper
+def polish_one(arm, w, z, k, kz, q1, q2, tol):
     """Guarded Newton steps on (q1, q2) for E . w = k, E . z = kz (see :func:`polish_q12`).
 
     Returns ``(q1, q2, |residual|)``.
     """
-    E0, E1, E2 = elbow_point(hs, ax, pel, math.cos(q1), math.sin(q1), math.cos(q2), math.sin(q2))
+    hs, ax = arm.hs, arm.ax
+    E0, E1, E2 = elbow_point(arm, math.cos(q1), math.sin(q1), math.cos(q2), math.sin(q2))
     f1 = E0 * w[0] + E1 * w[1] + E2 * w[2] - k
     f2 = E0 * z[0] + E1 * z[1] + E2 * z[2] - kz
     fn = math.hypot(f1, f2)
@@ -242,8 +263,7 @@ def polish_one(hs, ax, pel, w, z, k, kz, q1, q2, tol):
         if not (abs(dq1) < 1e-5 and abs(dq2) < 1e-5):
             break  # only the last digits: the root is already located
         n1, n2 = q1 - dq1, q2 - dq2
-        F0, F1, F2 = elbow_point(hs, ax, pel, math.cos(n1), math.sin(n1), math.cos(n2),
-                                 math.sin(n2))
+        F0, F1, F2 = elbow_point(arm, math.cos(n1), math.sin(n1), math.cos(n2), math.sin(n2))
         g1 = F0 * w[0] + F1 * w[1] + F2 * w[2] - k
         g2 = F0 * z[0] + F1 * z[1] + F2 * z[2] - kz
         gn = math.hypot(g1, g2)

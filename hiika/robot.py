@@ -9,6 +9,7 @@ Frames chain like dominoes:
 
 from __future__ import annotations
 
+import functools
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -244,6 +245,16 @@ class Robot:
         object.__setattr__(self, "home", _frozen(home, (6,), "home"))
         geo = _analyse(self.dh_a, self.dh_alpha, self.dh_d, self.dh_theta_offset)
         object.__setattr__(self, "geometry", geo)
+
+    @functools.cached_property
+    def constants(self) -> NDArray[np.void]:
+        """The solvers' constants of this arm as one read-only record (see hiika.constants).
+
+        Built on first use and kept: the arm is frozen, so they never change.
+        """
+        from .constants import arm_constants  # the solvers' module, which imports this one
+
+        return arm_constants(self)
 
     @property
     def T_6_tool(self) -> FloatArray:

@@ -7,11 +7,8 @@ for a batch in numpy, :func:`pose_frame` for one pose in the compiled passes.
 
 from __future__ import annotations
 
-import functools
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -53,52 +50,6 @@ def targets(robot: Robot, T: FloatArray) -> Targets:
     L = cross(w, z)
     nL = norm3(L)[:, None]
     return Targets(T, T06, w, z, L / np.where(nL > 0, nL, 1.0))
-
-
-_T = TypeVar("_T")
-
-
-#: Values computed once per arm: ``(function name, id(robot)) -> (robot, value)`` (the arm is
-#: frozen; it is kept in the entry so that its id is not reused while the entry lives).
-_PER_ROBOT: dict[tuple[str, int], tuple[Robot, Any]] = {}
-
-
-def per_robot(fn: Callable[[Robot], _T]) -> Callable[[Robot], _T]:
-    """Memoise a function of the (frozen) arm alone: the kernels' constants, computed once.
-
-    Its value must not be modified by callers (the kernels only read them).
-    """
-
-    @functools.wraps(fn)
-    def wrapper(robot: Robot) -> _T:
-        key = (fn.__qualname__, id(robot))
-        hit = _PER_ROBOT.get(key)
-        if hit is not None and hit[0] is robot:
-            return hit[1]  # type: ignore[no-any-return]
-        if len(_PER_ROBOT) > 256:
-            _PER_ROBOT.clear()
-        value = fn(robot)
-        _PER_ROBOT[key] = (robot, value)
-        return value
-
-    return wrapper
-
-
-@per_robot
-def pose_constants(robot: Robot) -> tuple[
-    float, float, float, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
-]:
-    """The arm's constants of :func:`pose_frame` and the generic passes.
-
-    Returns:
-        ``(d3, d5, c56, wrist_in_6, z6_in_6, T_world_base^-1, T_6_tool^-1, R_6_tool^T)``.
-    """
-    g = robot.geometry
-    return (float(g.d3), float(g.d5), float(g.c56), np.ascontiguousarray(g.wrist_in_6),
-            np.ascontiguousarray(g.z6_in_6),
-            np.linalg.inv(robot.T_world_base).astype(np.float64),
-            np.linalg.inv(robot.T_6_tool).astype(np.float64),
-            np.ascontiguousarray(robot.T_6_tool[:3, :3].T))
 
 
 def tool_targets(robot: Robot, T: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -153,13 +104,15 @@ def reach_reasons(robot: Robot, tg: Targets) -> tuple[list[str], FloatArray, Flo
 
 
 @helper
-def pose_frame(Ti, Tbi, Bi, BRt, wrist6, z6, O, A, R06, w, z, ld, Tp, TR):
+def pose_frame(arm, Ti, A, R06, w, z, ld, Tp, TR):
     """One tool pose Ti (4, 4) as the solvers' targets, written into the (3,)/(3, 3) arrays.
 
+    ``arm`` is the arm's record (:mod:`hiika.constants`).
     ``R06`` frame 6's rotation in frame 0 (Tb^-1 Ti B^-1), ``w`` = W - O, ``z`` axis 6, ``ld`` the
     unit direction of the line of elbow points (w x z), ``Tp``, ``TR`` the FK check's target
     (see :func:`fk_error`); ``A`` (3, 4) is scratch. Returns False where w x z = 0 (no line).
     """
+    Tbi, Bi, BRt, wrist6, z6, O = arm.Tbi, arm.Bi, arm.BRt, arm.wrist6, arm.z6, arm.O
     for r in range(3):
         for c in range(4):
             A[r, c] = Tbi[r, 0] * Ti[0, c] + Tbi[r, 1] * Ti[1, c] + (

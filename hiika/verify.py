@@ -17,26 +17,13 @@ from .elementary import TWO_PI, cos_sin, helper, kernel, wrap_angle
 from .kinematics import forward_kinematics, pose_errors
 from .robot import Robot
 from .subproblems import cross
-from .targets import per_robot, tool_targets
+from .targets import tool_targets
 
 FloatArray = NDArray[np.float64]
 
 #: Bounds every returned solution must meet (FK error), the product's accuracy promise.
 POSITION_TOL = 1e-10  # m
 ORIENTATION_TOL = 1e-9  # rad
-
-
-@per_robot
-def dh_constants(robot: Robot) -> tuple[
-    FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
-]:
-    """The arm's FK constants for the compiled kernels (see :func:`limits_and_errors`).
-
-    Returns:
-        ``(a, cos alpha, sin alpha, d, theta offset, b)``, b the tool point in frame 6.
-    """
-    return (robot.dh_a, np.cos(robot.dh_alpha), np.sin(robot.dh_alpha), robot.dh_d,
-            robot.dh_theta_offset, np.ascontiguousarray(robot.T_6_tool[:3, 3]))
 
 
 def slot_limits_errors(
@@ -58,8 +45,7 @@ def slot_limits_errors(
     """
     has_ref = seed is not None
     return limits_and_errors(
-        *dh_constants(robot), robot.q_min, robot.q_max, q,
-        np.ascontiguousarray(filled), *tool_targets(robot, T),
+        robot.constants, q, np.ascontiguousarray(filled), *tool_targets(robot, T),
         np.ascontiguousarray(seed) if has_ref else np.zeros((1, 6)), has_ref,
     )
 
@@ -215,17 +201,18 @@ def into_limits(robot: Robot, q: FloatArray, ref: FloatArray | None) -> tuple[Fl
 
 
 @helper
-def fk_error(a, ca, sa, d, off, b, qrow, Tp, TR, S):
+def fk_error(arm, qrow, Tp, TR, S):
     """FK position [m] and orientation [rad] error of one joint vector against a target.
 
     Args:
-        a, ca, sa, d, off: DH a, cos alpha, sin alpha, d, theta offset, each (6,).
-        b: The tool point in frame 6, (3,) [m].
+        arm: The arm's record (:mod:`hiika.constants`): DH a, cos alpha, sin alpha, d, theta
+            offset, the tool point b in frame 6.
         qrow: Joint vector (6,) [rad].
         Tp: Target tool point in frame 0, (3,) [m].
         TR: Target tool rotation in frame 0 times the tool rotation's transpose, (3, 3).
         S: A (2, 6) scratch array.
     """
+    a, ca, sa, d, off, b = arm.a, arm.ca, arm.sa, arm.d, arm.off, arm.b
     # Columns (x, y, z) of the rotation and the origin, joint by joint:
     # modified DH, T_i = Rot_x(alpha) Trans_x(a) Rot_z(theta) Trans_z(d).
     x0, x1, x2 = 1.0, 0.0, 0.0
@@ -270,13 +257,11 @@ def fk_error(a, ca, sa, d, off, b, qrow, Tp, TR, S):
 
 
 @kernel
-def limits_and_errors(a, ca, sa, d, off, b, lo, hi, q, filled, Tp, TR, ref, has_ref):
+def limits_and_errors(K, q, filled, Tp, TR, ref, has_ref):
     """Map the slots into the joint limits and measure them by FK, in place.
 
     Args:
-        a, ca, sa, d, off: DH a, cos alpha, sin alpha, d, theta offset, each (6,).
-        b: The tool point in frame 6, (3,) [m].
-        lo, hi: Joint limits, (6,) [rad].
+        K: The arm's record (:mod:`hiika.constants`): DH values, tool point, joint limits.
         q: Slot joint vectors (n, 8, 6) [rad], mapped in place (see :func:`into_limits`).
         filled: (n, 8) whether the slot holds a candidate (others are left alone).
         Tp, TR: Requested tool points in frame 0 (n, 3) [m] and tool rotations in frame 0 times
@@ -287,6 +272,8 @@ def limits_and_errors(a, ca, sa, d, off, b, lo, hi, q, filled, Tp, TR, ref, has_
         ``(within, dp, dr)``: (n, 8) bool and the FK position [m] and orientation [rad] errors
         (n, 8) (NaN for empty slots).
     """
+    arm = K[0]
+    lo, hi = arm.lo, arm.hi
     n, m = q.shape[0], q.shape[1]
     within = np.zeros((n, m), dtype=np.bool_)
     dp = np.full((n, m), np.nan)
@@ -303,7 +290,7 @@ def limits_and_errors(a, ca, sa, d, off, b, lo, hi, q, filled, Tp, TR, ref, has_
                 q[i, s, j] = x
                 fit_all &= fit
             within[i, s] = fit_all
-            dp[i, s], dr[i, s] = fk_error(a, ca, sa, d, off, b, q[i, s], Tp[i], TR[i], S)
+            dp[i, s], dr[i, s] = fk_error(arm, q[i, s], Tp[i], TR[i], S)
     return within, dp, dr
 
 
@@ -325,13 +312,14 @@ def into_limits_one(x, mid, lo, hi):
 
 
 @helper
-def fill_slots(q, within, dp, dr, seed, has_seed, lo, hi, a, ca, sa, d, off, b, Tp, TR, S,
-               pos_tol, ori_tol):
+def fill_slots(arm, q, within, dp, dr, seed, has_seed, Tp, TR, S, pos_tol, ori_tol):
     """Map a pose's 8 slots q (8, 6) into the limits and measure them by FK, in place.
 
-    ``seed`` (6,) picks the 2*pi-equivalents when ``has_seed`` (else mid-range). Returns
-    whether every slot meets the bounds ``pos_tol`` [m] and ``ori_tol`` [rad].
+    ``arm`` is the arm's record (:mod:`hiika.constants`); ``seed`` (6,) picks the
+    2*pi-equivalents when ``has_seed`` (else mid-range). Returns whether every slot meets the
+    bounds ``pos_tol`` [m] and ``ori_tol`` [rad].
     """
+    lo, hi = arm.lo, arm.hi
     good = True
     for s in range(8):
         fit_all = True
@@ -341,7 +329,7 @@ def fill_slots(q, within, dp, dr, seed, has_seed, lo, hi, a, ca, sa, d, off, b, 
             q[s, j] = x
             fit_all &= fit
         within[s] = fit_all
-        ep, er = fk_error(a, ca, sa, d, off, b, q[s], Tp, TR, S)
+        ep, er = fk_error(arm, q[s], Tp, TR, S)
         dp[s], dr[s] = ep, er
         if not (ep <= pos_tol and er <= ori_tol):
             good = False
