@@ -19,11 +19,10 @@ import numpy as np
 from .completion import Candidates, complete
 from .kinematics import forward_kinematics, pose_errors
 from .level1 import estimate_q1
-from .level2 import branch, coefficients, domain
+from .level2 import branches, coefficients
 from .result import IKResult
 from .robot import Robot
-from .slots import assemble, elbow_bit, shoulder_gamma
-from .subproblems import rotation
+from .slots import assemble, slot_signs
 from .targets import Targets, reach_reasons
 
 
@@ -42,7 +41,6 @@ def solve_paper(
     chunk: int = 200,
 ) -> IKResult:
     """IK of a batch by Algorithm 1 with Table 4's parameters as defaults (SI units)."""
-    g = robot.geometry
     n = tg.w.shape[0]
     est = estimate_q1(robot, tg, delta=delta, tau=tau)
     if seed is not None:
@@ -65,14 +63,13 @@ def solve_paper(
                 q1 = est[pending, j, None] + direction * alpha * m[None, :]
                 rows = np.repeat(pending, m.size)
                 q1f = q1.ravel()
-                cr = cf.take(rows)
-                real = domain(cr, q1f) >= 0
+                D, c2, s2 = branches(cf, rows, q1f)
+                real = D >= 0
                 idx_list, q1_list, q2_list = [], [], []
-                for sg in (1.0, -1.0):
-                    c2, s2, _ = branch(cr, q1f, np.full(q1f.shape, sg))
+                for b in range(2):  # sigma = +1, -1
                     idx_list.append(rows[real])
                     q1_list.append(q1f[real])
-                    q2_list.append(np.arctan2(s2, c2)[real])
+                    q2_list.append(np.arctan2(s2[b], c2[b])[real])
                 ci = np.concatenate(idx_list)
                 cq1, cq2 = np.concatenate(q1_list), np.concatenate(q2_list)
                 step_no = np.concatenate([np.tile(m, pending.size)[real]] * 2)
@@ -101,11 +98,9 @@ def solve_paper(
     fq = np.concatenate(found_q) if found_q else np.empty((0, 6))
     fq2 = np.concatenate(found_q2) if found_q2 else np.empty(0)
     flip = np.concatenate(found_c) if found_c else np.empty(0, dtype=np.int64)
-    E_rel = rotation(g.axis_dirs[0], fq[:, 0]) @ rotation(g.axis_dirs[1], fq2) @ (
-        g.elbow - g.shoulder
-    )
-    e_bit = (elbow_bit(tg, fi, E_rel) < 0).astype(np.int64)
-    s_bit = (shoulder_gamma(robot, fq2) < 0).astype(np.int64)
+    _, t, gam = slot_signs(robot, tg, fi, fq[:, 0], fq2)
+    e_bit = (t < 0).astype(np.int64)
+    s_bit = (gam < 0).astype(np.int64)
     # Each accepted solution keeps its own elbow-axis flip (its column in `complete`).
     qq = np.repeat(fq[:, None, :], 2, axis=1)
     ok = np.ones(fi.size, dtype=bool)

@@ -120,3 +120,17 @@ def cos_sin(x):
 def wrap_angle(x):
     """x wrapped to [-pi, pi] (the nearest whole-turn equivalent of 0)."""
     return x - TWO_PI * np.rint(x * (1.0 / TWO_PI))
+
+
+@kernel
+def wrapped_gap(a, b):
+    """max_j |wrap(a_j - b_j)| of each row of a and b (k, m) [rad], shape (k,); NaN stays NaN."""
+    out = np.empty(a.shape[0])
+    for i in range(a.shape[0]):
+        g = 0.0
+        for j in range(a.shape[1]):
+            d = abs(wrap_angle(a[i, j] - b[i, j]))
+            if d > g or d != d:
+                g = d
+        out[i] = g
+    return out

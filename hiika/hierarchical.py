@@ -17,13 +17,12 @@ import numpy as np
 from .completion import complete, complete_one
 from .elementary import helper, kernel
 from .level1 import estimate_one, estimate_q1
-from .level2 import coefficients, coefficients_one, elbow_point, polish_one, polish_q12
+from .level2 import coefficients, coefficients_one, polish_one, polish_q12
 from .level2_search import find_roots_fast, pose_roots, scratch
 from .result import N_SLOTS, IKResult
 from .robot import Robot
-from .slots import assemble, elbow_bit, generic_result, shoulder_gamma
+from .slots import assemble, generic_result, slot_signs, slot_signs_one
 from .special_poses import partners, shoulder_singular, stretched
-from .subproblems import rot_about, rotation
 from .targets import Targets, pose_frame
 from .verify import ORIENTATION_TOL, POSITION_TOL, fill_slots
 
@@ -49,7 +48,6 @@ def solve_hiika(
         tau: Level-1 iteration limit (Table 4).
         grid: Samples per loop of the level-2 residual.
     """
-    g = robot.geometry
     est = estimate_q1(robot, tg, delta=delta, tau=tau)
     if seed is not None:
         est = np.concatenate([seed[:, :1], est], axis=1)
@@ -62,9 +60,7 @@ def solve_hiika(
     # Best first: where candidates compete for a slot, the exact one must win it.
     order = np.argsort(res, kind="stable")
     idx, q1, q2, res = idx[order], q1[order], q2[order], res[order]
-    E_rel = rotation(g.axis_dirs[0], q1) @ rotation(g.axis_dirs[1], q2) @ (g.elbow - g.shoulder)
-    t = elbow_bit(tg, idx, E_rel)
-    gam = shoulder_gamma(robot, q2)
+    E_rel, t, gam = slot_signs(robot, tg, idx, q1, q2)
     idx, q1, q2, E_rel, t, gam = partners(robot, tg, idx, q1, q2, E_rel, t, gam, res <= 1e-10)
     e_bit = (t < 0).astype(np.int64)
     s_bit = (gam < 0).astype(np.int64)
@@ -160,15 +156,11 @@ def _complete_roots(arm, singular_tol, w, R06, ld, rq1, rq2, order, seed3, has_s
     Returns False where two roots aim at one (elbow point, shoulder flip) pair, the elbow-axis
     subproblem fails or a solution is flagged singular: the pose is then special.
     """
-    pel, n01 = arm.pel, arm.n01
     used = 0
     for jj in range(4):
         j = order[jj]
         c1, s1, c2, s2 = math.cos(rq1[j]), math.sin(rq1[j]), math.cos(rq2[j]), math.sin(rq2[j])
-        e0, e1, e2 = elbow_point(arm, c1, s1, c2, s2)
-        t = e0 * ld[0] + e1 * ld[1] + e2 * ld[2]
-        b0, b1, b2 = rot_about(arm.hs, arm.ax, 1, c2, s2, pel[0], pel[1], pel[2])
-        gam = b0 * n01[0] + b1 * n01[1] + b2 * n01[2]  # see slots.shoulder_gamma
+        _, _, _, t, gam = slot_signs_one(arm, ld, c1, s1, c2, s2)
         key = 2 * (1 if t < 0 else 0) + (1 if gam < 0 else 0)
         if used & (1 << key):
             return False

@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from .elementary import helper, kernel
 from .robot import Robot
-from .subproblems import sp2, sp2_about
+from .subproblems import sp2_about
 from .targets import Targets
 
 FloatArray = NDArray[np.float64]
@@ -42,30 +42,9 @@ def estimate_q1(robot: Robot, tg: Targets, *, delta: float, tau: int) -> FloatAr
         delta: Stop when the reached wrist is within this distance of the target [m].
         tau: Maximum number of iterations.
     """
-    g = robot.geometry
-    K = robot.constants
-    n = tg.w.shape[0]
-    O = g.shoulder
-    W_t = tg.w + O
-    # Both starts (joint 1 at its limits, Fig. 5); each pose stops on its own criterion (its
-    # wrist within delta).
-    starts = K["q1_start"][0]
-    E = np.empty((2, n, 3))
-    for col in range(2):
-        E[col] = K["E_start"][0, col]
-    E = reach_batch(K, E, np.ascontiguousarray(W_t), np.ascontiguousarray(tg.z), float(delta),
-                    int(tau))
-    # q1 of the final elbow point (Fig. 6): the shoulder subproblem gives two (q1, q2); keep
-    # the one whose q2 is within its limits, else the one nearer the start.
-    q1s, q2s, _, _ = sp2(g.axis_dirs[0], g.axis_dirs[1], g.elbow - O, (E - O).reshape(-1, 3))
-    q1s, q2s = q1s.reshape(2, n, 2), q2s.reshape(2, n, 2)
-    ok2 = (q2s >= robot.q_min[1]) & (q2s <= robot.q_max[1])
-    start = starts[:, None, None]
-    d_start = np.abs((q1s - start + np.pi) % (2 * np.pi) - np.pi)
-    pick = np.where(ok2[..., 0] != ok2[..., 1], np.where(ok2[..., 0], 0, 1),
-                    np.argmin(d_start, axis=-1))
-    out = np.take_along_axis(q1s, pick[..., None], axis=-1)[..., 0].T
-    return out
+    W = tg.w + robot.geometry.shoulder
+    return estimate_batch(robot.constants, np.ascontiguousarray(W), np.ascontiguousarray(tg.z),
+                          float(delta), int(tau))
 
 
 @helper
@@ -143,16 +122,18 @@ def estimate_one(arm, W, z, col, delta, tau, q12, cs12):
 
 
 @kernel
-def reach_batch(K, E, W, z, delta, tau):
-    """:func:`reach` for every pose from both starts: E (2, n, 3) start points -> final [m].
+def estimate_batch(K, W, z, delta, tau):
+    """:func:`estimate_one` for every pose from both starts, (n, 2) [rad].
 
     ``K`` is the arm's record (:mod:`hiika.constants`), ``W``, ``z`` the target wrist points
     [m] and axes 6, (n, 3) each.
     """
     arm = K[0]
-    out = np.empty(E.shape)
-    for col in range(E.shape[0]):
-        for i in range(W.shape[0]):
-            out[col, i, 0], out[col, i, 1], out[col, i, 2] = reach(
-                arm, E[col, i, 0], E[col, i, 1], E[col, i, 2], W[i], z[i], delta, tau)
+    n = W.shape[0]
+    out = np.empty((n, 2))
+    q12 = np.empty((1, 2, 2))
+    cs12 = np.empty((1, 2, 4))
+    for i in range(n):
+        for col in range(2):
+            out[i, col] = estimate_one(arm, W[i], z[i], col, delta, tau, q12, cs12)
     return out

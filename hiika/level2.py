@@ -14,9 +14,9 @@ q1 = l + (r - l)(1 - cos u) / 2 with sigma = sign(sin u) turns the pair into one
 loop in u. The search over these loops is :mod:`hiika.level2_search`.
 
 This module holds the equations: their coefficients for a batch (:class:`Coeffs`), the compiled
-functions of one pose (:func:`branch_one`, :func:`domain_one`, ...), the same vectorised over
-poses for the paper's Algorithm 1 (:func:`domain`, :func:`branch`), and the Newton polish of a
-root on (q1, q2) (:func:`polish_one`, :func:`polish_q12`).
+functions of one pose (:func:`branch_one`, :func:`domain_one`, ...) and their batch for the
+paper's Algorithm 1 (:func:`branches`), and the Newton polish of a root on (q1, q2)
+(:func:`polish_one`, :func:`polish_q12`).
 """
 
 from __future__ import annotations
@@ -27,9 +27,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .elementary import atan2, cos_sin, helper, wrap_angle
+from .elementary import atan2, cos_sin, helper, kernel, wrap_angle
 from .robot import Robot
-from .subproblems import cross, dot3, rot_about, rotation
+from .subproblems import rot_about
 from .targets import Targets
 
 FloatArray = NDArray[np.float64]
@@ -49,95 +49,23 @@ class Coeffs:
     M: FloatArray
     d5: float
 
-    a = property(lambda self: self.M[0:3])
-    A = property(lambda self: self.M[3:6])
-    B = property(lambda self: self.M[6:9])
-    az = property(lambda self: self.M[9:12])
-    Az = property(lambda self: self.M[12:15])
-    Bz = property(lambda self: self.M[15:18])
-    k = property(lambda self: self.M[18])
-    K = property(lambda self: self.M[19])
-
-    def take(self, idx: NDArray[np.int64]) -> Coeffs:
-        """The coefficients of poses ``idx`` (gathered once, then broadcast)."""
-        return Coeffs(np.take(self.M, idx, axis=1), self.d5)
-
-
 def coefficients(robot: Robot, tg: Targets) -> Coeffs:
-    """Coefficients of the level-2 functions for every pose of the batch."""
-    g = robot.geometry
-    h1, h2 = g.axis_dirs[0], g.axis_dirs[1]
-    p = g.elbow - g.shoulder
-    m_a = (p @ h2) * h2
-    ms = (m_a, p - m_a, cross(h2, p))
-    w, z = tg.w, tg.z
-    M = np.empty((20, w.shape[0]))
-
-    def affine(row: int, v: FloatArray, m: FloatArray) -> None:
-        x0 = (m @ h1) * (v @ h1)
-        M[row] = x0
-        M[row + 1] = v @ m - x0
-        M[row + 2] = -(v @ cross(m, h1))
-
-    for j, m in enumerate(ms):
-        affine(3 * j, w, m)
-        affine(9 + 3 * j, z, m)
-    M[18] = 0.5 * (g.d3**2 + dot3(w, w) - g.d5**2)
-    M[19] = -dot3(w, z) - g.c56
-    return Coeffs(M, g.d5)
+    """Coefficients of the level-2 functions for every pose of the batch, (20, n) in a Coeffs."""
+    M = coefficients_batch(robot.constants, np.ascontiguousarray(tg.w), np.ascontiguousarray(tg.z))
+    return Coeffs(M, float(robot.geometry.d5))
 
 
-def _col(x: FloatArray, like: FloatArray) -> FloatArray:
-    return x[:, None] if like.ndim == 2 else x
-
-
-def _ev_rows(M: FloatArray, m: int, c: FloatArray, s: FloatArray) -> FloatArray:
-    """X0 + Xc cos q1 + Xs sin q1 for the first ``m`` coefficient triples X of M (20, k), at
-    angles (k,) or (k, G): shape (m, k[, G]).
-
-    Three whole-block operations instead of four per triple; the same arithmetic per element
-    ((X0 + Xc c) + Xs s, addition being commutative), so the same rounding.
-    """
-    X = M[: 3 * m].reshape(m, 3, -1)
-    if c.ndim == 2:
-        X = X[..., None]
-    out = X[:, 1] * c
-    out += X[:, 0]
-    out += X[:, 2] * s
-    return out
-
-
-def domain(cf: Coeffs, q1: FloatArray) -> FloatArray:
-    """D(q1) = A^2 + B^2 - (k - a)^2 for gathered coefficients (k rows) at q1 (k,) or (k, G)."""
-    c, s = np.cos(q1), np.sin(q1)
-    a, A, B = _ev_rows(cf.M, 3, c, s)
-    km = _col(cf.k, c) - a
-    return A * A + B * B - km * km
-
-
-def branch(
-    cf: Coeffs, q1: FloatArray, sigma: FloatArray
+def branches(
+    cf: Coeffs, rows: NDArray[np.int64], q1: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """(cos q2, sin q2, g) on branch ``sigma`` for gathered coefficients at q1 (same shape)."""
-    c, s = np.cos(q1), np.sin(q1)
-    a, A, B, az, Az, Bz = _ev_rows(cf.M, 6, c, s)
-    km = _col(cf.k, c) - a
-    rho2 = A * A + B * B
-    root = rho2 - km * km
-    np.maximum(root, 0.0, out=root)
-    np.sqrt(root, out=root)
-    root *= sigma
-    rho2[~(rho2 > 0)] = 1.0
-    inv = np.divide(1.0, rho2, out=rho2)
-    c2 = A * km - B * root
-    c2 *= inv
-    s2 = B * km + A * root
-    s2 *= inv
-    az += _col(cf.K, c)
-    az += Az * c2
-    az += Bz * s2
-    az /= cf.d5
-    return c2, s2, az
+    """D(q1) and (cos q2, sin q2) on both branches, for poses ``rows`` (k,) at q1 (k,) [rad].
+
+    Returns:
+        ``(D, c2, s2)``: D (k,) [m^4] (the branches are real where D >= 0); c2, s2 (2, k), row 0
+        for sigma = +1, row 1 for sigma = -1.
+    """
+    return branches_batch(cf.M, cf.d5, np.ascontiguousarray(rows, dtype=np.int64),
+                          np.ascontiguousarray(q1, dtype=np.float64))
 
 
 @helper
@@ -228,6 +156,37 @@ def coefficients_one(arm, w, z, m):
     m[19] = -(w[0] * z[0] + w[1] * z[1] + w[2] * z[2]) - arm.c56
 
 
+@kernel
+def coefficients_batch(K, w, z):
+    """:func:`coefficients_one` for every pose: w = W - O and z axis 6 (n, 3) -> M (20, n)."""
+    arm = K[0]
+    n = w.shape[0]
+    M = np.empty((20, n))
+    m = np.empty(20)
+    for i in range(n):
+        coefficients_one(arm, w[i], z[i], m)
+        for r in range(20):
+            M[r, i] = m[r]
+    return M
+
+
+@kernel
+def branches_batch(M, d5, rows, q1):
+    """D(q1) and both branches' (cos q2, sin q2) for poses ``rows`` of M (20, n) (see branches)."""
+    k = rows.shape[0]
+    D = np.empty(k)
+    c2 = np.empty((2, k))
+    s2 = np.empty((2, k))
+    m = np.empty(20)
+    for i in range(k):
+        for r in range(20):
+            m[r] = M[r, rows[i]]
+        D[i] = domain_one(m, 1.0, q1[i])
+        c2[0, i], s2[0, i], _ = branch_one(m, d5, q1[i], 1.0)
+        c2[1, i], s2[1, i], _ = branch_one(m, d5, q1[i], -1.0)
+    return D, c2, s2
+
+
 @helper
 def polish_one(arm, w, z, k, kz, q1, q2, tol):
     """Guarded Newton steps on (q1, q2) for E . w = k, E . z = kz (see :func:`polish_q12`).
@@ -275,59 +234,37 @@ def polish_one(arm, w, z, k, kz, q1, q2, tol):
 
 def polish_q12(
     robot: Robot, tg: Targets, idx: NDArray[np.int64], q1: FloatArray, q2: FloatArray,
-    iters: int = 3,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Newton steps on (q1, q2) for the two elbow conditions, kept only where they help.
 
     The conditions: E . w = k (so |E - W| = d5) and (E - W) . z = c56. A root of the 1-D residual
     can carry the rounding of sqrt(D) into q2 when the pose is near a branch point (the arm near
-    full stretch); these steps bring both residuals to rounding level. Shapes (k,) [rad].
+    full stretch); these steps (:func:`polish_one`) bring both residuals to rounding level.
+    Shapes (k,) [rad], ``idx`` the pose of each candidate.
 
     Returns:
         ``(q1, q2, residual)``, the last a relative size of the two conditions' residual (k,).
     """
-    g = robot.geometry
-    h1, h2 = g.axis_dirs[0], g.axis_dirs[1]
-    p = g.elbow - g.shoulder
-    w, z = tg.w[idx], tg.z[idx]
-    k = 0.5 * (g.d3**2 + dot3(w, w) - g.d5**2)
-    kz = dot3(w, z) + g.c56
+    return polish_batch(robot.constants, np.ascontiguousarray(tg.w), np.ascontiguousarray(tg.z),
+                        np.ascontiguousarray(idx, dtype=np.int64),
+                        np.ascontiguousarray(q1, dtype=np.float64),
+                        np.ascontiguousarray(q2, dtype=np.float64))
 
-    def residual(a: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        R1 = rotation(h1, a)
-        E = np.einsum("kij,kj->ki", R1, rotation(h2, b) @ p)
-        return E, dot3(E, w) - k, dot3(E, z) - kz
 
-    E, f1, f2 = residual(q1, q2)
-    q1, q2 = q1.copy(), q2.copy()
-    tol = 1e-15 * (g.d3 + g.d5) ** 2
-    act = np.nonzero(np.hypot(f1, f2) > tol)[0]  # most roots are already at rounding level
-    for _ in range(iters):
-        if act.size == 0:
-            break
-        a1, a2, Ea, fa1, fa2 = q1[act], q2[act], E[act], f1[act], f2[act]
-        wa, za = w[act], z[act]
-        dE1 = cross(h1, Ea)
-        dE2 = cross(rotation(h1, a1) @ h2, Ea)
-        j11, j12 = dot3(dE1, wa), dot3(dE2, wa)
-        j21, j22 = dot3(dE1, za), dot3(dE2, za)
-        det = j11 * j22 - j12 * j21
-        ok = np.abs(det) > 1e-300
-        sd = np.where(ok, det, 1.0)
-        d1 = np.where(ok, (j22 * fa1 - j12 * fa2) / sd, 0.0)
-        d2 = np.where(ok, (j11 * fa2 - j21 * fa1) / sd, 0.0)
-        # Only small corrections: the root is already located, this is the last digits.
-        small = (np.abs(d1) < 1e-5) & (np.abs(d2) < 1e-5)
-        n1, n2 = a1 - np.where(small, d1, 0.0), a2 - np.where(small, d2, 0.0)
-        R1 = rotation(h1, n1)
-        En = np.einsum("kij,kj->ki", R1, rotation(h2, n2) @ p)
-        g1 = dot3(En, wa) - k[act]
-        g2 = dot3(En, za) - kz[act]
-        better = np.hypot(g1, g2) < np.hypot(fa1, fa2)
-        q1[act] = np.where(better, n1, a1)
-        q2[act] = np.where(better, n2, a2)
-        E[act] = np.where(better[:, None], En, Ea)
-        f1[act] = np.where(better, g1, fa1)
-        f2[act] = np.where(better, g2, fa2)
-        act = act[better & (np.hypot(g1, g2) > tol)]
-    return q1, q2, np.hypot(f1, f2) / (g.d3 + g.d5) ** 2
+@kernel
+def polish_batch(K, w, z, idx, q1, q2):
+    """:func:`polish_one` for each candidate (pose ``idx``): ``(q1, q2, residual)`` (k,) each."""
+    arm = K[0]
+    d3, d5 = arm.d3, arm.d5
+    scale = d3 + d5
+    tol = 1e-15 * scale * scale
+    k = idx.shape[0]
+    o1, o2, res = np.empty(k), np.empty(k), np.empty(k)
+    for i in range(k):
+        wi, zi = w[idx[i]], z[idx[i]]
+        # k and kz as in coefficients_one: M[18] and -M[19].
+        kk = 0.5 * (d3 * d3 + (wi[0] * wi[0] + wi[1] * wi[1] + wi[2] * wi[2]) - d5 * d5)
+        kz = (wi[0] * zi[0] + wi[1] * zi[1] + wi[2] * zi[2]) + arm.c56
+        o1[i], o2[i], fn = polish_one(arm, wi, zi, kk, kz, q1[i], q2[i], tol)
+        res[i] = fn / (scale * scale)
+    return o1, o2, res

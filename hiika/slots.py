@@ -1,39 +1,80 @@
 """Branch slots and the result: candidates placed in the 8 fixed slots, verified, assembled.
 
 Slot ``4 e + 2 s + f``: ``e`` which of the two elbow points (the sign of its position along the
-line of elbow points, :func:`elbow_bit`), ``s`` the shoulder flip (:func:`shoulder_gamma`), ``f``
-the elbow-axis flip (the column of :mod:`hiika.completion`). A slot means the same arm
+line of elbow points), ``s`` the shoulder flip (see :func:`slot_signs`), ``f`` the elbow-axis
+flip (the column of :mod:`hiika.completion`). A slot means the same arm
 configuration from pose to pose.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
 from .completion import Candidates
+from .elementary import helper, kernel, wrapped_gap
 from .kinematics import forward_kinematics, pose_errors
+from .level2 import elbow_point
 from .result import N_SLOTS, SHOULDER, WRIST, IKResult
 from .robot import Robot
-from .subproblems import cross, dot3, rotation
+from .subproblems import rot_about
 from .targets import Targets, reach_reasons
-from .verify import ORIENTATION_TOL, POSITION_TOL, newton_refine, slot_limits_errors, wrap
+from .verify import ORIENTATION_TOL, POSITION_TOL, newton_refine, slot_limits_errors
 
 FloatArray = NDArray[np.float64]
 
 
-def elbow_bit(tg: Targets, idx: NDArray[np.int64], E_rel: FloatArray) -> FloatArray:
-    """Signed position of the elbow point along its line, (k,) [m]; >= 0 is elbow slot 0."""
-    return dot3(E_rel, tg.line_dir[idx])
+def slot_signs(
+    robot: Robot, tg: Targets, idx: NDArray[np.int64], q1: FloatArray, q2: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The elbow point and the signs that choose the slot of each (q1, q2) candidate.
+
+    Args:
+        robot: The arm.
+        tg: Targets of the batch.
+        idx: Pose of each candidate, (k,).
+        q1, q2: Joints 1 and 2, (k,) [rad].
+
+    Returns:
+        ``(E, t, gamma)``: E - O (k, 3) [m]; t, the signed position of E along its line (k,)
+        [m] (>= 0 is elbow slot 0); gamma, the out-of-plane component of R2 p in the shoulder
+        subproblem (k,) (>= 0 is shoulder slot 0). See :func:`slot_signs_one`.
+    """
+    return slot_signs_batch(robot.constants, np.ascontiguousarray(tg.line_dir),
+                            np.ascontiguousarray(idx, dtype=np.int64),
+                            np.ascontiguousarray(q1, dtype=np.float64),
+                            np.ascontiguousarray(q2, dtype=np.float64))
 
 
-def shoulder_gamma(robot: Robot, q2: FloatArray) -> FloatArray:
-    """Out-of-plane component of R2 p for the shoulder subproblem, (k,); >= 0 is shoulder slot 0."""
-    g = robot.geometry
-    h1, h2 = g.axis_dirs[0], g.axis_dirs[1]
-    p = g.elbow - g.shoulder
-    Rp = rotation(h2, q2) @ p
-    return Rp @ cross(h1, h2)
+@helper
+def slot_signs_one(arm, ld, c1, s1, c2, s2):
+    """E - O (three components), t and gamma of one candidate (see :func:`slot_signs`).
+
+    ``arm`` is the arm's record, ``ld`` (3,) the pose's line of elbow points, c1 ... s2 the
+    cosines and sines of q1 and q2.
+    """
+    pel, n01 = arm.pel, arm.n01
+    e0, e1, e2 = elbow_point(arm, c1, s1, c2, s2)
+    t = e0 * ld[0] + e1 * ld[1] + e2 * ld[2]
+    b0, b1, b2 = rot_about(arm.hs, arm.ax, 1, c2, s2, pel[0], pel[1], pel[2])
+    return e0, e1, e2, t, b0 * n01[0] + b1 * n01[1] + b2 * n01[2]
+
+
+@kernel
+def slot_signs_batch(K, line_dir, idx, q1, q2):
+    """:func:`slot_signs_one` for each candidate: ``(E (k, 3), t (k,), gamma (k,))``."""
+    arm = K[0]
+    k = idx.shape[0]
+    E = np.empty((k, 3))
+    t = np.empty(k)
+    gam = np.empty(k)
+    for i in range(k):
+        c1, s1, c2, s2 = math.cos(q1[i]), math.sin(q1[i]), math.cos(q2[i]), math.sin(q2[i])
+        E[i, 0], E[i, 1], E[i, 2], t[i], gam[i] = slot_signs_one(arm, line_dir[idx[i]], c1, s1,
+                                                                 c2, s2)
+    return E, t, gam
 
 
 def place(
@@ -57,7 +98,7 @@ def place(
             target = base[todo]
         else:
             occ = taken[cand.idx[todo], base[todo]]
-            same = np.max(np.abs(wrap(cand.q[todo, 0] - cand.q[occ, 0])), axis=1) < 1e-11
+            same = wrapped_gap(cand.q[todo, 0], cand.q[occ, 0]) < 1e-11
             base[todo[same]] = -1
             todo = todo[~same]
             bit = flip_first[todo] if attempt == 1 else 6 - flip_first[todo]

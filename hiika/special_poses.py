@@ -12,8 +12,8 @@ import numpy as np
 from .level2 import Coeffs, polish_q12
 from .level2_search import other_branch_roots
 from .robot import Robot
-from .slots import elbow_bit, shoulder_gamma
-from .subproblems import dot3, norm3, rotation, sp1, sp2
+from .slots import slot_signs
+from .subproblems import dot3, norm3, sp1, sp2
 from .targets import Targets
 
 
@@ -60,7 +60,7 @@ def shoulder_singular(
         rows, x, q2o = np.nonzero(found)[0], q1_all[found], q2_all[found]
         # Where the two branches meet, the other branch passes through the axis-1 elbow point:
         # such a root is the representative's family again, not a new solution.
-        E_o = rotation(h1, x) @ rotation(h2, q2o) @ p
+        E_o = slot_signs(robot, tg, hit[rows], x, q2o)[0]
         new = norm3(E_o - Es) > 1e-7 * g.d3
         add_i.append(hit[rows][new])
         add_q1.append(x[new])
@@ -145,13 +145,13 @@ def partners(robot, tg, idx, q1, q2, E_rel, t, gam, exact):
         nq1, nq2, res = polish_q12(robot, tg, idx[sel], a[ok][rows, col], b[ok][rows, col])
         good = res <= 1e-10
         sel, nq1, nq2 = sel[good], nq1[good], nq2[good]
-        nE = rotation(g.axis_dirs[0], nq1) @ rotation(g.axis_dirs[1], nq2) @ p
+        nE, nt, ngam = slot_signs(robot, tg, idx[sel], nq1, nq2)
         k = int(exact.sum())
         idx, q1, q2, E_rel, t, gam, exact = (
             np.concatenate([x[:k], y, x[k:]])
             for x, y in (
                 (idx, idx[sel]), (q1, nq1), (q2, nq2), (E_rel, nE),
-                (t, elbow_bit(tg, idx[sel], nE)), (gam, shoulder_gamma(robot, nq2)),
+                (t, nt), (gam, ngam),
                 (exact, np.ones(sel.size, dtype=bool)),
             )
         )

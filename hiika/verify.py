@@ -141,11 +141,6 @@ def newton_refine(
     return into_limits(robot, best, ref)
 
 
-def wrap(q: FloatArray) -> FloatArray:
-    """Angles wrapped to [-pi, pi] (the nearest whole-turn equivalent of 0)."""
-    return q - TWO_PI * np.round(q * (1.0 / TWO_PI))
-
-
 def into_limits(robot: Robot, q: FloatArray, ref: FloatArray | None) -> tuple[FloatArray, NDArray]:
     """Map each angle to its 2*pi-equivalent within the joint limits, nearest to ``ref``.
 
@@ -156,48 +151,42 @@ def into_limits(robot: Robot, q: FloatArray, ref: FloatArray | None) -> tuple[Fl
 
     Returns:
         ``(q_mapped, within)``: angles inside the limits where some equivalent is, else wrapped to
-        [-pi, pi) (nearest to the range); ``within`` (...,) whether all six joints fit.
+        [-pi, pi] (see :func:`into_limits_one`); ``within`` (...,) whether all six joints fit.
     """
-    lo, hi = robot.q_min, robot.q_max
-    tol = 1e-9
+    rows = np.ascontiguousarray(np.reshape(q, (-1, 6)), dtype=np.float64)
     if ref is None:
-        # The equivalent nearest to mid-range is mid + x with x = wrap(q - mid) in [-pi, pi]; a
-        # range narrower than 2 pi holds an equivalent only if that one is inside (any other is
-        # at least pi from mid), a wider range always holds it. Same result as the general
-        # branch below, in a third of the operations.
-        # Joint by joint: numpy broadcasts a short trailing axis row by row, several times
-        # slower than a strided column with a scalar.
-        qf = q.reshape(-1, 6)
-        out = np.empty(qf.shape)
-        ok = np.ones(qf.shape[0], dtype=bool)
-        for j in range(6):
-            m, half = 0.5 * (lo[j] + hi[j]), 0.5 * (hi[j] - lo[j]) + tol
-            qj = qf[:, j]
-            x = qj - m
-            y = x * (1.0 / TWO_PI)
-            np.round(y, out=y)
-            y *= TWO_PI
-            x -= y
-            fit = None
-            if half < np.pi:
-                fit = np.abs(x, out=y) <= half
-                ok &= fit
-            x += m
-            np.clip(x, lo[j], hi[j], out=x)
-            if fit is not None and not fit.all():
-                bad = ~fit
-                x[bad] = wrap(qj[bad])
-            out[:, j] = x
-        return out.reshape(q.shape), ok.reshape(q.shape[:-1])
-    mid = ref
-    # Equivalent nearest to the reference, then pulled into the range by whole turns if possible.
-    near = mid + wrap(q - mid)
-    up = near + TWO_PI * np.ceil((lo - tol - near) / TWO_PI).clip(min=0)
-    down = up - TWO_PI * np.ceil((up - hi - tol) / TWO_PI).clip(min=0)
-    fits = (down >= lo - tol) & (down <= hi + tol)
-    out = np.where(fits, np.clip(down, lo, hi), wrap(q))
-    # Clipping only removes the tolerance band, never more than 1e-9 rad.
-    return out, np.all(fits, axis=-1)
+        out, within = into_limits_batch(robot.constants, rows, np.zeros((1, 6)), False)
+    else:
+        refs = np.ascontiguousarray(np.broadcast_to(ref, q.shape).reshape(-1, 6), dtype=np.float64)
+        out, within = into_limits_batch(robot.constants, rows, refs, True)
+    return out.reshape(q.shape), within.reshape(q.shape[:-1])
+
+
+@kernel
+def into_limits_batch(K, q, ref, has_ref):
+    """:func:`into_limits_row` for each row of q (m, 6) [rad]: ``(mapped (m, 6), within (m,))``."""
+    arm = K[0]
+    out = q.copy()
+    within = np.empty(q.shape[0], dtype=np.bool_)
+    for i in range(q.shape[0]):
+        within[i] = into_limits_row(arm, out[i], ref[i] if has_ref else ref[0], has_ref)
+    return out, within
+
+
+@helper
+def into_limits_row(arm, qrow, ref, has_ref):
+    """Map one joint vector qrow (6,) into the limits in place; whether all six joints fit.
+
+    ``ref`` (6,) picks the 2*pi-equivalents when ``has_ref``, else mid-range.
+    """
+    lo, hi = arm.lo, arm.hi
+    fit_all = True
+    for j in range(6):
+        mid = ref[j] if has_ref else 0.5 * (lo[j] + hi[j])
+        x, fit = into_limits_one(qrow[j], mid, lo[j], hi[j])
+        qrow[j] = x
+        fit_all &= fit
+    return fit_all
 
 
 @helper
@@ -273,7 +262,6 @@ def limits_and_errors(K, q, filled, Tp, TR, ref, has_ref):
         (n, 8) (NaN for empty slots).
     """
     arm = K[0]
-    lo, hi = arm.lo, arm.hi
     n, m = q.shape[0], q.shape[1]
     within = np.zeros((n, m), dtype=np.bool_)
     dp = np.full((n, m), np.nan)
@@ -283,13 +271,7 @@ def limits_and_errors(K, q, filled, Tp, TR, ref, has_ref):
         for s in range(m):
             if not filled[i, s]:
                 continue
-            fit_all = True
-            for j in range(6):
-                mid = ref[i, j] if has_ref else 0.5 * (lo[j] + hi[j])
-                x, fit = into_limits_one(q[i, s, j], mid, lo[j], hi[j])
-                q[i, s, j] = x
-                fit_all &= fit
-            within[i, s] = fit_all
+            within[i, s] = into_limits_row(arm, q[i, s], ref[i] if has_ref else ref[0], has_ref)
             dp[i, s], dr[i, s] = fk_error(arm, q[i, s], Tp[i], TR[i], S)
     return within, dp, dr
 
@@ -298,7 +280,8 @@ def limits_and_errors(K, q, filled, Tp, TR, ref, has_ref):
 def into_limits_one(x, mid, lo, hi):
     """The 2*pi-equivalent of x within [lo, hi] nearest to mid, and whether there is one.
 
-    Where none is, x wrapped to [-pi, pi] (see :func:`into_limits`; tolerance 1e-9 rad).
+    Where none is, x wrapped to [-pi, pi] (a range narrower than 2*pi holds an equivalent only
+    if the one nearest mid is inside it; tolerance 1e-9 rad, removed by a clip).
     """
     tol = 1e-9
     near = mid + wrap_angle(x - mid)
@@ -319,16 +302,9 @@ def fill_slots(arm, q, within, dp, dr, seed, has_seed, Tp, TR, S, pos_tol, ori_t
     2*pi-equivalents when ``has_seed`` (else mid-range). Returns whether every slot meets the
     bounds ``pos_tol`` [m] and ``ori_tol`` [rad].
     """
-    lo, hi = arm.lo, arm.hi
     good = True
     for s in range(8):
-        fit_all = True
-        for j in range(6):
-            mid = seed[j] if has_seed else 0.5 * (lo[j] + hi[j])
-            x, fit = into_limits_one(q[s, j], mid, lo[j], hi[j])
-            q[s, j] = x
-            fit_all &= fit
-        within[s] = fit_all
+        within[s] = into_limits_row(arm, q[s], seed, has_seed)
         ep, er = fk_error(arm, q[s], Tp, TR, S)
         dp[s], dr[s] = ep, er
         if not (ep <= pos_tol and er <= ori_tol):
