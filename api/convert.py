@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from planner.path import quaternions_to_matrices
+from hiika import matrices_to_quaternions, quaternions_to_matrices
 
 from .schemas import Pose
 
@@ -36,52 +36,11 @@ def poses_to_matrices(poses: Sequence[Pose]) -> FloatArray:
     return T
 
 
-def matrices_to_quaternions(R: FloatArray) -> FloatArray:
-    """Unit quaternions (w, x, y, z) of rotation matrices (n, 3, 3), shape (n, 4), with w >= 0.
-
-    Picks, per matrix, the largest of the four candidate divisors (Shepperd's method), so that
-    no branch divides by a small number.
-    """
-    m = np.asarray(R, dtype=np.float64)
-    tr = np.trace(m, axis1=1, axis2=2)
-    cand = np.stack([tr, m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]], axis=1)
-    k = np.argmax(cand, axis=1)
-    q = np.empty((m.shape[0], 4))
-    for case in range(4):
-        sel = k == case
-        if not sel.any():
-            continue
-        a = m[sel]
-        if case == 0:
-            s = 2.0 * np.sqrt(1.0 + tr[sel])
-            q[sel] = np.stack(
-                [0.25 * s, (a[:, 2, 1] - a[:, 1, 2]) / s, (a[:, 0, 2] - a[:, 2, 0]) / s,
-                 (a[:, 1, 0] - a[:, 0, 1]) / s], axis=1)  # fmt: skip
-        elif case == 1:
-            s = 2.0 * np.sqrt(np.maximum(1.0 + a[:, 0, 0] - a[:, 1, 1] - a[:, 2, 2], 1e-300))
-            q[sel] = np.stack(
-                [(a[:, 2, 1] - a[:, 1, 2]) / s, 0.25 * s, (a[:, 0, 1] + a[:, 1, 0]) / s,
-                 (a[:, 0, 2] + a[:, 2, 0]) / s], axis=1)  # fmt: skip
-        elif case == 2:
-            s = 2.0 * np.sqrt(np.maximum(1.0 + a[:, 1, 1] - a[:, 0, 0] - a[:, 2, 2], 1e-300))
-            q[sel] = np.stack(
-                [(a[:, 0, 2] - a[:, 2, 0]) / s, (a[:, 0, 1] + a[:, 1, 0]) / s, 0.25 * s,
-                 (a[:, 1, 2] + a[:, 2, 1]) / s], axis=1)  # fmt: skip
-        else:
-            s = 2.0 * np.sqrt(np.maximum(1.0 + a[:, 2, 2] - a[:, 0, 0] - a[:, 1, 1], 1e-300))
-            q[sel] = np.stack(
-                [(a[:, 1, 0] - a[:, 0, 1]) / s, (a[:, 0, 2] + a[:, 2, 0]) / s,
-                 (a[:, 1, 2] + a[:, 2, 1]) / s, 0.25 * s], axis=1)  # fmt: skip
-    q /= np.linalg.norm(q, axis=1, keepdims=True)
-    q[q[:, 0] < 0] *= -1.0
-    return q
-
-
 def matrices_to_pose_dicts(T: FloatArray) -> list[dict[str, Any]]:
     """Poses (n, 4, 4) as ``{"position": {x, y, z}, "orientation": {w, x, y, z}}`` dicts."""
     stack = np.asarray(T, dtype=np.float64).reshape(-1, 4, 4)
     p = stack[:, :3, 3].tolist()
-    q = matrices_to_quaternions(stack[:, :3, :3]).tolist()
+    q = np.stack(matrices_to_quaternions(stack[:, :3, :3]), axis=1).tolist()
     return [
         {"position": {"x": a[0], "y": a[1], "z": a[2]},
          "orientation": {"w": b[0], "x": b[1], "y": b[2], "z": b[3]}}

@@ -29,8 +29,15 @@ import orjson
 from pydantic import TypeAdapter, ValidationError
 
 import hiika
-from hiika import HiikaError, Robot, load_robot, robot_from_dict, solve_ik
-from hiika.result import SINGULAR_NAMES, slot_name
+from hiika import (
+    SINGULAR_NAMES,
+    HiikaError,
+    Robot,
+    load_robot,
+    robot_from_dict,
+    slot_name,
+    solve_ik,
+)
 from planner.types import PlanningError
 
 from .errors import Problem, from_domain

@@ -22,7 +22,7 @@ import numpy as np
 from machine import cpu_name  # noqa: E402
 
 import hiika
-from hiika.kinematics import link_frames
+from hiika import link_frames
 
 
 def wrapped(d: np.ndarray) -> np.ndarray:

@@ -27,7 +27,7 @@ import numpy as np
 from machine import cpu_name  # noqa: E402
 
 import hiika
-from hiika.kinematics import forward_kinematics, pose_errors
+from hiika import forward_kinematics, pose_errors
 from planner import parse_request, plan
 from planner.path import sample_path
 from planner.selection import SelectionError, expand_candidates, select_dp, select_greedy

@@ -25,8 +25,7 @@ from pathlib import Path
 import numpy as np
 
 import hiika
-from hiika.kinematics import forward_kinematics
-from hiika.robot import Robot, load_robot
+from hiika import Robot, forward_kinematics, load_robot
 from planner.path import sample_path
 from planner.request import pose_to_dict
 from planner.selection import SelectionError, expand_candidates, select_dp

@@ -8,9 +8,7 @@ import logging
 import numpy as np
 from numpy.typing import NDArray
 
-from hiika import ELBOW, SHOULDER, WRIST, Robot
-from hiika.kinematics import link_frames  # not public in hiika (yet): the axes' directions
-from hiika.result import COUPLED_JOINTS, SINGULAR_NAMES  # not public in hiika (yet)
+from hiika import COUPLED_JOINTS, ELBOW, SHOULDER, SINGULAR_NAMES, WRIST, Robot, link_frames
 
 from .motion import Motion
 from .precision import Deviation, SolvedPath

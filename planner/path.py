@@ -15,8 +15,15 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import CubicSpline, make_interp_spline
 
-from hiika.kinematics import forward_kinematics, pose_errors
-from hiika.robot import Robot
+from hiika import (
+    InvalidPose,
+    Robot,
+    check_poses,
+    forward_kinematics,
+    pose_errors,
+    rotation_exp,
+    rotation_log,
+)
 
 from .types import FloatArray, InvalidRequest
 
@@ -76,88 +83,12 @@ def check_waypoints(waypoints: ArrayLike, *, field: str = "waypoints") -> FloatA
         raise InvalidRequest(field, f"{field} must be an array of 4x4 matrices: {err}") from err
     if arr.ndim != 3 or arr.shape[1:] != (4, 4):
         raise InvalidRequest(field, f"{field} must have shape (m, 4, 4), got {arr.shape}")
-
-    def fail(mask: NDArray[np.bool_], reason: str) -> None:
-        if mask.any():
-            i = int(np.argmax(mask))
-            raise InvalidRequest(f"{field}[{i}]", f"waypoint {i}: {reason}", index=i)
-
-    fail(~np.all(np.isfinite(arr), axis=(1, 2)), "values must be finite")
-    fail(
-        np.any(np.abs(arr[:, 3] - [0.0, 0.0, 0.0, 1.0]) > RIGID_TOLERANCE, axis=1),
-        "bottom row must be 0 0 0 1",
-    )
-    R = arr[:, :3, :3]
-    ortho = np.max(np.abs(np.swapaxes(R, 1, 2) @ R - np.eye(3)), axis=(1, 2))
-    fail(
-        ortho > RIGID_TOLERANCE,
-        f"rotation block is not orthonormal (|R^T R - I| > {RIGID_TOLERANCE:g})",
-    )
-    fail(np.linalg.det(R) < 0.0, "rotation block is a reflection (det R = -1)")
+    try:
+        check_poses(arr, tol=RIGID_TOLERANCE)
+    except InvalidPose as err:
+        i = int(err.index or 0)
+        raise InvalidRequest(f"{field}[{i}]", f"waypoint {i}: {err.reason}", index=i) from err
     return arr
-
-
-def rotation_log(R: ArrayLike) -> FloatArray:
-    """Rotation vectors (axis times angle in [0, pi]) of rotation matrices, (k, 3, 3) -> (k, 3).
-
-    Through the unit quaternion by Shepperd's method (the largest of the four squared
-    components decides the formula, so it is accurate at every angle, 0 and pi included), then
-    ``2 atan2(|v|, w)`` along ``v``: to rounding the same as scipy's
-    ``Rotation.from_matrix(R).as_rotvec()``, whose per-call overhead dominated on a few
-    thousand matrices.
-    """
-    M = np.asarray(R, dtype=np.float64)
-    r00, r01, r02 = M[:, 0, 0], M[:, 0, 1], M[:, 0, 2]
-    r10, r11, r12 = M[:, 1, 0], M[:, 1, 1], M[:, 1, 2]
-    r20, r21, r22 = M[:, 2, 0], M[:, 2, 1], M[:, 2, 2]
-    trace = r00 + r11 + r22
-    choice = np.argmax(np.stack([r00, r11, r22, trace]), axis=0)
-    # Unnormalised (x, y, z, w) for each choice; row c is used where choice == c.
-    q = np.empty((4, 4, M.shape[0]))
-    q[0] = [1.0 - trace + 2.0 * r00, r10 + r01, r20 + r02, r21 - r12]
-    q[1] = [r01 + r10, 1.0 - trace + 2.0 * r11, r21 + r12, r02 - r20]
-    q[2] = [r02 + r20, r12 + r21, 1.0 - trace + 2.0 * r22, r10 - r01]
-    q[3] = [r21 - r12, r02 - r20, r10 - r01, 1.0 + trace]
-    x, y, z, w = np.take_along_axis(q, choice[None, None, :], axis=0)[0]
-    sign = np.where(w < 0.0, -1.0, 1.0)  # w >= 0: the angle in [0, pi]
-    norm = np.sqrt(x * x + y * y + z * z + w * w) * sign
-    x, y, z, w = x / norm, y / norm, z / norm, w / norm
-    nv = np.sqrt(x * x + y * y + z * z)
-    angle = 2.0 * np.arctan2(nv, w)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        scale = np.where(nv > 0.0, angle / nv, 2.0)
-    return np.stack([x * scale, y * scale, z * scale], axis=-1)
-
-
-def rotation_exp(rotvec: ArrayLike) -> FloatArray:
-    """Rotation matrices of rotation vectors, (k, 3) -> (k, 3, 3) (scipy's
-    ``Rotation.from_rotvec(v).as_matrix()`` to rounding), through the unit quaternion."""
-    v = np.asarray(rotvec, dtype=np.float64)
-    angle = np.sqrt(np.einsum("ij,ij->i", v, v))
-    w = np.cos(0.5 * angle)
-    # sin(angle / 2) / angle, exact at 0 (numpy's sinc is sin(pi x) / (pi x)).
-    half = 0.5 * np.sinc(angle / (2.0 * np.pi))
-    return quaternions_to_matrices(w, v[:, 0] * half, v[:, 1] * half, v[:, 2] * half)
-
-
-def quaternions_to_matrices(w: FloatArray, x: FloatArray, y: FloatArray,
-                            z: FloatArray) -> FloatArray:  # fmt: skip
-    """Rotation matrices (k, 3, 3) of unit quaternions given as components (k,) each.
-
-    Element by element the arithmetic of ``planner.request.quaternion_to_matrix``, so each
-    matrix is bit for bit that of the scalar function.
-    """
-    out = np.empty((w.shape[0], 3, 3))
-    out[:, 0, 0] = 1 - 2 * (y * y + z * z)
-    out[:, 0, 1] = 2 * (x * y - w * z)
-    out[:, 0, 2] = 2 * (x * z + w * y)
-    out[:, 1, 0] = 2 * (x * y + w * z)
-    out[:, 1, 1] = 1 - 2 * (x * x + z * z)
-    out[:, 1, 2] = 2 * (y * z - w * x)
-    out[:, 2, 0] = 2 * (x * z - w * y)
-    out[:, 2, 1] = 2 * (y * z + w * x)
-    out[:, 2, 2] = 1 - 2 * (x * x + y * y)
-    return out
 
 
 def interpolate_poses(T_a: ArrayLike, T_b: ArrayLike, s: ArrayLike) -> FloatArray:

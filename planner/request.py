@@ -33,10 +33,16 @@ from typing import Any
 
 import numpy as np
 
-from hiika.errors import HiikaError, InvalidRobot, UnknownRobot
-from hiika.robot import Robot, load_robot, robot_from_dict
+from hiika import (
+    HiikaError,
+    InvalidRobot,
+    Robot,
+    UnknownRobot,
+    load_robot,
+    quaternions_to_matrices,
+    robot_from_dict,
+)
 
-from .path import quaternions_to_matrices
 from .types import FloatArray, InvalidRequest, Limits, PlanningError, PlanOptions, Trajectory
 
 #: A quaternion whose norm differs from 1 by more than this is rejected, not normalised: CAM

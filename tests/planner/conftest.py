@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hiika.robot import Robot, load_robot
+from hiika import Robot, load_robot
 
 
 @pytest.fixture(scope="session")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from hiika.kinematics import forward_kinematics, pose_errors
+from hiika import forward_kinematics, pose_errors
 from planner.path import (
     DEDUPE_TRANSLATION,
     check_waypoints,
@@ -150,7 +150,7 @@ def test_deviation_from_path_is_the_distance_to_the_segment():
 
 
 def test_rotation_log_and_exp_agree_with_scipy_at_every_angle():
-    from planner.path import rotation_exp, rotation_log
+    from hiika import rotation_exp, rotation_log
 
     rng = np.random.default_rng(7)
     axes = rng.normal(size=(3000, 3))
@@ -169,7 +169,7 @@ def test_rotation_log_and_exp_agree_with_scipy_at_every_angle():
 
 # ------------------------------------------------------------------ quaternions <-> matrices
 # The request names quaternion parts (w, x, y, z); scipy's arrays are scalar-last (x, y, z, w).
-# planner.path.quaternions_to_matrices (arrays) and planner.request.quaternion_to_matrix
+# hiika.quaternions_to_matrices (arrays) and planner.request.quaternion_to_matrix
 # (scalar) turn them into matrices, planner.request.matrix_to_quaternion back; each is pinned
 # against scipy and against a rotation written out by hand, not only as a round trip.
 
@@ -210,7 +210,7 @@ def _hamilton(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def test_quaternions_to_matrices_match_scipy_scalar_last():
-    from planner.path import quaternions_to_matrices
+    from hiika import quaternions_to_matrices
     from planner.request import quaternion_to_matrix
 
     Q = _quaternion_cases()
@@ -229,7 +229,7 @@ def test_quaternions_to_matrices_match_scipy_scalar_last():
 
 def test_quaternion_rotates_vectors_as_the_hamilton_product():
     """R(q) v == q (0, v) q*, written out by hand (no scipy, no planner code)."""
-    from planner.path import quaternions_to_matrices
+    from hiika import quaternions_to_matrices
 
     Q = _quaternion_cases()
     M = quaternions_to_matrices(*Q.T)
@@ -241,7 +241,7 @@ def test_quaternion_rotates_vectors_as_the_hamilton_product():
 
 
 def test_matrix_to_quaternion_matches_scipy_and_names_the_parts():
-    from planner.path import quaternions_to_matrices
+    from hiika import quaternions_to_matrices
     from planner.request import matrix_to_quaternion
 
     Q = _quaternion_cases()

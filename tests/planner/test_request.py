@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from hiika.robot import load_robot
+from hiika import load_robot
 from planner.request import (
     matrix_to_quaternion,
     parse_request,
