@@ -247,7 +247,7 @@ def _ik(robot: str | dict[str, Any], T: np.ndarray, method: str, seed: list[floa
                 "orientation_error": float(res.orientation_error[i, slot]),
                 "singular": [name for bit, name in SINGULAR_NAMES.items() if bits & bit],
             })  # fmt: skip
-        reason = res.reason[i] if isinstance(res.reason, tuple) else str(res.reason)
+        reason = str(res.reason[i])
         results.append({
             "index": i,
             "n_solutions": len(sols),

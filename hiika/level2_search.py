@@ -205,6 +205,37 @@ def scratch(grid, domain_grid):
 
 
 @helper
+def _loops(m, scale, anc, xb, dbl, nb, srt, loops):
+    """The loops of one pose from its branch points xb[:nb] (doubles marked in ``dbl``).
+
+    Rows of ``loops`` (4, 3) get (lo, hi, sigma): the whole circle from ``anc`` twice with
+    sigma = +-1 where D > 0 everywhere, else each interval where D >= 0 with sigma NaN (an
+    interval loop). ``srt`` is scratch. Returns the number of loops.
+    """
+    ns = 0
+    for j in range(nb):
+        if not dbl[j]:
+            srt[ns] = xb[j]
+            ns += 1
+    srt[:ns].sort()
+    nl = 0
+    if ns == 0 and domain_one(m, scale, anc) > 0:
+        loops[0, 0], loops[0, 1], loops[0, 2] = anc, anc + TWO_PI, 1.0
+        loops[1, 0], loops[1, 1], loops[1, 2] = anc, anc + TWO_PI, -1.0
+        nl = 2
+    elif ns == 2 or ns == 4:
+        first_pos = domain_one(m, scale, 0.5 * (srt[0] + srt[1])) > 0
+        for j in range(0, ns, 2):
+            lo_ = srt[j] if first_pos else srt[(j + 1) % ns]
+            hi_ = srt[j + 1] if first_pos else srt[(j + 2) % ns]
+            if hi_ < lo_:
+                hi_ += TWO_PI
+            loops[nl, 0], loops[nl, 1], loops[nl, 2] = lo_, hi_, math.nan
+            nl += 1
+    return nl
+
+
+@helper
 def pose_roots(m, d5, anc, grid, domain_grid, iters, out_q1, out_q2, S):
     """Every root of g over the joint-1 circle for one pose, into ``out_q1``, ``out_q2``.
 
@@ -227,27 +258,8 @@ def pose_roots(m, d5, anc, grid, domain_grid, iters, out_q1, out_q2, S):
                          True, F, xb, dbl, 0)
     if nb < 0:
         return 0, True
-    ns = 0
-    for j in range(nb):
-        if not dbl[j]:
-            srt[ns] = xb[j]
-            ns += 1
-    srt[:ns].sort()
     # 2. Loops: the whole circle twice (sigma = +-1), or the intervals where D >= 0.
-    nl = 0
-    if ns == 0 and domain_one(m, scale, anc) > 0:
-        loops[0, 0], loops[0, 1], loops[0, 2] = anc, anc + TWO_PI, 1.0
-        loops[1, 0], loops[1, 1], loops[1, 2] = anc, anc + TWO_PI, -1.0
-        nl = 2
-    elif ns == 2 or ns == 4:
-        first_pos = domain_one(m, scale, 0.5 * (srt[0] + srt[1])) > 0
-        for j in range(0, ns, 2):
-            lo_ = srt[j] if first_pos else srt[(j + 1) % ns]
-            hi_ = srt[j + 1] if first_pos else srt[(j + 2) % ns]
-            if hi_ < lo_:
-                hi_ += TWO_PI
-            loops[nl, 0], loops[nl, 1], loops[nl, 2] = lo_, hi_, math.nan
-            nl += 1
+    nl = _loops(m, scale, anc, xb, dbl, nb, srt, loops)
     # 3. Roots of g on each loop; listed as the simple roots of every loop, then doubles.
     over = False
     for li in range(nl):

@@ -20,11 +20,6 @@ SINGULAR_NAMES = {SHOULDER: "shoulder", ELBOW: "elbow", WRIST: "wrist"}
 COUPLED_JOINTS = {SHOULDER: (1, 3), ELBOW: (3, 5), WRIST: ()}
 
 
-def slot_index(elbow: int, shoulder: int, flip: int) -> int:
-    """Slot of a branch: ``4 * elbow + 2 * shoulder + flip`` (each bit 0 or 1)."""
-    return 4 * elbow + 2 * shoulder + flip
-
-
 def slot_name(slot: int) -> str:
     """A readable name of a slot, e.g. ``"elbow0-shoulder1-flip0"``."""
     return f"elbow{slot >> 2 & 1}-shoulder{slot >> 1 & 1}-flip{slot & 1}"
@@ -42,8 +37,8 @@ class IKResult:
         orientation_error: FK orientation error, shape ([n,] 8) [rad]; NaN if empty.
         singular: Bit set of SHOULDER, ELBOW, WRIST per slot, shape ([n,] 8) (int).
         reason: Per pose, why there is no solution, or why a branch is missing ("" when all
-            are there, or for the paper's method, which fills what it accepts): a str or a tuple
-            of n.
+            are there, or for the paper's method, which fills what it accepts): shape ([n],)
+            like the arrays, a str for one pose and an object array of n str for a batch.
         method: The solver that produced it.
         q1_estimates: HIIKA's level-1 estimates of joint 1 per pose, shape ([n,] k) [rad]
             (empty for other methods).
@@ -55,7 +50,7 @@ class IKResult:
     position_error: FloatArray
     orientation_error: FloatArray
     singular: NDArray[np.int64]
-    reason: str | tuple[str, ...]
+    reason: str | NDArray[np.object_]
     method: str
     q1_estimates: FloatArray
 
@@ -90,7 +85,6 @@ class IKResult:
         """The single-pose result of pose ``index`` of a batch."""
         if not self.batched:
             raise TypeError("a single-pose result cannot be indexed")
-        assert isinstance(self.reason, tuple)
         return IKResult(
             q=self.q[index],
             exists=self.exists[index],
@@ -98,7 +92,7 @@ class IKResult:
             position_error=self.position_error[index],
             orientation_error=self.orientation_error[index],
             singular=self.singular[index],
-            reason=self.reason[index],
+            reason=str(self.reason[index]),
             method=self.method,
             q1_estimates=self.q1_estimates[index],
         )

@@ -146,34 +146,7 @@ def assemble(
             certain (see :func:`place`); None: the elbow bit.
     """
     n = tg.T06.shape[0]
-    q = np.full((n, N_SLOTS, 6), np.nan)
-    flags = np.zeros((n, N_SLOTS), dtype=np.int64)
-    filled = np.zeros((n, N_SLOTS), dtype=bool)
-    extra = 0 if only_col is None else only_col
-    if flip_first is None:
-        flip_first = np.full(cand.idx.shape, 4, dtype=np.int64)
-    base = place(cand, np.where(cand.ok, 4 * e_bit + 2 * s_bit + extra, -1), n, flip_first)
-    keep = base >= 0
-    # Scatter by flat slot index (one fancy index instead of two).
-    q_flat, flags_flat, filled_flat = q.reshape(-1, 6), flags.reshape(-1), filled.reshape(-1)
-    for col in range(2):
-        sel = keep if only_col is None else keep & (only_col == col)
-        i, sl = cand.idx[sel], (base[sel] + col) if only_col is None else base[sel]
-        flat = i * N_SLOTS + sl
-        q_flat[flat] = cand.q[sel, col]
-        flags_flat[flat] = cand.flags[sel, col]
-        filled_flat[flat] = True
-    # Where the two elbow points (or the two shoulder branches) coincide, the partner slot holds
-    # the same configuration: fill it rather than leave a branch empty.
-    for bit, flag in ((4, WRIST), (2, SHOULDER)):
-        if not (flags & flag).any():  # the usual case: nothing to copy
-            continue
-        for s in range(N_SLOTS):
-            partner = s ^ bit
-            copy = ~filled[:, s] & filled[:, partner] & ((flags[:, partner] & flag) > 0)
-            q[copy, s] = q[copy, partner]
-            flags[copy, s] = flags[copy, partner]
-            filled[copy, s] = True
+    q, flags, filled = _scatter(cand, e_bit, s_bit, n, only_col, flip_first)
     raw = q.copy() if accept else q  # the candidates before the limits' clip
     within, dp, dr = slot_limits_errors(robot, q, filled, tg.T_world_tool, seed)
     exists = filled.copy()
@@ -181,23 +154,7 @@ def assemble(
         good = (dp <= POSITION_TOL) & (dr <= ORIENTATION_TOL)
         miss = filled & ~good
         if miss.any():
-            # Last digits lost near two singular sets at once, or an exact solution a hair
-            # outside a limit that the clip into the limits spoilt (near a singular set the
-            # solutions are determined only to ~1e-10 rad, q2 = pi is a limit of the paper arm):
-            # refine from the candidate, keep only what then meets the bounds (it is an exact
-            # solution, not a least-squares one).
-            Tm = np.broadcast_to(tg.T_world_tool[:, None], (n, N_SLOTS, 4, 4))[miss]
-            ref = None if seed is None else np.broadcast_to(seed[:, None], (n, N_SLOTS, 6))[miss]
-            qi, wi = newton_refine(robot, raw[miss], Tm, ref=ref, project=True)
-            dpi, dri = pose_errors(forward_kinematics(robot, qi), Tm)
-            bad = np.nonzero((dpi > POSITION_TOL) | (dri > ORIENTATION_TOL))[0]
-            if bad.size:
-                # Unconstrained steps (out of the limits and back) where held joints are stuck.
-                qb, wb = newton_refine(robot, raw[miss][bad], Tm[bad],
-                                       ref=None if ref is None else ref[bad], project=False)
-                qi[bad], wi[bad] = qb, wb
-                dpi[bad], dri[bad] = pose_errors(forward_kinematics(robot, qb), Tm[bad])
-            q[miss], within[miss], dp[miss], dr[miss] = qi, wi, dpi, dri
+            _refine(robot, tg, seed, raw, miss, q, within, dp, dr)
             good = (dp <= POSITION_TOL) & (dr <= ORIENTATION_TOL)
         exists &= good
         if not exists.all():
@@ -218,6 +175,90 @@ def assemble(
         dr = np.where(exists, dr, np.nan)
         within &= exists
         flags[~exists] = 0
+    return IKResult(
+        q=q,
+        exists=exists,
+        within_limits=within,
+        position_error=dp,
+        orientation_error=dr,
+        singular=flags,
+        reason=_reasons(robot, tg, exists, reasons, accept),
+        method=method,
+        q1_estimates=q1_estimates,
+    )
+
+
+def _scatter(
+    cand: Candidates, e_bit: NDArray[np.int64], s_bit: NDArray[np.int64], n: int,
+    only_col: NDArray[np.int64] | None, flip_first: NDArray[np.int64] | None,
+) -> tuple[FloatArray, NDArray[np.int64], NDArray[np.bool_]]:
+    """The candidates placed in their slots: ``(q (n, 8, 6), flags (n, 8), filled (n, 8))``.
+
+    See :func:`assemble` for the arguments. Where the two elbow points (or the two shoulder
+    branches) coincide, the partner slot gets the same configuration rather than stay empty.
+    """
+    q = np.full((n, N_SLOTS, 6), np.nan)
+    flags = np.zeros((n, N_SLOTS), dtype=np.int64)
+    filled = np.zeros((n, N_SLOTS), dtype=bool)
+    extra = 0 if only_col is None else only_col
+    if flip_first is None:
+        flip_first = np.full(cand.idx.shape, 4, dtype=np.int64)
+    base = place(cand, np.where(cand.ok, 4 * e_bit + 2 * s_bit + extra, -1), n, flip_first)
+    keep = base >= 0
+    # Scatter by flat slot index (one fancy index instead of two).
+    q_flat, flags_flat, filled_flat = q.reshape(-1, 6), flags.reshape(-1), filled.reshape(-1)
+    for col in range(2):
+        sel = keep if only_col is None else keep & (only_col == col)
+        i, sl = cand.idx[sel], (base[sel] + col) if only_col is None else base[sel]
+        flat = i * N_SLOTS + sl
+        q_flat[flat] = cand.q[sel, col]
+        flags_flat[flat] = cand.flags[sel, col]
+        filled_flat[flat] = True
+    for bit, flag in ((4, WRIST), (2, SHOULDER)):
+        if not (flags & flag).any():  # the usual case: nothing to copy
+            continue
+        for s in range(N_SLOTS):
+            partner = s ^ bit
+            copy = ~filled[:, s] & filled[:, partner] & ((flags[:, partner] & flag) > 0)
+            q[copy, s] = q[copy, partner]
+            flags[copy, s] = flags[copy, partner]
+            filled[copy, s] = True
+    return q, flags, filled
+
+
+def _refine(
+    robot: Robot, tg: Targets, seed: FloatArray | None, raw: FloatArray,
+    miss: NDArray[np.bool_], q: FloatArray, within: NDArray[np.bool_], dp: FloatArray,
+    dr: FloatArray,
+) -> None:
+    """Refine the slots ``miss`` (n, 8) from their candidates ``raw``; results into q ... dr.
+
+    Last digits lost near two singular sets at once, or an exact solution a hair outside a limit
+    that the clip into the limits spoilt (near a singular set the solutions are determined only
+    to ~1e-10 rad, q2 = pi is a limit of the paper arm): the caller keeps only what then meets
+    the bounds (an exact solution, not a least-squares one).
+    """
+    n = q.shape[0]
+    Tm = np.broadcast_to(tg.T_world_tool[:, None], (n, N_SLOTS, 4, 4))[miss]
+    ref = None if seed is None else np.broadcast_to(seed[:, None], (n, N_SLOTS, 6))[miss]
+    qi, wi = newton_refine(robot, raw[miss], Tm, ref=ref, project=True)
+    dpi, dri = pose_errors(forward_kinematics(robot, qi), Tm)
+    bad = np.nonzero((dpi > POSITION_TOL) | (dri > ORIENTATION_TOL))[0]
+    if bad.size:
+        # Unconstrained steps (out of the limits and back) where held joints are stuck.
+        qb, wb = newton_refine(robot, raw[miss][bad], Tm[bad],
+                               ref=None if ref is None else ref[bad], project=False)
+        qi[bad], wi[bad] = qb, wb
+        dpi[bad], dri[bad] = pose_errors(forward_kinematics(robot, qb), Tm[bad])
+    q[miss], within[miss], dp[miss], dr[miss] = qi, wi, dpi, dri
+
+
+def _reasons(
+    robot: Robot, tg: Targets, exists: NDArray[np.bool_], reasons: list[str] | None,
+    accept: bool,
+) -> NDArray[np.object_]:
+    """Per pose (n,): "" where every slot is filled, else why not (see :func:`assemble`)."""
+    n = exists.shape[0]
     count = np.count_nonzero(exists, axis=1)
     # Strings only for the (few) poses with a missing branch.
     lacking = np.nonzero(count < N_SLOTS)[0]
@@ -232,18 +273,7 @@ def assemble(
                 f"{N_SLOTS - count[i]} of {N_SLOTS} branches not resolved to {POSITION_TOL:g} m "
                 f"and {ORIENTATION_TOL:g} rad (a pose at two singular sets at once)"
             )
-    out_reasons = tuple(out)
-    return IKResult(
-        q=q,
-        exists=exists,
-        within_limits=within,
-        position_error=dp,
-        orientation_error=dr,
-        singular=flags,
-        reason=out_reasons,
-        method=method,
-        q1_estimates=q1_estimates,
-    )
+    return np.array(out, dtype=object)
 
 
 def generic_result(
@@ -262,7 +292,7 @@ def generic_result(
         position_error=dp,
         orientation_error=dr,
         singular=np.zeros((n, N_SLOTS), dtype=np.int64),
-        reason=("",) * n,
+        reason=np.full(n, "", dtype=object),
         method=method,
         q1_estimates=q1_estimates,
     )

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -104,12 +103,9 @@ def solve_ik(
 def _splice(res: IKResult, idx: np.ndarray, part: IKResult) -> IKResult:
     """``res`` with the poses ``idx`` (k,) replaced by the k poses of ``part``, in place."""
     for name in ("q", "exists", "within_limits", "position_error", "orientation_error",
-                 "singular", "q1_estimates"):
+                 "singular", "q1_estimates", "reason"):
         getattr(res, name)[idx] = getattr(part, name)
-    reason = list(res.reason)
-    for j, i in enumerate(idx):
-        reason[i] = part.reason[j]
-    return replace(res, reason=tuple(reason))
+    return res
 
 
 def _concat(parts: list[IKResult]) -> IKResult:
@@ -121,7 +117,7 @@ def _concat(parts: list[IKResult]) -> IKResult:
         position_error=np.concatenate([r.position_error for r in parts]),
         orientation_error=np.concatenate([r.orientation_error for r in parts]),
         singular=np.concatenate([r.singular for r in parts]),
-        reason=tuple(x for r in parts for x in r.reason),
+        reason=np.concatenate([r.reason for r in parts]),
         method=parts[0].method,
         q1_estimates=np.concatenate([r.q1_estimates for r in parts]),
     )

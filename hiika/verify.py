@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .elementary import TWO_PI, cos_sin, helper, kernel, wrap_angle
-from .kinematics import forward_kinematics, pose_errors
+from .kinematics import forward_kinematics, link_frames, pose_errors
 from .robot import Robot
 from .subproblems import cross
 from .targets import tool_targets
@@ -82,8 +82,6 @@ def newton_refine(
         ``(q, within)``: the refined vectors mapped into the limits (m, 6) and whether all six
         joints are within them, as :func:`into_limits` returns them.
     """
-    from .kinematics import link_frames
-
     lo, hi = robot.q_min, robot.q_max
     q = into_limits(robot, q, ref)[0]
     keep_in = (q >= lo) & (q <= hi)  # joints with an in-limit equivalent
@@ -102,17 +100,7 @@ def newton_refine(
     for _ in range(iters):
         if act.size == 0:
             break
-        F = link_frames(robot, cur)
-        Tt = F[:, 5] @ robot.T_6_tool
-        p = Tt[:, :3, 3]
-        z = F[:, :, :3, 2]  # (k, 6, 3) joint axes
-        o = F[:, :, :3, 3]
-        J = np.concatenate([cross(z, p[:, None, :] - o), z], axis=2)  # (k, 6, 6) rows=joints
-        dp = T0[act, :3, 3] - p
-        Re = T0[act, :3, :3] @ np.swapaxes(Tt[:, :3, :3], 1, 2)
-        w = 0.5 * np.stack([Re[:, 2, 1] - Re[:, 1, 2], Re[:, 0, 2] - Re[:, 2, 0],
-                            Re[:, 1, 0] - Re[:, 0, 1]], axis=1)
-        e = np.concatenate([dp, w], axis=1)
+        J, e = _jacobian_residual(robot, cur, T0[act])
         if project:
             ka = keep_in[act]
             held = np.zeros(cur.shape, dtype=bool)
@@ -139,6 +127,25 @@ def newton_refine(
         go = (best_err[act] > 1e-4) & (stall < 12) & np.all(np.isfinite(new), axis=1)
         act, cur, stall = act[go], new[go], stall[go]
     return into_limits(robot, best, ref)
+
+
+def _jacobian_residual(
+    robot: Robot, q: FloatArray, T0: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """The geometric Jacobian of the tool (k, 6, 6) (rows = joints: linear, angular part) at q
+    (k, 6) [rad], and the pose residual (k, 6) [m, rad] towards targets T0 (k, 4, 4) in frame 0.
+    """
+    F = link_frames(robot, q)
+    Tt = F[:, 5] @ robot.T_6_tool
+    p = Tt[:, :3, 3]
+    z = F[:, :, :3, 2]  # (k, 6, 3) joint axes
+    o = F[:, :, :3, 3]
+    J = np.concatenate([cross(z, p[:, None, :] - o), z], axis=2)
+    dp = T0[:, :3, 3] - p
+    Re = T0[:, :3, :3] @ np.swapaxes(Tt[:, :3, :3], 1, 2)
+    w = 0.5 * np.stack([Re[:, 2, 1] - Re[:, 1, 2], Re[:, 0, 2] - Re[:, 2, 0],
+                        Re[:, 1, 0] - Re[:, 0, 1]], axis=1)
+    return J, np.concatenate([dp, w], axis=1)
 
 
 def into_limits(robot: Robot, q: FloatArray, ref: FloatArray | None) -> tuple[FloatArray, NDArray]:

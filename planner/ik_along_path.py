@@ -53,7 +53,7 @@ class PathIK:
             r = solve_ik(robot, poses, method=method, seed=seed)
         except HiikaError as err:  # the poses were checked: this is the IK's own refusal
             raise PlanningError(f"IK failed: {err}", reason="ik_failed") from err
-        reasons = r.reason if isinstance(r.reason, tuple) else (r.reason,)
+        reasons = np.atleast_1d(r.reason).tolist()
         return cls(
             np.asarray(r.q).reshape(-1, N_SLOTS, 6),
             np.asarray(r.exists).reshape(-1, N_SLOTS),

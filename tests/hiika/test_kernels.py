@@ -114,7 +114,7 @@ def test_generic_pass_agrees_with_the_general_path_and_leaves_it_every_special_p
     res = hiika.solve_ik(robot, T, method=method, seed=seed)
     np.testing.assert_array_equal(res.exists, general.exists)
     np.testing.assert_array_equal(res.singular, general.singular)
-    assert res.reason == general.reason
+    np.testing.assert_array_equal(res.reason, general.reason)
     np.testing.assert_array_equal(res.q[special], general.q[special])
     assert res.q1_estimates.shape == general.q1_estimates.shape
 
