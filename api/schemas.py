@@ -331,7 +331,7 @@ class Versions(ApiModel):
     ruckig: str
 
 
-class _PlanResult(ApiModel):
+class PlanResult(ApiModel):
     """What every plan response holds besides the samples."""
 
     joint_names: Annotated[list[str], Field(min_length=6, max_length=6)]
@@ -345,7 +345,7 @@ class _PlanResult(ApiModel):
     versions: Versions
 
 
-class PlanColumns(_PlanResult):
+class PlanColumns(PlanResult):
     """A trajectory as column arrays: sample i is ``time_from_start[i]``, ``positions[i]``..."""
 
     layout: Literal["columns"]
@@ -355,7 +355,7 @@ class PlanColumns(_PlanResult):
     accelerations: Annotated[list[Vec6], Field(min_length=1)]
 
 
-class PlanPoints(_PlanResult):
+class PlanPoints(PlanResult):
     """A trajectory as trajectory_msgs/JointTrajectory-shaped points."""
 
     layout: Literal["points"]

@@ -41,13 +41,13 @@ from hiika import (
 from planner.types import PlanningError
 
 from .errors import Problem, from_domain
-from .schemas import IKResponse, _PlanResult
+from .schemas import IKResponse, PlanResult
 
 log = logging.getLogger(__name__)
 
 IK_RESPONSE: TypeAdapter[IKResponse] = TypeAdapter(IKResponse)
 #: Everything of a plan response but the layout and the samples.
-_PLAN_HEAD: TypeAdapter[Any] = TypeAdapter(_PlanResult)
+_PLAN_HEAD: TypeAdapter[Any] = TypeAdapter(PlanResult)
 _SAMPLE_KEYS = ("time_from_start", "positions", "velocities", "accelerations")
 
 
