@@ -19,7 +19,7 @@ from .level2 import polish_q12
 from .result import N_SLOTS, IKResult
 from .robot import Robot
 from .slots import assemble, generic_result
-from .subproblems import dot3, norm3, sp2_about, sp2_cs
+from .subproblems import dot3, norm3, shoulder_batch, sp2_about
 from .targets import Targets, pose_frame, reach_reasons
 from .verify import ORIENTATION_TOL, POSITION_TOL, fill_slots
 
@@ -49,8 +49,9 @@ def solve_analytic(
         exact = plane <= 1e-12 * scale
         E[at[exact]] = Es[exact]
     e_bit = np.repeat([0, 1], idx.size)
-    q1, q2, _, gam2, cs = sp2_cs(h[0], h[1], g.elbow - g.shoulder, E)
-    cs = tuple(x.copy() for x in cs)
+    qs, cs4, gam2 = shoulder_batch(robot.constants, np.ascontiguousarray(E))
+    q1, q2 = qs[:, :, 0].copy(), qs[:, :, 1].copy()
+    cs = tuple(cs4[:, :, i].copy() for i in range(4))
     reach = gam2 >= -(1e-12 * g.d3) ** 2
     # E on axis 1 (shoulder singularity): q1 is free; take it from the seed or mid-range.
     e_perp = norm3(E - np.multiply.outer(E @ h[0], h[0]))

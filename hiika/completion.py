@@ -72,7 +72,7 @@ def complete(
     has_seed = seed is not None
     q, ok, flags = complete_batch(
         robot.constants, float(singular_tol), np.ascontiguousarray(tg.w),
-        np.ascontiguousarray(tg.T06[:, :3, :3]), np.ascontiguousarray(tg.line_dir),
+        tg.R06, np.ascontiguousarray(tg.line_dir),
         np.ascontiguousarray(idx, dtype=np.int64),
         np.ascontiguousarray(q1, dtype=np.float64), np.ascontiguousarray(q2, dtype=np.float64),
         cs, np.ascontiguousarray(seed) if has_seed else np.zeros((1, 6)), has_seed,

@@ -145,10 +145,10 @@ def assemble(
         flip_first: Per candidate, the slot bit (4 elbow, 2 shoulder) whose sign was least
             certain (see :func:`place`); None: the elbow bit.
     """
-    n = tg.T06.shape[0]
+    n = tg.w.shape[0]
     q, flags, filled = _scatter(cand, e_bit, s_bit, n, only_col, flip_first)
     raw = q.copy() if accept else q  # the candidates before the limits' clip
-    within, dp, dr = slot_limits_errors(robot, q, filled, tg.T_world_tool, seed)
+    within, dp, dr = slot_limits_errors(robot, q, filled, tg, seed)
     exists = filled.copy()
     if accept:
         good = (dp <= POSITION_TOL) & (dr <= ORIENTATION_TOL)

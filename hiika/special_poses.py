@@ -13,7 +13,7 @@ from .level2 import Coeffs, polish_q12
 from .level2_search import other_branch_roots
 from .robot import Robot
 from .slots import slot_signs
-from .subproblems import dot3, norm3, sp1, sp2
+from .subproblems import axis_angle, dot3, norm3, shoulder_batch
 from .targets import Targets
 
 
@@ -36,7 +36,7 @@ def shoulder_singular(
     compiled search on that branch alone (:func:`hiika.level2_search.other_branch_roots`).
     """
     g = robot.geometry
-    h1, h2 = g.axis_dirs[0], g.axis_dirs[1]
+    h1 = g.axis_dirs[0]
     p = g.elbow - g.shoulder
     add_i, add_q1, add_q2 = [], [], []
     special = np.zeros(tg.w.shape[0], dtype=bool)
@@ -49,7 +49,7 @@ def shoulder_singular(
         if not hit.size:
             continue
         special[hit] = True
-        q2s = float(sp1(h2, p, Es))
+        q2s = float(axis_angle(robot.constants, 1, p, Es))
         add_i.append(hit)
         add_q1.append(est[hit, 0] if est.shape[1] else np.zeros(hit.size))
         add_q2.append(np.full(hit.size, q2s))
@@ -99,12 +99,12 @@ def stretched(
         special[hit[exact]] = True
         use = exact | lost
         hit, Es = hit[use], Es[use]
-        a, b, _, gam2 = sp2(g.axis_dirs[0], g.axis_dirs[1], g.elbow - g.shoulder, Es)
+        qs, _, gam2 = shoulder_batch(robot.constants, np.ascontiguousarray(Es))
         ok = gam2 >= -(1e-12 * g.d3) ** 2
         for col in range(2):
             add_i.append(hit[ok])
-            add_q1.append(a[ok, col])
-            add_q2.append(b[ok, col])
+            add_q1.append(qs[ok, col, 0])
+            add_q2.append(qs[ok, col, 1])
     return _replace_roots(idx, q1, q2, special, add_i, add_q1, add_q2)
 
 
@@ -120,7 +120,6 @@ def partners(robot, tg, idx, q1, q2, E_rel, t, gam, exact):
     """
     g = robot.geometry
     n = tg.w.shape[0]
-    p = g.elbow - g.shoulder
     for kind in ("shoulder", "elbow"):
         e_bit = (t < 0).astype(np.int64)
         s_bit = (gam < 0).astype(np.int64)
@@ -136,7 +135,8 @@ def partners(robot, tg, idx, q1, q2, E_rel, t, gam, exact):
         E_new = E_rel[sel]
         if kind == "elbow":
             E_new = E_new - 2.0 * t[sel, None] * tg.line_dir[idx[sel]]
-        a, b, _, gam2 = sp2(g.axis_dirs[0], g.axis_dirs[1], p, E_new)
+        qs, _, gam2 = shoulder_batch(robot.constants, np.ascontiguousarray(E_new))
+        a, b = qs[:, :, 0], qs[:, :, 1]
         # The shoulder partner takes the other column; the elbow partner the same shoulder bit.
         col = (1 - s_bit[sel]) if kind == "shoulder" else s_bit[sel]
         ok = gam2 >= -(1e-12 * g.d3) ** 2

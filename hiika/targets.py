@@ -1,8 +1,8 @@
 """The requested poses as the solvers' targets in the DH base frame (frame 0).
 
 Given a tool pose, the wrist point W and the axis z6 of joint 6 are fixed; the elbow point E lies
-on the line of intersection of two planes (see :func:`reach_reasons`). :func:`targets` does this
-for a batch in numpy, :func:`pose_frame` for one pose in the compiled passes.
+on the line of intersection of two planes (see :func:`reach_reasons`). :func:`pose_frame` does
+this for one pose, :func:`targets` for a batch.
 """
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .elementary import helper
+from .elementary import helper, kernel
 from .robot import Robot
-from .subproblems import cross, dot3, norm3
+from .subproblems import dot3, norm3
 
 FloatArray = NDArray[np.float64]
 
@@ -26,42 +26,46 @@ class Targets:
 
     Attributes:
         T_world_tool: The requested poses, (n, 4, 4).
-        T06: Frame 6 in frame 0, (n, 4, 4).
+        R06: Frame 6's rotation in frame 0, (n, 3, 3).
         w: W - O, (n, 3) [m].
         z: Axis of joint 6, (n, 3).
-        line_dir: Unit direction of the line of possible elbow points (w x z), (n, 3).
+        line_dir: Unit direction of the line of possible elbow points (w x z), (n, 3); zero
+            where w x z = 0.
+        Tp: The tool point in frame 0, (n, 3) [m].
+        TR: The tool rotation in frame 0 times the tool rotation's transpose (R_0_tool B^T), so
+            that FK's R_0_6 compares with it, (n, 3, 3).
     """
 
     T_world_tool: FloatArray
-    T06: FloatArray
+    R06: FloatArray
     w: FloatArray
     z: FloatArray
     line_dir: FloatArray
+    Tp: FloatArray
+    TR: FloatArray
 
 
 def targets(robot: Robot, T: FloatArray) -> Targets:
-    """Express the requested tool poses (n, 4, 4) as frame-6 targets in frame 0."""
-    g = robot.geometry
-    T06 = np.linalg.inv(robot.T_world_base) @ T @ np.linalg.inv(robot.T_6_tool)
-    R = T06[:, :3, :3]
-    W = R @ g.wrist_in_6 + T06[:, :3, 3]
-    z = R @ g.z6_in_6
-    w = W - g.shoulder
-    L = cross(w, z)
-    nL = norm3(L)[:, None]
-    return Targets(T, T06, w, z, L / np.where(nL > 0, nL, 1.0))
+    """Express the requested tool poses (n, 4, 4) as frame-6 targets in frame 0 (pose_frame)."""
+    return Targets(T, *targets_batch(robot.constants, np.ascontiguousarray(T, dtype=np.float64)))
 
 
-def tool_targets(robot: Robot, T: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """The requested tool poses (n, 4, 4) as the kernels' FK check takes them.
-
-    Returns:
-        ``(Tp, TR)``: tool points in frame 0 (n, 3) [m]; tool rotations in frame 0 times the
-        tool rotation's transpose, R_0_tool B^T (n, 3, 3), so that FK's R_0_6 compares with it.
-    """
-    T0 = np.linalg.inv(robot.T_world_base) @ T
-    return (np.ascontiguousarray(T0[:, :3, 3]),
-            np.ascontiguousarray(T0[:, :3, :3] @ robot.T_6_tool[:3, :3].T))
+@kernel
+def targets_batch(K, T):
+    """:func:`pose_frame` for each pose of T (n, 4, 4): ``(R06, w, z, line_dir, Tp, TR)``."""
+    arm = K[0]
+    n = T.shape[0]
+    R06 = np.empty((n, 3, 3))
+    w = np.empty((n, 3))
+    z = np.empty((n, 3))
+    ld = np.empty((n, 3))
+    Tp = np.empty((n, 3))
+    TR = np.empty((n, 3, 3))
+    A = np.empty((3, 4))
+    for i in range(n):
+        if not pose_frame(arm, T[i], A, R06[i], w[i], z[i], ld[i], Tp[i], TR[i]):
+            ld[i, 0], ld[i, 1], ld[i, 2] = 0.0, 0.0, 0.0
+    return R06, w, z, ld, Tp, TR
 
 
 def reach_reasons(robot: Robot, tg: Targets) -> tuple[list[str], FloatArray, FloatArray]:

@@ -17,7 +17,7 @@ from .elementary import TWO_PI, cos_sin, helper, kernel, wrap_angle
 from .kinematics import forward_kinematics, link_frames, pose_errors
 from .robot import Robot
 from .subproblems import cross
-from .targets import tool_targets
+from .targets import Targets
 
 FloatArray = NDArray[np.float64]
 
@@ -27,7 +27,7 @@ ORIENTATION_TOL = 1e-9  # rad
 
 
 def slot_limits_errors(
-    robot: Robot, q: FloatArray, filled: NDArray[np.bool_], T: FloatArray,
+    robot: Robot, q: FloatArray, filled: NDArray[np.bool_], tg: Targets,
     seed: FloatArray | None,
 ) -> tuple[NDArray[np.bool_], FloatArray, FloatArray]:
     """Map filled slots q (n, 8, 6) into the limits in place (as :func:`into_limits`), measure FK.
@@ -36,7 +36,7 @@ def slot_limits_errors(
         robot: The arm.
         q: Slot joint vectors (n, 8, 6) [rad], C-contiguous; filled slots are mapped in place.
         filled: (n, 8) whether a slot holds a candidate.
-        T: Requested tool poses (n, 4, 4).
+        tg: Targets of the n poses (the FK check's targets Tp, TR).
         seed: Reference joint vectors (n, 6) for the 2*pi-equivalents, or None for mid-range.
 
     Returns:
@@ -45,7 +45,7 @@ def slot_limits_errors(
     """
     has_ref = seed is not None
     return limits_and_errors(
-        robot.constants, q, np.ascontiguousarray(filled), *tool_targets(robot, T),
+        robot.constants, q, np.ascontiguousarray(filled), tg.Tp, tg.TR,
         np.ascontiguousarray(seed) if has_ref else np.zeros((1, 6)), has_ref,
     )
 
