@@ -13,7 +13,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from .completion import Candidates
+from .completion import Candidates, complete
 from .elementary import helper, kernel, wrapped_gap
 from .kinematics import forward_kinematics, pose_errors
 from .level2 import elbow_point
@@ -21,7 +21,13 @@ from .result import N_SLOTS, SHOULDER, WRIST, IKResult
 from .robot import Robot
 from .subproblems import rot_about
 from .targets import Targets, reach_reasons
-from .verify import ORIENTATION_TOL, POSITION_TOL, newton_refine, slot_limits_errors
+from .verify import (
+    ORIENTATION_TOL,
+    POSITION_TOL,
+    into_limits,
+    newton_refine,
+    slot_limits_errors,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -155,6 +161,7 @@ def assemble(
         miss = filled & ~good
         if miss.any():
             _refine(robot, tg, seed, raw, miss, q, within, dp, dr)
+            _split_flips(robot, tg, seed, miss, filled, q, within, dp, dr)
             good = (dp <= POSITION_TOL) & (dr <= ORIENTATION_TOL)
         exists &= good
         if not exists.all():
@@ -251,6 +258,43 @@ def _refine(
         qi[bad], wi[bad] = qb, wb
         dpi[bad], dri[bad] = pose_errors(forward_kinematics(robot, qb), Tm[bad])
     q[miss], within[miss], dp[miss], dr[miss] = qi, wi, dpi, dri
+
+
+def _split_flips(
+    robot: Robot, tg: Targets, seed: FloatArray | None, miss: NDArray[np.bool_],
+    filled: NDArray[np.bool_], q: FloatArray, within: NDArray[np.bool_], dp: FloatArray,
+    dr: FloatArray,
+) -> None:
+    """A refined slot that became its elbow-axis flip partner gets the other flip instead.
+
+    Near full stretch a candidate started from the stretched elbow point has both flips equal,
+    and its refinement lands on the partner's solution. The refined (q1, q2) is exact, and
+    joints 3-6 of its two flips follow from it (:func:`hiika.completion.complete`); the slot
+    takes the flip that differs from its partner, measured by FK as the caller then checks.
+    """
+    for s in range(N_SLOTS):
+        p = s ^ 1
+        rows = np.nonzero(miss[:, s] & filled[:, p])[0]
+        if rows.size == 0:
+            continue
+        same = wrapped_gap(np.ascontiguousarray(q[rows, s]), np.ascontiguousarray(q[rows, p]))
+        rows = rows[same < 1e-9]
+        if rows.size == 0:
+            continue
+        cand = complete(robot, tg, rows, q[rows, s, 0], q[rows, s, 1], seed=seed,
+                        singular_tol=0.0)
+        gaps = np.stack([wrapped_gap(np.ascontiguousarray(cand.q[:, c]),
+                                     np.ascontiguousarray(q[rows, p])) for c in range(2)])
+        col = np.argmax(gaps, axis=0)
+        new = cand.q[np.arange(rows.size), col]
+        ok = cand.ok & (gaps.max(axis=0) > 1e-9)
+        rows, new = rows[ok], new[ok]
+        if rows.size == 0:
+            continue
+        ref = None if seed is None else seed[rows]
+        new, w = into_limits(robot, new, ref)
+        ep, er = pose_errors(forward_kinematics(robot, new), tg.T_world_tool[rows])
+        q[rows, s], within[rows, s], dp[rows, s], dr[rows, s] = new, w, ep, er
 
 
 def _reasons(
