@@ -12,6 +12,8 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 from pydantic_core import PydanticCustomError
 
+from planner.selection import Cost, cost_descriptions
+
 #: Largest allowed deviation of a quaternion's norm from 1 (CAM tools emit unnormalised ones).
 QUATERNION_NORM_TOL = 1e-3
 
@@ -250,7 +252,7 @@ class BranchOptions(ApiModel):
     jump_threshold: Annotated[float, Field(gt=0, le=2 * math.pi)] = Field(
         default=0.5, description="Largest joint change between neighbouring samples [rad]."
     )
-    cost: Literal["time", "l2"] = "time"
+    cost: Cost = Field(default="time", description=f"The step cost: {cost_descriptions()}.")
     weights: Annotated[
         list[Annotated[float, Field(ge=0, le=1e6)]], Field(min_length=6, max_length=6)
     ] = [1.0] * 6

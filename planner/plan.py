@@ -38,6 +38,7 @@ from .motion import Motion, approach_to, time_motion, verify
 from .path import SampledPath, check_waypoints, sample_path
 from .precision import MAX_BISECTIONS, Deviation, SolvedPath, bisect, raise_off_path, refine
 from .request import IK_METHODS, SAMPLE_PERIOD_RANGE
+from .selection import COSTS
 from .types import (
     FloatArray,
     InvalidRequest,
@@ -238,8 +239,9 @@ def _check_options(o: PlanOptions) -> None:
         v = getattr(o, name)
         if not (np.isfinite(v) and 0.0 < v <= 1.0):
             raise InvalidRequest(f"limits.{name}", f"limits.{name} must be in (0, 1], got {v}")
-    if o.cost not in ("time", "l2"):
-        raise InvalidRequest("branch.cost", f"branch.cost must be 'time' or 'l2', got {o.cost!r}")
+    if o.cost not in COSTS:
+        raise InvalidRequest("branch.cost", f"branch.cost must be one of {list(COSTS)}, got "
+                                            f"{o.cost!r}")  # fmt: skip
     w = np.asarray(o.weights, dtype=np.float64)
     if w.shape != (6,) or not np.all(np.isfinite(w) & (w > 0)):
         raise InvalidRequest("branch.weights", "branch.weights must be 6 numbers > 0")

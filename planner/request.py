@@ -43,6 +43,7 @@ from hiika import (
     robot_from_dict,
 )
 
+from .selection import COSTS
 from .types import FloatArray, InvalidRequest, Limits, PlanningError, PlanOptions, Trajectory
 
 #: A quaternion whose norm differs from 1 by more than this is rejected, not normalised: CAM
@@ -50,7 +51,6 @@ from .types import FloatArray, InvalidRequest, Limits, PlanningError, PlanOption
 QUATERNION_NORM_TOLERANCE = 1e-3
 
 IK_METHODS = ("hiika", "analytic", "paper")
-COSTS = ("time", "l2")
 
 #: Bounds on the output sample period [s]; controllers want at least 1 ms between points but a
 #: finer grid is useful for checking, so 0.1 ms is the floor.

@@ -13,7 +13,9 @@ Indices in this module are sample (rung) indices; the caller maps them to reques
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Literal, get_args
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -183,6 +185,48 @@ def expand_candidates(
     )
 
 
+def _time_cost(d: list[FloatArray], v_max: FloatArray, weights: FloatArray) -> FloatArray:
+    """the slowest joint's time, max_j |dq_j| / v_max_j (plus 1e-3 of the sum to break ties)"""
+    t = d[0] / v_max[0]
+    top, total = t, t
+    for j in range(1, len(d)):
+        t = d[j] / v_max[j]
+        top = np.maximum(top, t)
+        total = total + t
+    return top + TIE_BREAK * total
+
+
+def _l2_cost(d: list[FloatArray], v_max: FloatArray, weights: FloatArray) -> FloatArray:
+    """the weighted joint distance, sqrt(sum_j w_j dq_j^2), with the weights of the request"""
+    total = weights[0] * d[0] * d[0]
+    for j in range(1, len(d)):
+        total = total + weights[j] * d[j] * d[j]
+    return np.sqrt(total)
+
+
+#: The names of the branch-selection costs: the request schema (``branch.cost``), the options
+#: type and :func:`planner.plan` take them from here. A new cost is a name here and a function
+#: in :data:`_COST_FUNCTIONS`, nothing else.
+Cost = Literal["time", "l2"]
+
+#: Each cost from the joints' |dq_j| as separate arrays (joint by joint, so that no reduction
+#: runs along a short last axis, numpy's slowest case; sums accumulate in joint order, as
+#: numpy's reduction over six values does, so the costs are bit for bit those of a reduction),
+#: the velocity limits (6,) and the weights (6,).
+_COST_FUNCTIONS: dict[str, Callable[[list[FloatArray], FloatArray, FloatArray], FloatArray]] = {
+    "time": _time_cost,
+    "l2": _l2_cost,
+}
+COSTS: tuple[str, ...] = get_args(Cost)
+assert set(COSTS) == set(_COST_FUNCTIONS), "every cost name needs its function"
+
+
+def cost_descriptions() -> str:
+    """One line per cost for documentation: ``"time": the slowest joint's time ...``."""
+    return "; ".join(f'"{name}": {(_COST_FUNCTIONS[name].__doc__ or "").strip()}'
+                     for name in COSTS)  # fmt: skip
+
+
 def step_cost(
     dq: ArrayLike, v_max: ArrayLike, *, cost: str = "time", weights: ArrayLike | None = None
 ) -> FloatArray:
@@ -191,41 +235,28 @@ def step_cost(
     Args:
         dq: Joint steps [rad].
         v_max: Velocity limits, shape (6,) [rad/s]; the "time" cost is the slowest joint's time.
-        cost: "time": ``max_j |dq_j| / v_max_j`` plus :data:`TIE_BREAK` times the sum;
-            "l2": ``sqrt(sum_j w_j dq_j^2)``.
+        cost: One of :data:`COSTS`: "time": ``max_j |dq_j| / v_max_j`` plus :data:`TIE_BREAK`
+            times the sum; "l2": ``sqrt(sum_j w_j dq_j^2)``.
         weights: Per-joint weights of "l2", shape (6,); ones if None.
+
+    Raises:
+        ValueError: an unknown cost.
     """
     d = np.abs(np.asarray(dq, dtype=np.float64))
-    if cost not in ("time", "l2"):
-        raise ValueError(f"unknown cost {cost!r}; expected 'time' or 'l2'")
-    if cost == "time":
-        scale = np.broadcast_to(np.asarray(v_max, dtype=np.float64), (d.shape[-1],))
-    else:
-        w = np.ones(6) if weights is None else np.asarray(weights, dtype=np.float64)
-        scale = np.broadcast_to(w, (d.shape[-1],))
-    return _joint_cost([d[..., j] for j in range(d.shape[-1])], scale, cost)
+    return _joint_cost([d[..., j] for j in range(d.shape[-1])], v_max, weights, cost)
 
 
-def _joint_cost(d: list[FloatArray], scale: FloatArray, cost: str) -> FloatArray:
-    """:func:`step_cost` from the joints' |dq_j| as separate arrays (v_max or the weights in
-    ``scale``).
-
-    Joint by joint, so that no reduction runs along a short last axis (numpy's slowest case);
-    the sum is accumulated in joint order, as numpy's reduction over six values does, so the
-    costs are bit for bit those of the reduction.
-    """
-    if cost == "time":
-        t = d[0] / scale[0]
-        top, total = t, t
-        for j in range(1, len(d)):
-            t = d[j] / scale[j]
-            top = np.maximum(top, t)
-            total = total + t
-        return top + TIE_BREAK * total
-    total = scale[0] * d[0] * d[0]
-    for j in range(1, len(d)):
-        total = total + scale[j] * d[j] * d[j]
-    return np.sqrt(total)
+def _joint_cost(d: list[FloatArray], v_max: ArrayLike, weights: ArrayLike | None, cost: str
+                ) -> FloatArray:  # fmt: skip
+    """:func:`step_cost` from the joints' |dq_j| as separate arrays."""
+    fn = _COST_FUNCTIONS.get(cost)
+    if fn is None:
+        raise ValueError(f"unknown cost {cost!r}; expected one of {list(COSTS)}")
+    n = len(d)
+    vm = np.broadcast_to(np.asarray(v_max, dtype=np.float64), (n,))
+    w = np.broadcast_to(np.ones(n) if weights is None else np.asarray(weights, dtype=np.float64),
+                        (n,))  # fmt: skip
+    return fn(d, vm, w)
 
 
 def path_cost(
@@ -262,15 +293,13 @@ def _edges(
     """Edge costs from rung k to k + 1 for k in [k0, k1), shape (k1 - k0, C, C); inf = no edge."""
     a = ladder.q[k0:k1]
     b = ladder.q[k0 + 1 : k1 + 1]
-    scale = v_max if cost == "time" else (np.ones(6) if weights is None else
-                                           np.asarray(weights, dtype=np.float64))  # fmt: skip
     with np.errstate(invalid="ignore"):
         # Per joint j: |dq_j| of every pair (k, C_prev, C_next) from two contiguous columns.
         d = [np.abs(b[:, None, :, j] - a[:, :, None, j]) for j in range(6)]
         bad = d[0] > thr[0]
         for j in range(1, 6):
             bad |= d[j] > thr[j]
-        e = _joint_cost(d, np.broadcast_to(scale, (6,)), cost)
+        e = _joint_cost(d, v_max, weights, cost)
         bad |= np.isnan(e)
     e[bad] = np.inf
     return e
@@ -361,7 +390,7 @@ def select_dp(
             equal to the start is preferred.
         jump_threshold: Largest allowed |dq_j| between neighbouring samples [rad], scalar or
             shape (6,).
-        cost: "time" or "l2" (see :func:`step_cost`).
+        cost: One of :data:`COSTS` (see :func:`step_cost`).
         weights: Per-joint weights of "l2", shape (6,).
         start_weight: Weight of the anchor step against the path steps.
 

@@ -4,9 +4,13 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:  # selection imports this module; the annotation only needs the name
+    from .selection import Cost
 
 FloatArray = NDArray[np.float64]
 
@@ -135,7 +139,8 @@ class PlanOptions:
         densify: Interpolate between waypoints (False: take the waypoints as the path, for a path
             that is already dense).
         jump_threshold: Largest joint change allowed between neighbouring path samples [rad].
-        cost: Branch-selection cost: "time" (max_j |dq_j| / v_max_j) or "l2" (weighted L2).
+        cost: Branch-selection cost, one of :data:`planner.selection.COSTS`: "time"
+            (max_j |dq_j| / v_max_j) or "l2" (weighted L2).
         weights: Per-joint weights of the "l2" cost, shape (6,).
         sample_period: Output sample period [s].
         velocity_scale, acceleration_scale, jerk_scale: Factors in (0, 1] applied to the limits.
@@ -150,7 +155,7 @@ class PlanOptions:
     precision_rotation: float = 0.01
     densify: bool = True
     jump_threshold: float = 0.5
-    cost: str = "time"
+    cost: Cost = "time"
     weights: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
     sample_period: float = 0.004
     velocity_scale: float = 1.0
