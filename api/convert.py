@@ -1,39 +1,18 @@
-"""Conversions at the API edge: named-field poses <-> 4x4 matrices, quaternions (w, x, y, z)."""
+"""Conversions at the API edge: 4x4 matrices -> named-field poses, quaternions (w, x, y, z).
+
+The other way, request poses -> matrices, is the planner's (:func:`planner.request.pose_matrices`).
+"""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from hiika import matrices_to_quaternions, quaternions_to_matrices
-
-from .schemas import Pose
+from hiika import matrices_to_quaternions
 
 FloatArray = NDArray[np.float64]
-
-
-def poses_to_matrices(poses: Sequence[Pose]) -> FloatArray:
-    """Stack request poses as ``T_world_tool`` matrices, shape (n, 4, 4) [m].
-
-    The quaternion is within 1e-3 of unit norm (the schema checks it); the small remainder is
-    divided out so that the rotation block is orthonormal to machine precision.
-    """
-    n = len(poses)
-    p = np.array([[s.position.x, s.position.y, s.position.z] for s in poses], dtype=np.float64)
-    q = np.array(
-        [[s.orientation.w, s.orientation.x, s.orientation.y, s.orientation.z] for s in poses],
-        dtype=np.float64,
-    )
-    q /= np.linalg.norm(q, axis=1, keepdims=True)
-    w, x, y, z = q.T
-    T = np.zeros((n, 4, 4))
-    T[:, :3, :3] = quaternions_to_matrices(w, x, y, z)
-    T[:, :3, 3] = p
-    T[:, 3, 3] = 1.0
-    return T
 
 
 def matrices_to_pose_dicts(T: FloatArray) -> list[dict[str, Any]]:

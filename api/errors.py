@@ -4,7 +4,6 @@ where domain errors of :mod:`hiika` and :mod:`planner` become HTTP statuses."""
 from __future__ import annotations
 
 import logging
-import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from http import HTTPStatus
@@ -17,6 +16,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from hiika import HiikaError, InvalidJoints, InvalidPose, InvalidRobot, UnknownRobot
 from planner import DeadlineExceeded, InvalidRequest, PlanningError
+from planner.request import robot_error_loc
 
 from .context import request_id_var
 
@@ -24,8 +24,6 @@ log = logging.getLogger(__name__)
 
 PROBLEM_MEDIA_TYPE = "application/problem+json"
 _TYPE_BASE = "https://hiika.dev/problems/"
-
-Loc = list[str | int]
 
 
 @dataclass(frozen=True)
@@ -108,15 +106,6 @@ def problem_response(p: Problem, instance: str = "") -> JSONResponse:
     )
 
 
-_PART = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
-
-
-def _field_loc(base: Loc, dotted: str | None) -> Loc:
-    """``"waypoints[3].orientation"`` -> ``[*base, "waypoints", 3, "orientation"]``."""
-    loc = list(base)
-    for name, idx in _PART.findall(dotted or ""):
-        loc.append(int(idx) if idx else (int(name) if name.isdigit() else name))
-    return loc
 
 
 def from_domain(exc: Exception, *, poses_field: str = "poses") -> Problem | None:
@@ -127,9 +116,9 @@ def from_domain(exc: Exception, *, poses_field: str = "poses") -> Problem | None
         poses_field: The request field whose items hiika's pose indices refer to.
 
     Returns:
-        The problem, with ``loc`` pointing into the request body.
+        The problem, with ``loc`` pointing into the request body: the error's own location
+        tuple (``("waypoints", 3)``) under ``"body"``, never text parsed back.
     """
-    body: Loc = ["body"]
     if isinstance(exc, DeadlineExceeded):
         # The request's time ran out, whatever the stage: not a planning failure (422).
         detail = f"The request's deadline passed during planning (stage {exc.stage!r})."
@@ -139,29 +128,24 @@ def from_domain(exc: Exception, *, poses_field: str = "poses") -> Problem | None
     if isinstance(exc, PlanningError):
         if exc.reason == "non_finite_output":
             return None  # a bug of ours, not of the request
-        loc = _field_loc(body, exc.field)
-        if exc.index is not None and not any(isinstance(p, int) for p in loc):
-            if len(loc) == 1:
-                loc.append("waypoints")
-            if loc[-1] == "waypoints":
-                loc.append(exc.index)
         kind = "invalid-request" if isinstance(exc, InvalidRequest) else "planning-failed"
-        return Problem(422, kind, str(exc), ((tuple(loc), exc.reason, str(exc)),))
+        items = tuple((("body", *loc), t, m) for loc, t, m in exc.errors)
+        return Problem(422, kind, str(exc), items)
     if isinstance(exc, UnknownRobot):
         return Problem(
             422, "unknown-robot", str(exc), ((("body", "robot"), "unknown_robot", str(exc)),)
         )
     if isinstance(exc, InvalidRobot):
-        loc = _field_loc([*body, "robot"], exc.field)
-        return Problem(422, "invalid-robot", str(exc), ((tuple(loc), "invalid_robot", str(exc)),))
+        loc = ("body", *robot_error_loc(exc))
+        return Problem(422, "invalid-robot", str(exc), ((loc, "invalid_robot", str(exc)),))
     if isinstance(exc, InvalidPose):
-        loc = [*body, poses_field] + ([] if exc.index is None else [exc.index])
-        return Problem(422, "invalid-pose", str(exc), ((tuple(loc), "invalid_pose", str(exc)),))
+        loc = ("body", poses_field) + (() if exc.index is None else (exc.index,))
+        return Problem(422, "invalid-pose", str(exc), ((loc, "invalid_pose", str(exc)),))
     if isinstance(exc, InvalidJoints):
-        loc = [*body, "positions"] + ([] if exc.index is None else [exc.index])
-        return Problem(422, "invalid-joints", str(exc), ((tuple(loc), "invalid_joints", str(exc)),))
+        loc = ("body", "positions") + (() if exc.index is None else (exc.index,))
+        return Problem(422, "invalid-joints", str(exc), ((loc, "invalid_joints", str(exc)),))
     if isinstance(exc, HiikaError):
-        return Problem(422, "invalid-request", str(exc), ((tuple(body), "invalid", str(exc)),))
+        return Problem(422, "invalid-request", str(exc), ((("body",), "invalid", str(exc)),))
     return None
 
 

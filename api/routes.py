@@ -12,9 +12,10 @@ from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
 
 from hiika import forward_kinematics, load_robot, robot_names
+from planner.request import pose_matrices
 
 from . import worker
-from .convert import matrices_to_pose_dicts, poses_to_matrices
+from .convert import matrices_to_pose_dicts
 from .errors import ProblemError, problem
 from .examples import FK_EXAMPLES, IK_EXAMPLES, examples, plan_examples
 from .pool import WorkerPool
@@ -185,7 +186,7 @@ async def ik(
         raise _too_many("poses", len(req.poses), settings.max_poses)
     deadline_s = _deadline(settings, None)
     result = await _pool(request).run(
-        worker.run_ik, _robot_spec(req.robot), poses_to_matrices(req.poses), req.method,
+        worker.run_ik, _robot_spec(req.robot), pose_matrices(req.poses), req.method,
         req.seed, deadline_s, time.time(), timeout=deadline_s + 1.0,
     )  # fmt: skip
     return _answer(request, result)
@@ -204,9 +205,9 @@ async def plan(
     if len(req.waypoints) > settings.max_waypoints:
         raise _too_many("waypoints", len(req.waypoints), settings.max_waypoints)
     deadline_s = _deadline(settings, req.deadline_s)
+    # The validated request crosses to the worker as JSON types (pickled cheaply) and is
+    # validated there again by the same model: no second parser.
     doc = req.model_dump(mode="json", exclude_none=True)
-    doc["robot"] = _robot_spec(req.robot)
-    doc["deadline_s"] = deadline_s
     result: worker.JobResult = await _pool(request).run(
         worker.run_plan, doc, deadline_s, time.time(), settings.max_samples,
         timeout=deadline_s + 2.0,

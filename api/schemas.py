@@ -1,125 +1,49 @@
 """Request and response models of the HTTP API (SI units: m, rad, s).
 
+The plan request, and the pieces FK and IK requests share with it (poses, robot references,
+joint vectors), are the planner's own schema (:mod:`planner.request`): the service and the
+command line validate a request with the same models. The response models live here.
+
 Every model is strict (no coercion: ``false`` is not a number, ``"1"`` is not a float), forbids
 unknown fields, and rejects NaN and infinities, on input and on output alike.
 """
 
 from __future__ import annotations
 
-import math
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
-from pydantic_core import PydanticCustomError
+from pydantic import Field
 
-from planner.selection import Cost, cost_descriptions
+from planner.request import (
+    QUATERNION_NORM_TOLERANCE,
+    BranchOptions,
+    DHTable,
+    DocumentModel,
+    Flange,
+    IKMethod,
+    Interpolation,
+    Matrix4,
+    Orientation,
+    PlanLimits,
+    PlanRequest,
+    Pose,
+    Position,
+    RobotLimits,
+    RobotModel,
+    RobotRef,
+    StartState,
+    Vec6,
+)
 
-#: Largest allowed deviation of a quaternion's norm from 1 (CAM tools emit unnormalised ones).
-QUATERNION_NORM_TOL = 1e-3
-
-
-class ApiModel(BaseModel):
-    """Base of every API model: strict, closed, finite."""
-
-    model_config = ConfigDict(strict=True, extra="forbid", allow_inf_nan=False, frozen=True)
-
-
-Vec6 = Annotated[list[float], Field(min_length=6, max_length=6)]
-"""Exactly six finite numbers, one per joint."""
-PositiveVec6 = Annotated[list[Annotated[float, Field(gt=0)]], Field(min_length=6, max_length=6)]
-Matrix4 = Annotated[
-    list[Annotated[list[float], Field(min_length=4, max_length=4)]],
-    Field(min_length=4, max_length=4),
-]
-Length = Annotated[float, Field(ge=-1000.0, le=1000.0)]
-Angle = Annotated[float, Field(ge=-100.0, le=100.0)]
-
-
-# ---------------------------------------------------------------------------------------- poses
-class Position(ApiModel):
-    """A point [m]."""
-
-    x: Length
-    y: Length
-    z: Length
+__all__ = [  # the request models, re-exported for the routes and the tests
+    "QUATERNION_NORM_TOLERANCE", "BranchOptions", "DHTable", "Flange", "IKMethod",
+    "Interpolation", "Orientation", "PlanLimits", "PlanRequest", "Pose", "Position",
+    "RobotLimits", "RobotModel", "RobotRef", "StartState",
+]  # fmt: skip
 
 
-class Orientation(ApiModel):
-    """A unit quaternion, scalar first by name; |norm - 1| must not exceed 1e-3."""
-
-    w: Annotated[float, Field(ge=-1.01, le=1.01)]
-    x: Annotated[float, Field(ge=-1.01, le=1.01)]
-    y: Annotated[float, Field(ge=-1.01, le=1.01)]
-    z: Annotated[float, Field(ge=-1.01, le=1.01)]
-
-    @model_validator(mode="after")
-    def _unit(self) -> Orientation:
-        norm = math.sqrt(self.w**2 + self.x**2 + self.y**2 + self.z**2)
-        if abs(norm - 1.0) > QUATERNION_NORM_TOL:
-            raise PydanticCustomError(
-                "quaternion_norm",
-                "quaternion norm is {norm:.6g}; it must be within {tol:g} of 1 (it is not "
-                "normalised for you)",
-                {"norm": norm, "tol": QUATERNION_NORM_TOL},
-            )
-        return self
-
-
-class Pose(ApiModel):
-    """A tool pose: position [m] and orientation of the tool frame in the world frame."""
-
-    position: Position
-    orientation: Orientation
-
-
-# ---------------------------------------------------------------------------------------- robots
-class DHTable(ApiModel):
-    """Modified (Craig) DH columns, each six values: a_{i-1} [m], alpha_{i-1} [rad], d_i [m],
-    theta offset [rad]."""
-
-    a: Annotated[list[Length], Field(min_length=6, max_length=6)]
-    alpha: Annotated[list[Angle], Field(min_length=6, max_length=6)]
-    d: Annotated[list[Length], Field(min_length=6, max_length=6)]
-    theta_offset: Annotated[list[Angle], Field(min_length=6, max_length=6)] = [0.0] * 6
-
-
-class Flange(ApiModel):
-    """The fixed DH row from frame 6 to the flange: a [m], alpha [rad], d [m], theta [rad]."""
-
-    a: Length = 0.0
-    alpha: Angle = 0.0
-    d: Length = 0.0
-    theta: Angle = 0.0
-
-
-JointRange = Annotated[list[Angle], Field(min_length=2, max_length=2)]
-
-
-class RobotLimits(ApiModel):
-    """Joint limits: position ranges [[lo, hi] x 6] [rad], velocity [rad/s], acceleration
-    [rad/s^2], jerk [rad/s^3]."""
-
-    position: Annotated[list[JointRange], Field(min_length=6, max_length=6)]
-    velocity: PositiveVec6
-    acceleration: PositiveVec6
-    jerk: PositiveVec6
-
-
-class RobotModel(ApiModel):
-    """An inline arm model of the HIIKA family (radians and metres)."""
-
-    name: Annotated[str, Field(min_length=1, max_length=64)] = "custom"
-    dh: DHTable
-    flange: Flange
-    limits: RobotLimits
-    T_world_base: Matrix4 | None = None
-    T_flange_tool: Matrix4 | None = None
-
-
-RobotRef = Annotated[
-    str | RobotModel,
-    Field(description="A preset name (see GET /v1/robots) or an inline model."),
-]
+class ApiModel(DocumentModel):
+    """Base of every response model: strict, closed, finite (the planner's document base)."""
 
 
 class RobotDHOut(ApiModel):
@@ -179,9 +103,6 @@ class FKResponse(ApiModel):
     poses: list[Pose]
 
 
-IKMethod = Literal["hiika", "paper", "analytic"]
-
-
 class IKRequest(ApiModel):
     """Poses in; every IK solution of each pose out."""
 
@@ -230,65 +151,6 @@ class IKResponse(ApiModel):
 
 
 # ---------------------------------------------------------------------------------------- plan
-class StartState(ApiModel):
-    """The configuration the trajectory starts from; the first output sample equals it."""
-
-    positions: Vec6
-
-
-class Interpolation(ApiModel):
-    """Cartesian sampling between waypoints."""
-
-    densify: bool = True
-    max_step_translation: Annotated[float, Field(gt=0, le=1.0)] = 0.005
-    max_step_rotation: Annotated[float, Field(gt=0, le=math.pi)] = 0.05
-    precision: Annotated[float, Field(gt=0, le=1.0)] = 0.001
-    precision_rotation: Annotated[float, Field(gt=0, le=math.pi)] = 0.01
-
-
-class BranchOptions(ApiModel):
-    """IK branch selection along the path."""
-
-    jump_threshold: Annotated[float, Field(gt=0, le=2 * math.pi)] = Field(
-        default=0.5, description="Largest joint change between neighbouring samples [rad]."
-    )
-    cost: Cost = Field(default="time", description=f"The step cost: {cost_descriptions()}.")
-    weights: Annotated[
-        list[Annotated[float, Field(ge=0, le=1e6)]], Field(min_length=6, max_length=6)
-    ] = [1.0] * 6
-
-
-Scale = Annotated[float, Field(gt=0, le=1.0)]
-
-
-class PlanLimits(ApiModel):
-    """Overrides of the robot's limits, and scale factors in (0, 1]."""
-
-    velocity: PositiveVec6 | None = None
-    acceleration: PositiveVec6 | None = None
-    jerk: PositiveVec6 | None = None
-    velocity_scale: Scale = 1.0
-    acceleration_scale: Scale = 1.0
-    jerk_scale: Scale = 1.0
-
-
-class PlanRequest(ApiModel):
-    """A Cartesian path to plan: the same document the CLI reads."""
-
-    robot: RobotRef = "paper-arm"
-    start: StartState | None = None
-    waypoints: Annotated[list[Pose], Field(min_length=1)]
-    interpolation: Interpolation = Interpolation()
-    branch: BranchOptions = BranchOptions()
-    limits: PlanLimits = PlanLimits()
-    sample_period: Annotated[float, Field(ge=0.001, le=1.0)] = 0.004
-    ik_method: IKMethod = "hiika"
-    layout: Literal["columns", "points"] = "columns"
-    deadline_s: Annotated[float, Field(gt=0, le=3600.0)] | None = Field(
-        default=None, description="Give up after this long [s]; capped by the server's maximum."
-    )
-
-
 NonNegative = Annotated[float, Field(ge=0)]
 
 

@@ -270,8 +270,9 @@ def run_plan(
     request abandoned by its client stops occupying the worker.
 
     Args:
-        request: The validated plan request (see :class:`api.schemas.PlanRequest`), as JSON
-            types.
+        request: The request as validated by the route, dumped to JSON types
+            (``PlanRequest.model_dump(mode="json")``): validated again here by the same model
+            (:class:`planner.PlanRequest`), which is cheaper than pickling the model itself.
         deadline_s: Time budget counted from ``submitted`` [s].
         submitted: ``time.time()`` when the request was admitted.
         max_samples: Most samples a response may hold.
@@ -287,13 +288,11 @@ def run_plan(
 
 def _plan(request: dict[str, Any], remaining: float, max_samples: int) -> JobResult:
     from planner import plan
-    from planner.request import parse_request, trajectory_document
+    from planner.request import PlanRequest, plan_arguments, trajectory_document
 
-    layout = request.get("layout", "columns")
-    # parse_request reads the planner's keys; layout and deadline_s are the service's.
-    doc = {k: v for k, v in request.items() if k not in ("layout", "deadline_s")}
     try:
-        args = parse_request(doc)
+        req = PlanRequest.model_validate(request)
+        args = plan_arguments(req)
         opts = dataclasses.replace(args.options, deadline=time.monotonic() + remaining)
         traj = plan(args.robot, args.waypoints, start=args.start, options=opts,
                     limits=args.limits)  # fmt: skip
@@ -312,12 +311,12 @@ def _plan(request: dict[str, Any], remaining: float, max_samples: int) -> JobRes
                             ((("body", "sample_period"), "too_many_samples", msg),)),
             outcome="too_many_samples", stage_times=stage_times,
         )  # fmt: skip
-    m = len(request["waypoints"])
+    m = len(req.waypoints)
     if traj.waypoint_times.shape != (m,) or traj.branches.shape != (m,):
         return _internal(f"planner returned {traj.waypoint_times.shape} waypoint times for {m}")
-    doc = trajectory_document(traj, layout)
+    doc = trajectory_document(traj, req.layout)
     doc["versions"] = versions()
-    body, why = _dump_plan(doc, layout)
+    body, why = _dump_plan(doc, req.layout)
     if not body:
         return _internal(why)
     return JobResult(body=body, stage_times=stage_times)

@@ -22,15 +22,24 @@ scipy; toppra only in ``topp`` and ruckig only in ``ruckig_move``, whose types a
 leave them. Never fastapi or the environment.
 
 Public names: :func:`plan` (sample -> IK -> branch selection -> precision check -> TOPP-RA ->
-jerk limiting -> verification), :func:`parse_request` and :func:`trajectory_to_dict` (the JSON
-edge), the value types (:class:`PlanOptions`, :class:`Limits`, :class:`Trajectory`,
-:class:`Diagnostics`) and the errors (:class:`PlanningError` and its subclasses, whose indices
-are request waypoint indices; :class:`DeadlineExceeded` names the stage of
-:data:`DEADLINE_STAGES` a deadline passed in).
+jerk limiting -> verification), the JSON edge (:class:`PlanRequest`, the one schema of the
+request document; :func:`parse_request` from a document to :class:`PlanArguments`;
+:func:`trajectory_to_dict`), the value types (:class:`PlanOptions`, :class:`Limits`,
+:class:`Trajectory`, :class:`Diagnostics`) and the errors (:class:`PlanningError` and its
+subclasses, whose indices are request waypoint indices and whose locations are tuples into the
+request; :class:`DeadlineExceeded` names the stage of :data:`DEADLINE_STAGES` a deadline passed
+in).
 """
 
 from .plan import plan
-from .request import PlanRequest, parse_request, trajectory_to_dict
+from .request import (
+    PlanArguments,
+    PlanRequest,
+    parse_request,
+    plan_arguments,
+    trajectory_to_dict,
+    validate_request,
+)
 from .types import (
     DEADLINE_STAGES,
     DeadlineExceeded,
@@ -52,6 +61,7 @@ __all__ = [
     "Discontinuity",
     "InvalidRequest",
     "Limits",
+    "PlanArguments",
     "PlanOptions",
     "PlanRequest",
     "PlanningError",
@@ -60,5 +70,7 @@ __all__ = [
     "UnreachableWaypoint",
     "parse_request",
     "plan",
+    "plan_arguments",
     "trajectory_to_dict",
+    "validate_request",
 ]

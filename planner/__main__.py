@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from .plan import plan
-from .request import parse_request, trajectory_to_dict
-from .types import InvalidRequest, PlanningError, Trajectory
+from .request import LAYOUTS, parse_request, trajectory_to_dict
+from .types import InvalidRequest, PlanningError, Trajectory, format_loc
 
 
 def summary(traj: Trajectory, name: str) -> str:
@@ -72,13 +72,18 @@ def plot(traj: Trajectory, path: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the exit status (0 ok, 1 planning error, 2 bad input)."""
+    """Run the command line; returns the exit status (0 ok, 1 planning error, 2 bad input).
+
+    The request is validated by the schema the HTTP service uses (:mod:`planner.request`); a
+    rejected request, or a failed plan, prints one line per fault with its location (``at
+    waypoints[3].orientation (quaternion_norm): ...``).
+    """
     parser = argparse.ArgumentParser(prog="python -m planner", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("plan", help="plan a request file")
     p.add_argument("file", type=Path, help="request JSON")
     p.add_argument("-o", "--output", type=Path, help="write the trajectory JSON here")
-    p.add_argument("--layout", choices=("columns", "points"), default="columns")
+    p.add_argument("--layout", choices=LAYOUTS, default="columns")
     p.add_argument("--plot", type=Path, help="write a PNG plot here")
     p.add_argument("-v", "--verbose", action="store_true")
     args = parser.parse_args(argv)
@@ -93,8 +98,12 @@ def main(argv: list[str] | None = None) -> int:
         traj = plan(req.robot, req.waypoints, start=req.start, options=req.options,
                     limits=req.limits)  # fmt: skip
     except PlanningError as err:
-        where = f" [{err.field}]" if err.field else ""
-        print(f"error ({err.reason}){where}: {err}", file=sys.stderr)
+        # One line per fault, located as the HTTP service locates it (without "body").
+        what = "is not a valid plan request" if isinstance(err, InvalidRequest) else (
+            f"cannot be planned ({err.reason})")
+        print(f"error: {args.file} {what}:", file=sys.stderr)
+        for loc, kind, msg in err.errors:
+            print(f"  at {format_loc(loc)} ({kind}): {msg}", file=sys.stderr)
         return 2 if isinstance(err, InvalidRequest) else 1
     print(summary(traj, args.file.name))
     if args.output:

@@ -73,7 +73,7 @@ def time_motion(solved: SolvedPath, approach: TimedPath | None, limits: Limits,
     if len(solved.path) == 1:
         if approach is None:
             raise InvalidRequest(
-                "waypoints", "the start is the only waypoint's configuration: nothing to plan"
+                ("waypoints",), "the start is the only waypoint's configuration: nothing to plan"
             )
         return Motion(approach, None, float(approach.duration),
                       _echo_start(approach.positions, start), stage_times)  # fmt: skip

@@ -71,23 +71,23 @@ def check_waypoints(waypoints: ArrayLike, *, field: str = "waypoints") -> FloatA
 
     Args:
         waypoints: Tool poses in the world frame, shape (m, 4, 4) [m].
-        field: Name of the request field for error messages.
+        field: Name of the request field the errors are located in.
 
     Raises:
         InvalidRequest: wrong shape, non-finite values, or a matrix that is not a rigid transform,
-            naming the waypoint (``field="waypoints[3]"``, ``index=3``).
+            naming the waypoint (``loc=("waypoints", 3)``, ``index=3``).
     """
     try:
         arr = np.asarray(waypoints, dtype=np.float64)
     except (TypeError, ValueError) as err:
-        raise InvalidRequest(field, f"{field} must be an array of 4x4 matrices: {err}") from err
+        raise InvalidRequest((field,), f"{field} must be an array of 4x4 matrices: {err}") from err
     if arr.ndim != 3 or arr.shape[1:] != (4, 4):
-        raise InvalidRequest(field, f"{field} must have shape (m, 4, 4), got {arr.shape}")
+        raise InvalidRequest((field,), f"{field} must have shape (m, 4, 4), got {arr.shape}")
     try:
         check_poses(arr, tol=RIGID_TOLERANCE)
     except InvalidPose as err:
         i = int(err.index or 0)
-        raise InvalidRequest(f"{field}[{i}]", f"waypoint {i}: {err.reason}", index=i) from err
+        raise InvalidRequest((field, i), f"waypoint {i}: {err.reason}", index=i) from err
     return arr
 
 
@@ -172,13 +172,13 @@ def sample_path(
     """
     W = check_waypoints(waypoints)
     if W.shape[0] == 0:
-        raise InvalidRequest("waypoints", "at least one waypoint is needed")
+        raise InvalidRequest(("waypoints",), "at least one waypoint is needed")
     for name, value in (
         ("max_step_translation", max_step_translation),
         ("max_step_rotation", max_step_rotation),
     ):
         if not (np.isfinite(value) and value > 0.0):
-            raise InvalidRequest(f"interpolation.{name}", f"{name} must be > 0, got {value}")
+            raise InvalidRequest(("interpolation", name), f"{name} must be > 0, got {value}")
     kept, mapping = _dedupe(W) if W.shape[0] > 1 else (np.zeros(1, np.int64), np.zeros(1, np.int64))
     K = W[kept]
     if not densify or K.shape[0] == 1:

@@ -37,8 +37,7 @@ from .ik_along_path import select_branches, solve_along_path
 from .motion import Motion, approach_to, time_motion, verify
 from .path import SampledPath, check_waypoints, sample_path
 from .precision import MAX_BISECTIONS, Deviation, SolvedPath, bisect, raise_off_path, refine
-from .request import IK_METHODS, SAMPLE_PERIOD_RANGE
-from .selection import COSTS
+from .request import check_options
 from .types import (
     FloatArray,
     InvalidRequest,
@@ -101,14 +100,14 @@ def _sample(robot: Robot, waypoints: ArrayLike, start: ArrayLike | None,
     W = check_waypoints(waypoints)
     m = W.shape[0]
     if m < 2 and q_start is None:
-        raise InvalidRequest("waypoints", f"at least 2 waypoints are needed (or 1 with a start), "
-                                          f"got {m}")  # fmt: skip
+        raise InvalidRequest(("waypoints",), f"at least 2 waypoints are needed (or 1 with a "
+                                             f"start), got {m}")  # fmt: skip
     if m < 1:
-        raise InvalidRequest("waypoints", "at least 1 waypoint is needed with a start")
+        raise InvalidRequest(("waypoints",), "at least 1 waypoint is needed with a start")
     path = sample_path(W, max_step_translation=o.max_step_translation,
                        max_step_rotation=o.max_step_rotation, densify=o.densify)  # fmt: skip
     if len(path) == 1 and m > 1 and q_start is None:
-        raise InvalidRequest("waypoints", "all waypoints are the same pose: nothing to plan")
+        raise InvalidRequest(("waypoints",), "all waypoints are the same pose: nothing to plan")
     return _Request(lim, q_start, W), path
 
 
@@ -223,65 +222,37 @@ def _output(robot: Robot, req: _Request, solved: SolvedPath, motion: Motion,
     )
 
 
-def _check_options(o: PlanOptions) -> None:
-    """Raises InvalidRequest naming the request field of a bad option."""
-    positive = {
-        "interpolation.max_step_translation": o.max_step_translation,
-        "interpolation.max_step_rotation": o.max_step_rotation,
-        "interpolation.precision": o.precision,
-        "interpolation.precision_rotation": o.precision_rotation,
-        "branch.jump_threshold": o.jump_threshold,
-    }
-    for field, v in positive.items():
-        if not (np.isfinite(v) and v > 0):
-            raise InvalidRequest(field, f"{field} must be > 0, got {v}")
-    for name in ("velocity_scale", "acceleration_scale", "jerk_scale"):
-        v = getattr(o, name)
-        if not (np.isfinite(v) and 0.0 < v <= 1.0):
-            raise InvalidRequest(f"limits.{name}", f"limits.{name} must be in (0, 1], got {v}")
-    if o.cost not in COSTS:
-        raise InvalidRequest("branch.cost", f"branch.cost must be one of {list(COSTS)}, got "
-                                            f"{o.cost!r}")  # fmt: skip
-    w = np.asarray(o.weights, dtype=np.float64)
-    if w.shape != (6,) or not np.all(np.isfinite(w) & (w > 0)):
-        raise InvalidRequest("branch.weights", "branch.weights must be 6 numbers > 0")
-    lo, hi = SAMPLE_PERIOD_RANGE
-    if not (np.isfinite(o.sample_period) and lo <= o.sample_period <= hi):
-        raise InvalidRequest("sample_period", f"sample_period must be in [{lo:g}, {hi:g}] s")
-    if o.ik_method not in IK_METHODS:
-        raise InvalidRequest("ik_method", f"ik_method must be one of {list(IK_METHODS)}")
-
-
 def effective_limits(robot: Robot, limits: Limits | None, options: PlanOptions) -> Limits:
     """The limits a plan obeys: the robot's (or the given ones), scaled by the options.
 
     Position limits are the intersection of the robot's and the given ones.
 
     Raises:
-        InvalidRequest: a limit of the wrong shape, non-finite or <= 0 (``"limits.velocity"``,
-            ...), empty position ranges, or a scale factor outside (0, 1].
+        InvalidRequest: a limit of the wrong shape, non-finite or <= 0 (``("limits",
+            "velocity", 2)``, ...), empty position ranges, or an option the request schema
+            would refuse (see :func:`planner.request.check_options`).
     """
-    _check_options(options)
+    check_options(options)
     base = limits or Limits(robot.q_min, robot.q_max, robot.v_max, robot.a_max, robot.j_max)
     arrs = {}
-    for name, field in (("q_min", "limits.position"), ("q_max", "limits.position"),
-                        ("v_max", "limits.velocity"), ("a_max", "limits.acceleration"),
-                        ("j_max", "limits.jerk")):  # fmt: skip
+    for name, key in (("q_min", "position"), ("q_max", "position"), ("v_max", "velocity"),
+                      ("a_max", "acceleration"), ("j_max", "jerk")):  # fmt: skip
         a = np.asarray(getattr(base, name), dtype=np.float64)
         if a.shape != (6,) or not np.all(np.isfinite(a)):
-            raise InvalidRequest(field, f"{field} must be 6 finite numbers")
+            raise InvalidRequest(("limits", key), f"limits.{key} must be 6 finite numbers")
         if name in ("v_max", "a_max", "j_max"):
             bad = np.flatnonzero(a <= 0)
             if bad.size:
                 j = int(bad[0])
-                raise InvalidRequest(f"{field}[{j}]", f"{field}[{j}] must be > 0, got {a[j]:g}")
+                raise InvalidRequest(("limits", key, j),
+                                     f"limits.{key}[{j}] must be > 0, got {a[j]:g}")  # fmt: skip
         arrs[name] = a
     q_min = np.maximum(arrs["q_min"], robot.q_min)
     q_max = np.minimum(arrs["q_max"], robot.q_max)
     bad = np.flatnonzero(q_min >= q_max)
     if bad.size:
         j = int(bad[0])
-        raise InvalidRequest(f"limits.position[{j}]", f"joint {j + 1}: empty position range")
+        raise InvalidRequest(("limits", "position", j), f"joint {j + 1}: empty position range")
     return Limits(
         q_min=q_min,
         q_max=q_max,
@@ -297,16 +268,16 @@ def _check_start(start: ArrayLike | None, limits: Limits) -> FloatArray | None:
     try:
         s = np.asarray(start, dtype=np.float64)
     except (TypeError, ValueError) as err:
-        raise InvalidRequest("start.positions", "start must be 6 numbers") from err
+        raise InvalidRequest(("start", "positions"), "start must be 6 numbers") from err
     if s.shape != (6,):
-        raise InvalidRequest("start.positions", f"start must have shape (6,), got {s.shape}")
+        raise InvalidRequest(("start", "positions"), f"start must have shape (6,), got {s.shape}")
     if not np.all(np.isfinite(s)):
-        raise InvalidRequest("start.positions", "start must be finite")
+        raise InvalidRequest(("start", "positions"), "start must be finite")
     out = np.flatnonzero((s < limits.q_min - 1e-9) | (s > limits.q_max + 1e-9))
     if out.size:
         j = int(out[0])
         raise InvalidRequest(
-            f"start.positions[{j}]",
+            ("start", "positions", j),
             f"start joint {j + 1} = {s[j]:.6g} rad is outside its limits "
             f"[{limits.q_min[j]:.6g}, {limits.q_max[j]:.6g}]",
         )

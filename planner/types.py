@@ -15,14 +15,40 @@ if TYPE_CHECKING:  # selection imports this module; the annotation only needs th
 FloatArray = NDArray[np.float64]
 
 
+#: Where in the request document something is: keys and list indices from the top,
+#: ``("waypoints", 3, "orientation")``, as in a pydantic validation error's ``loc``.
+Loc = tuple[str | int, ...]
+
+#: One thing wrong with a request: its location, a machine-friendly type, a sentence.
+ErrorItem = tuple[Loc, str, str]
+
+
+def format_loc(loc: Loc) -> str:
+    """A location as text for a person: ``("waypoints", 3, "orientation")`` ->
+    ``"waypoints[3].orientation"``.
+
+    Only for messages: code passes the tuple itself, never this text.
+    """
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += f".{part}" if out else str(part)
+    return out or "request"
+
+
 class PlanningError(ValueError):
     """Base class of every error raised by :mod:`planner`.
 
     Attributes:
         index: The request's waypoint index the failure is attached to, or None.
-        field: The request field at fault (for example ``"waypoints"``, ``"start"``,
-            ``"limits.velocity"``), or None.
+        loc: Where in the request the fault lies (``("waypoints", 3)``, ``("start",
+            "positions", 2)``, ``("limits", "velocity")``); ``()`` for none. Defaults to
+            ``("waypoints", index)`` when only an index is given.
         reason: A short machine-friendly reason code.
+        errors: Every fault, as ``(loc, type, msg)``: this one, or for a request the schema
+            refused, all that it found.
     """
 
     def __init__(
@@ -30,18 +56,43 @@ class PlanningError(ValueError):
         message: str,
         *,
         index: int | None = None,
-        field: str | None = None,
+        loc: Loc = (),
         reason: str = "planning_failed",
+        errors: tuple[ErrorItem, ...] = (),
     ) -> None:
-        self.index, self.field, self.reason = index, field, reason
+        loc = (loc,) if isinstance(loc, str) else tuple(loc)  # a bare key is a one-part location
+        if not loc and index is not None:
+            loc = ("waypoints", index)
+        self.index, self.loc, self.reason = index, loc, reason
+        self.errors: tuple[ErrorItem, ...] = errors or ((loc, reason, message),)
         super().__init__(message)
+
+    @property
+    def field(self) -> str | None:
+        """The location as text for messages (``"waypoints[3].orientation"``), or None."""
+        return format_loc(self.loc) if self.loc else None
 
 
 class InvalidRequest(PlanningError):
-    """The request itself is malformed (bad shapes, values, limits, start configuration)."""
+    """The request itself is malformed (bad shapes, values, limits, start configuration).
 
-    def __init__(self, field: str, message: str, *, index: int | None = None) -> None:
-        super().__init__(message, index=index, field=field, reason="invalid_request")
+    ``index`` is the waypoint index when the location lies inside ``waypoints``; ``errors``
+    holds one fault for a check of the planner, all of them when the request schema
+    (:mod:`planner.request`) refused the document (their pydantic types and messages).
+    """
+
+    def __init__(
+        self,
+        loc: Loc,
+        message: str,
+        *,
+        index: int | None = None,
+        errors: tuple[ErrorItem, ...] = (),
+    ) -> None:
+        loc = (loc,) if isinstance(loc, str) else tuple(loc)
+        if index is None and len(loc) > 1 and loc[0] == "waypoints" and isinstance(loc[1], int):
+            index = loc[1]
+        super().__init__(message, index=index, loc=loc, reason="invalid_request", errors=errors)
 
 
 class UnreachableWaypoint(PlanningError):
@@ -50,8 +101,7 @@ class UnreachableWaypoint(PlanningError):
     def __init__(self, index: int, detail: str, *, reason: str = "unreachable") -> None:
         self.detail = detail
         super().__init__(
-            f"waypoint {index} is unreachable: {detail}", index=index, field="waypoints",
-            reason=reason,
+            f"waypoint {index} is unreachable: {detail}", index=index, reason=reason,
         )
 
 
@@ -63,7 +113,7 @@ class Discontinuity(PlanningError):
         self.detail, self.joint, self.jump = detail, joint, jump
         super().__init__(
             f"no continuous joint path near waypoint {index}: {detail}", index=index,
-            field="waypoints", reason="discontinuity",
+            reason="discontinuity",
         )
 
 

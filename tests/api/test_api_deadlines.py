@@ -24,7 +24,7 @@ from api.errors import from_domain
 from planner import (
     DEADLINE_STAGES,
     DeadlineExceeded,
-    PlanRequest,
+    PlanArguments,
     TimingError,
     parse_request,
     plan,
@@ -57,7 +57,7 @@ def heavy(circle: dict[str, Any]) -> dict[str, Any]:
 
 def _plan_in_process(doc: dict[str, Any], deadline: float | None) -> str | None:
     """Plan ``doc``; the stage a DeadlineExceeded names, or None when the plan finished."""
-    args: PlanRequest = parse_request(doc)
+    args: PlanArguments = parse_request(doc)
     options = dataclasses.replace(args.options, deadline=deadline)
     try:
         plan(args.robot, args.waypoints, start=args.start, options=options, limits=args.limits)

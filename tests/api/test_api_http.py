@@ -211,8 +211,9 @@ def test_examples_validate_against_their_models() -> None:
 def test_pose_conversion_round_trips() -> None:
     import numpy as np
 
-    from api.convert import matrices_to_pose_dicts, poses_to_matrices
+    from api.convert import matrices_to_pose_dicts
     from api.schemas import Pose
+    from planner.request import pose_matrices as poses_to_matrices
 
     rng = np.random.default_rng(7)
     q = rng.normal(size=(500, 4))

@@ -169,9 +169,10 @@ def test_rotation_log_and_exp_agree_with_scipy_at_every_angle():
 
 # ------------------------------------------------------------------ quaternions <-> matrices
 # The request names quaternion parts (w, x, y, z); scipy's arrays are scalar-last (x, y, z, w).
-# hiika.quaternions_to_matrices (arrays) and planner.request.quaternion_to_matrix
-# (scalar) turn them into matrices, planner.request.matrix_to_quaternion back; each is pinned
-# against scipy and against a rotation written out by hand, not only as a round trip.
+# hiika.quaternions_to_matrices (arrays; the one implementation, which the request's
+# planner.request.pose_matrices uses) turns them into matrices,
+# planner.request.matrix_to_quaternion back; each is pinned against scipy and against a
+# rotation written out by hand, not only as a round trip.
 
 
 def _quaternion_cases() -> np.ndarray:
@@ -211,15 +212,12 @@ def _hamilton(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def test_quaternions_to_matrices_match_scipy_scalar_last():
     from hiika import quaternions_to_matrices
-    from planner.request import quaternion_to_matrix
 
     Q = _quaternion_cases()
     w, x, y, z = Q.T
     M = quaternions_to_matrices(w, x, y, z)
     ref = Rotation.from_quat(np.stack([x, y, z, w], axis=1)).as_matrix()  # scalar-last
     assert np.abs(M - ref).max() < 2e-15
-    for i in range(Q.shape[0]):
-        np.testing.assert_array_equal(quaternion_to_matrix(*Q[i]), M[i])  # bit for bit
     np.testing.assert_array_equal(M[0], np.eye(3))
     np.testing.assert_array_equal(M[1], np.eye(3))
     np.testing.assert_allclose(M[4], np.diag([-1.0, -1.0, 1.0]), atol=1e-16)  # pi about z

@@ -108,7 +108,7 @@ def test_unreachable_waypoint_names_the_request_index(robot, line):
     with pytest.raises(UnreachableWaypoint) as err:
         plan(robot, W)
     # The path from waypoint 3 leaves the workspace on the way to 4: sample index >> 4.
-    assert err.value.index == 4 and err.value.field == "waypoints"
+    assert err.value.index == 4 and err.value.loc == ("waypoints", 4)
     assert "between waypoints 3 and 4" in str(err.value)
     with pytest.raises(UnreachableWaypoint) as err:
         plan(robot, W, options=PlanOptions(densify=False))

@@ -183,7 +183,7 @@ def test_most_random_paths_plan_and_refusals_say_why() -> None:
     assert len(refused) <= 0.25 * attempts, [f"{c}#{a}: {e}" for c, a, e in refused]
     for cid, a, err in refused:
         # A refusal names the request's waypoint and says why (README "Planning").
-        assert err.field == "waypoints" and err.index is not None, (cid, a, err)
+        assert err.index is not None and err.loc == ("waypoints", err.index), (cid, a, err)
         assert f"waypoint {err.index}" in str(err) and err.reason != "planning_failed", err
 
 

@@ -1,4 +1,5 @@
-"""Request parsing: every error names its field (and waypoint); the output is finite JSON."""
+"""The request schema: every error is located (a tuple, and the waypoint); the output is finite
+JSON."""
 
 from __future__ import annotations
 
@@ -9,15 +10,23 @@ import math
 import numpy as np
 import pytest
 
-from hiika import load_robot
+from hiika import load_robot, quaternions_to_matrices
+from planner import PlanOptions, plan
 from planner.request import (
+    SAMPLE_PERIOD_RANGE,
+    PlanRequest,
     matrix_to_quaternion,
     parse_request,
     pose_to_dict,
-    quaternion_to_matrix,
     trajectory_to_dict,
 )
+from planner.selection import COSTS
 from planner.types import Diagnostics, InvalidRequest, PlanningError, Trajectory
+
+
+def quaternion_to_matrix(w: float, x: float, y: float, z: float) -> np.ndarray:
+    """Rotation matrix (3, 3) of one unit quaternion, by the planner's one implementation."""
+    return quaternions_to_matrices(*(np.array([c], dtype=np.float64) for c in (w, x, y, z)))[0]
 
 
 def base_request() -> dict:
@@ -86,7 +95,20 @@ def test_inline_robot_matches_the_preset():
     r["robot"]["dh"]["alpha"] = [0.0] * 6  # all axes parallel: outside the family
     with pytest.raises(InvalidRequest) as err:
         parse_request(r)
-    assert err.value.field.startswith("robot")
+    assert err.value.loc == ("robot", "dh")  # hiika's field, as a location in the request
+
+
+def test_inline_robot_takes_joint_names():
+    d = load_robot("paper-arm").to_dict()
+    r = base_request()
+    r["robot"] = {"dh": {k: d["dh"][k] for k in ("a", "alpha", "d", "theta_offset")},
+                  "flange": {"a": 0.1415, "alpha": math.pi / 2, "theta": math.pi},
+                  "limits": d["limits"], "joint_names": list("abcdef"), "description": "mine"}
+    assert parse_request(r).robot.joint_names == tuple("abcdef")
+    r["robot"]["joint_names"] = list("abcde")
+    with pytest.raises(InvalidRequest) as err:
+        parse_request(r)
+    assert err.value.loc == ("robot", "joint_names")
 
 
 def edit(path: str, value) -> dict:
@@ -108,35 +130,81 @@ def edit(path: str, value) -> dict:
 
 
 @pytest.mark.parametrize(
-    "path, value, field, index",
+    "path, value, loc, field",
     [
-        ("waypoints.1.orientation.w", 2.0, "waypoints[1].orientation", 1),
-        ("waypoints.1.position.x", float("nan"), "waypoints[1].position.x", 1),
-        ("waypoints.0.position.z", float("inf"), "waypoints[0].position.z", 0),
-        ("waypoints.1.position.y", False, "waypoints[1].position.y", 1),
-        ("waypoints.1.position.y", "0.2", "waypoints[1].position.y", 1),
-        ("waypoints.1.position.y", KeyError, "waypoints[1].position.y", 1),
-        ("waypoints.1.orientation.q", 1.0, "waypoints[1].orientation.q", 1),
-        ("waypoints.1.color", "red", "waypoints[1].color", 1),
-        ("colour", "red", "colour", None),
-        ("robot", "no-such-arm", "robot", None),
-        ("start.positions", [0.0] * 5, "start.positions", None),
-        ("start.positions.2", float("nan"), "start.positions[2]", None),
-        ("limits.velocity", [1, 1, 0, 1, 1, 1], "limits.velocity[2]", None),
-        ("limits.jerk", [1, 1, 1, 1, 1, -1], "limits.jerk[5]", None),
-        ("limits.velocity_scale", 0.0, "limits.velocity_scale", None),
-        ("limits.acceleration_scale", 1.5, "limits.acceleration_scale", None),
-        ("limits.speed", 1.0, "limits.speed", None),
-        ("sample_period", 0.0, "sample_period", None),
-        ("ik_method", "magic", "ik_method", None),
-        ("waypoints", {}, "waypoints", None),
+        ("waypoints.1.orientation.w", 2.0, ("waypoints", 1, "orientation"),
+         "waypoints[1].orientation"),
+        ("waypoints.1.orientation.w", 1e200, ("waypoints", 1, "orientation"),
+         "waypoints[1].orientation"),
+        ("waypoints.1.orientation.w", 0.9, ("waypoints", 1, "orientation"),
+         "waypoints[1].orientation"),
+        ("waypoints.1.position.x", float("nan"), ("waypoints", 1, "position", "x"),
+         "waypoints[1].position.x"),
+        ("waypoints.0.position.z", float("inf"), ("waypoints", 0, "position", "z"),
+         "waypoints[0].position.z"),
+        ("waypoints.1.position.y", False, ("waypoints", 1, "position", "y"),
+         "waypoints[1].position.y"),
+        ("waypoints.1.position.y", "0.2", ("waypoints", 1, "position", "y"),
+         "waypoints[1].position.y"),
+        ("waypoints.1.position.y", KeyError, ("waypoints", 1, "position", "y"),
+         "waypoints[1].position.y"),
+        ("waypoints.1.orientation.q", 1.0, ("waypoints", 1, "orientation", "q"),
+         "waypoints[1].orientation.q"),
+        ("waypoints.1.color", "red", ("waypoints", 1, "color"), "waypoints[1].color"),
+        ("colour", "red", ("colour",), "colour"),
+        ("robot", "no-such-arm", ("robot",), "robot"),
+        ("start.positions", [0.0] * 5, ("start", "positions"), "start.positions"),
+        ("start.positions.2", float("nan"), ("start", "positions", 2), "start.positions[2]"),
+        ("limits.velocity", [1, 1, 0, 1, 1, 1], ("limits", "velocity", 2), "limits.velocity[2]"),
+        ("limits.jerk", [1, 1, 1, 1, 1, -1], ("limits", "jerk", 5), "limits.jerk[5]"),
+        ("limits.velocity_scale", 0.0, ("limits", "velocity_scale"), "limits.velocity_scale"),
+        ("limits.acceleration_scale", 1.5, ("limits", "acceleration_scale"),
+         "limits.acceleration_scale"),
+        ("limits.speed", 1.0, ("limits", "speed"), "limits.speed"),
+        ("sample_period", 0.0, ("sample_period",), "sample_period"),
+        ("sample_period", 0.0005, ("sample_period",), "sample_period"),
+        ("ik_method", "magic", ("ik_method",), "ik_method"),
+        ("waypoints", {}, ("waypoints",), "waypoints"),
     ],
-)
-def test_errors_name_the_field(path, value, field, index):
+)  # fmt: skip
+def test_errors_are_located(path, value, loc, field):
     with pytest.raises(InvalidRequest) as err:
         parse_request(edit(path, value))
-    assert err.value.field == field
-    assert err.value.index == index
+    assert err.value.loc == loc
+    assert [e[0] for e in err.value.errors] == [loc]
+    assert err.value.field == field  # the text of the location, for messages
+    assert err.value.index == (loc[1] if loc[0] == "waypoints" and len(loc) > 1 else None)
+
+
+def test_every_error_is_reported():
+    r = edit("sample_period", 0.0)
+    r["waypoints"][1]["position"]["x"] = "1"
+    with pytest.raises(InvalidRequest) as err:
+        parse_request(r)
+    locs = {e[0] for e in err.value.errors}
+    assert locs == {("sample_period",), ("waypoints", 1, "position", "x")}
+
+
+def test_plan_checks_its_options_with_the_schema_bounds():
+    """plan() called with arrays refuses what the schema refuses, at the request's location."""
+    req = parse_request(base_request())
+    lo = SAMPLE_PERIOD_RANGE[0]
+    for opts, loc in ((PlanOptions(sample_period=lo / 2), ("sample_period",)),
+                      (PlanOptions(jerk_scale=1.5), ("limits", "jerk_scale")),
+                      (PlanOptions(cost="energy"), ("branch", "cost")),  # type: ignore[arg-type]
+                      (PlanOptions(weights=(1.0,) * 5), ("branch", "weights")),
+                      (PlanOptions(max_step_rotation=-1.0), ("interpolation", "max_step_rotation")),
+                      (PlanOptions(ik_method="magic"), ("ik_method",))):  # fmt: skip
+        with pytest.raises(InvalidRequest) as err:
+            plan(req.robot, req.waypoints, options=opts)
+        assert err.value.loc == loc
+
+
+def test_costs_are_defined_once():
+    schema = PlanRequest.model_json_schema()
+    assert tuple(schema["$defs"]["BranchOptions"]["properties"]["cost"]["enum"]) == COSTS
+    for name in COSTS:
+        assert f'"{name}":' in schema["$defs"]["BranchOptions"]["properties"]["cost"]["description"]
 
 
 def test_quaternion_norm_tolerance():
@@ -148,7 +216,7 @@ def test_quaternion_norm_tolerance():
     np.testing.assert_allclose(T[:3, :3].T @ T[:3, :3], np.eye(3), atol=1e-15)
     for k in q:
         q[k] *= 1.0 + 0.2e-3  # now 1.1e-3 off: rejected
-    with pytest.raises(InvalidRequest, match="unit quaternion"):
+    with pytest.raises(InvalidRequest, match="quaternion norm"):
         parse_request(r)
 
 
@@ -214,3 +282,24 @@ def test_request_is_not_mutated():
     before = copy.deepcopy(r)
     parse_request(r)
     assert r == before
+
+
+def _numeric(prop: dict) -> bool:
+    if prop.get("type") == "number":
+        return True
+    if prop.get("type") == "array":
+        return _numeric(prop.get("items", {}))
+    return any(_numeric(p) for p in prop.get("anyOf", []))
+
+
+def test_every_field_of_the_schema_is_documented_with_its_unit():
+    """The OpenAPI document of POST /v1/plan is this schema: each field says what it is, and a
+    number says its unit in brackets ([m], [rad/s], [1] for none)."""
+    schema = PlanRequest.model_json_schema()
+    models = {**schema["$defs"], "PlanRequest": schema}
+    for name, model in models.items():
+        assert model.get("description"), name
+        for key, prop in model["properties"].items():
+            assert prop.get("description"), f"{name}.{key}"
+            if _numeric(prop):
+                assert "[" in prop["description"], f"{name}.{key}: {prop['description']}"
