@@ -420,8 +420,6 @@ def validate_request(data: Any) -> PlanRequest:
         raise invalid_request(err) from None
 
 
-_OPTIONS_ADAPTER = _Options.model_validate
-
 
 def check_options(o: PlanOptions) -> None:
     """Check options against the request schema, as if they came in a request.
@@ -446,7 +444,7 @@ def check_options(o: PlanOptions) -> None:
         "ik_method": o.ik_method,
     }  # fmt: skip
     try:
-        _OPTIONS_ADAPTER(doc)
+        _Options.model_validate(doc)
     except ValidationError as err:
         raise invalid_request(err) from None
 
@@ -526,7 +524,7 @@ def pose_matrices(poses: Sequence[Pose]) -> FloatArray:
         dtype=np.float64,
     ).reshape(-1, 7)  # fmt: skip
     px, py, pz, w, x, y, z = a.T
-    # Summed in component order, as math.fsum-free scalar code would: the same bits.
+    # Summed in component order, as the scalar parser of before did: the same bits.
     norm = np.sqrt(w * w + x * x + y * y + z * z)
     T = np.zeros((a.shape[0], 4, 4))
     T[:, :3, :3] = quaternions_to_matrices(w / norm, x / norm, y / norm, z / norm)

@@ -200,6 +200,13 @@ def test_plan_checks_its_options_with_the_schema_bounds():
         assert err.value.loc == loc
 
 
+def test_ik_methods_are_hiikas():
+    import hiika
+    from planner.request import IK_METHODS
+
+    assert IK_METHODS == tuple(hiika.METHODS)
+
+
 def test_costs_are_defined_once():
     schema = PlanRequest.model_json_schema()
     assert tuple(schema["$defs"]["BranchOptions"]["properties"]["cost"]["enum"]) == COSTS
