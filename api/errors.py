@@ -15,8 +15,7 @@ from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from hiika import HiikaError, InvalidJoints, InvalidPose, InvalidRobot, UnknownRobot
-from planner import DeadlineExceeded, InvalidRequest, PlanningError
-from planner.request import robot_error_loc
+from planner import DeadlineExceeded, InvalidRequest, PlanningError, robot_error_loc
 
 from .context import request_id_var
 

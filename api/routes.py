@@ -12,7 +12,7 @@ from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
 
 from hiika import forward_kinematics, load_robot, robot_names
-from planner.request import pose_matrices
+from planner import pose_matrices
 
 from . import worker
 from .convert import matrices_to_pose_dicts

@@ -14,7 +14,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field
 
-from planner.request import (
+from planner import (
     QUATERNION_NORM_TOLERANCE,
     BranchOptions,
     DHTable,

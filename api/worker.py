@@ -287,8 +287,7 @@ def run_plan(
 
 
 def _plan(request: dict[str, Any], remaining: float, max_samples: int) -> JobResult:
-    from planner import plan
-    from planner.request import PlanRequest, plan_arguments, trajectory_document
+    from planner import PlanRequest, plan, plan_arguments, trajectory_document
 
     try:
         req = PlanRequest.model_validate(request)

@@ -80,8 +80,7 @@ def cpu_snapshot(server_pid: int) -> dict[str, float]:
 
 def in_process_ms(doc: dict, repeats: int) -> tuple[list[float], list[float]]:
     """Wall and CPU time of parse_request + plan + trajectory_document in this process [ms]."""
-    from planner import plan
-    from planner.request import parse_request, trajectory_document
+    from planner import parse_request, plan, trajectory_document
 
     body = {k: v for k, v in doc.items() if k not in ("layout", "deadline_s")}
     wall, cpu = [], []

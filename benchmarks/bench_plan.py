@@ -146,7 +146,7 @@ def main() -> None:
         np.cos(start + angles)[:, None] * e1 + np.sin(start + angles)[:, None] * e2
     )
     big = json.loads((ROOT / "examples" / "circle.json").read_text())
-    from planner.request import pose_to_dict
+    from planner import pose_to_dict
 
     big["waypoints"] = [pose_to_dict(T) for T in dense]
     big["interpolation"] = {"densify": False}

@@ -26,8 +26,8 @@ import numpy as np
 
 import hiika
 from hiika import Robot, forward_kinematics, load_robot
+from planner import pose_to_dict
 from planner.path import sample_path
-from planner.request import pose_to_dict
 from planner.selection import SelectionError, expand_candidates, select_dp
 
 HERE = Path(__file__).resolve().parent

@@ -14,12 +14,13 @@ pipeline order:
   (TOPP-RA), ``time_law`` (the jerk-limited time law, from ``smoothed_law`` and ``time_warp``),
   ``ruckig_move`` (Ruckig's state-to-state move).
 - ``diagnostics``: utilisation, deviation, duration ratio, singularity warnings.
-- ``plan``: the pipeline itself; ``request``: the JSON edge; ``types``: values and errors.
+- ``plan``: the pipeline itself; ``request``: the request document's one schema (pydantic) and
+  its conversion to plan() arguments; ``document``: the trajectory out as JSON; ``types``:
+  values and errors.
 
-It imports hiika's public names (``path`` and ``request`` still name hiika's modules, and
-``diagnostics`` needs ``link_frames`` and the singular sets' names, not public yet), numpy and
-scipy; toppra only in ``topp`` and ruckig only in ``ruckig_move``, whose types and errors never
-leave them. Never fastapi or the environment.
+It imports only hiika's public names, numpy, scipy and pydantic (the request schema); toppra
+only in ``topp`` and ruckig only in ``ruckig_move``, whose types and errors never leave them.
+Never fastapi or the environment.
 
 Public names: :func:`plan` (sample -> IK -> branch selection -> precision check -> TOPP-RA ->
 jerk limiting -> verification), the JSON edge (:class:`PlanRequest`, the one schema of the
@@ -31,13 +32,33 @@ request; :class:`DeadlineExceeded` names the stage of :data:`DEADLINE_STAGES` a 
 in).
 """
 
+from .document import LAYOUTS, Layout, trajectory_document, trajectory_to_dict
 from .plan import plan
 from .request import (
+    QUATERNION_NORM_TOLERANCE,
+    BranchOptions,
+    DHTable,
+    DocumentModel,
+    Flange,
+    IKMethod,
+    Interpolation,
+    Matrix4,
+    Orientation,
     PlanArguments,
+    PlanLimits,
     PlanRequest,
+    Pose,
+    Position,
+    RobotLimits,
+    RobotModel,
+    RobotRef,
+    StartState,
+    Vec6,
     parse_request,
     plan_arguments,
-    trajectory_to_dict,
+    pose_matrices,
+    pose_to_dict,
+    robot_error_loc,
     validate_request,
 )
 from .types import (
@@ -55,22 +76,45 @@ from .types import (
 )
 
 __all__ = [
+    "BranchOptions",
     "DEADLINE_STAGES",
+    "DHTable",
     "DeadlineExceeded",
     "Diagnostics",
     "Discontinuity",
+    "DocumentModel",
+    "Flange",
+    "IKMethod",
+    "Interpolation",
     "InvalidRequest",
+    "LAYOUTS",
+    "Layout",
     "Limits",
+    "Matrix4",
+    "Orientation",
     "PlanArguments",
+    "PlanLimits",
     "PlanOptions",
     "PlanRequest",
     "PlanningError",
+    "Pose",
+    "Position",
+    "QUATERNION_NORM_TOLERANCE",
+    "RobotLimits",
+    "RobotModel",
+    "RobotRef",
+    "StartState",
     "TimingError",
     "Trajectory",
     "UnreachableWaypoint",
+    "Vec6",
     "parse_request",
     "plan",
     "plan_arguments",
+    "pose_matrices",
+    "pose_to_dict",
+    "robot_error_loc",
+    "trajectory_document",
     "trajectory_to_dict",
     "validate_request",
 ]

@@ -15,8 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .document import LAYOUTS, trajectory_to_dict
 from .plan import plan
-from .request import LAYOUTS, parse_request, trajectory_to_dict
+from .request import parse_request
 from .types import InvalidRequest, PlanningError, Trajectory, format_loc
 
 

@@ -11,14 +11,13 @@ import numpy as np
 import pytest
 
 from hiika import load_robot, quaternions_to_matrices
-from planner import PlanOptions, plan
+from planner import PlanOptions, plan, trajectory_to_dict
 from planner.request import (
     SAMPLE_PERIOD_RANGE,
     PlanRequest,
     matrix_to_quaternion,
     parse_request,
     pose_to_dict,
-    trajectory_to_dict,
 )
 from planner.selection import COSTS
 from planner.types import Diagnostics, InvalidRequest, PlanningError, Trajectory

@@ -1,0 +1,125 @@
+"""The planned trajectory as a JSON document: the response of the service, the CLI's output file.
+
+Two layouts: "columns" (``time_from_start`` (n,), ``positions``/``velocities``/
+``accelerations`` as n rows of 6) and "points" (trajectory_msgs/JointTrajectory-shaped points).
+Every number is checked finite on the way out: a non-finite value is a bug, never serialised.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Literal
+
+import numpy as np
+
+from .types import FloatArray, Loc, PlanningError, Trajectory, format_loc
+
+Layout = Literal["columns", "points"]
+"""The trajectory layouts of :func:`trajectory_document`."""
+LAYOUTS: tuple[str, ...] = Layout.__args__  # type: ignore[attr-defined]
+
+
+def _finite_list(a: Any, loc: Loc) -> list:
+    arr = np.asarray(a, dtype=np.float64)
+    if not np.all(np.isfinite(arr)):
+        raise PlanningError(f"non-finite value in output field {format_loc(loc)}", loc=loc,
+                            reason="non_finite_output")  # fmt: skip
+    return arr.tolist()
+
+
+def _finite(x: float, loc: Loc) -> float:
+    if not math.isfinite(x):
+        raise PlanningError(f"non-finite value in output field {format_loc(loc)}", loc=loc,
+                            reason="non_finite_output")  # fmt: skip
+    return float(x)
+
+
+def diagnostics_to_dict(traj: Trajectory) -> dict[str, Any]:
+    """The trajectory's diagnostics as JSON-ready values (finite numbers only)."""
+    d = traj.diagnostics
+    out: dict[str, Any] = {
+        "stage_times": {k: _finite(v, ("diagnostics", "stage_times", k))
+                        for k, v in d.stage_times.items()},
+        "utilisation": {k: _finite_list(v, ("diagnostics", "utilisation", k))
+                        for k, v in d.utilisation.items()},
+    }  # fmt: skip
+    for key in ("max_deviation_position", "max_deviation_rotation", "duration",
+                "time_optimal_duration", "duration_ratio"):  # fmt: skip
+        out[key] = _finite(getattr(d, key), ("diagnostics", key))
+    out["path_samples"] = int(d.path_samples)
+    out["warnings"] = list(d.warnings)
+    return out
+
+
+def _finite_array(a: Any, loc: Loc) -> FloatArray:
+    """``a`` as a C-contiguous float64 array, checked finite."""
+    arr = np.ascontiguousarray(a, dtype=np.float64)
+    if not np.isfinite(arr).all():
+        raise PlanningError(f"non-finite value in output field {format_loc(loc)}", loc=loc,
+                            reason="non_finite_output")  # fmt: skip
+    return arr
+
+
+def trajectory_document(traj: Trajectory, layout: str = "columns") -> dict[str, Any]:
+    """The trajectory as JSON-ready values, its sample arrays kept as numpy arrays.
+
+    The same document as :func:`trajectory_to_dict`, except that ``time_from_start`` (n,),
+    ``positions``, ``velocities``, ``accelerations`` (n, 6) (in the points layout, each
+    point's three vectors) are C-contiguous float64 arrays
+    instead of lists of floats, for a serialiser that writes numpy arrays directly (orjson's
+    ``OPT_SERIALIZE_NUMPY``): building ~20,000 Python floats costs more than the JSON itself.
+
+    Raises:
+        ValueError: unknown layout.
+        PlanningError: a non-finite number in the output (a bug: it is never serialised).
+    """
+    if layout not in LAYOUTS:
+        raise ValueError(f"unknown layout {layout!r}; expected one of {list(LAYOUTS)}")
+    t = _finite_array(traj.times, ("time_from_start",))
+    q = _finite_array(traj.positions, ("positions",))
+    v = _finite_array(traj.velocities, ("velocities",))
+    a = _finite_array(traj.accelerations, ("accelerations",))
+    out: dict[str, Any] = {"joint_names": list(traj.joint_names)}
+    if layout == "columns":
+        out.update(time_from_start=t, positions=q, velocities=v, accelerations=a)
+    else:
+        out["points"] = [
+            {"positions": qi, "velocities": vi, "accelerations": ai, "time_from_start": ti}
+            for ti, qi, vi, ai in zip(t.tolist(), q, v, a, strict=True)
+        ]
+    out["waypoint_times"] = _finite_list(traj.waypoint_times, ("waypoint_times",))
+    out["waypoint_positions"] = _finite_list(traj.waypoint_positions, ("waypoint_positions",))
+    out["branches"] = [int(b) for b in traj.branches]
+    out["start"] = q[0].tolist() if q.shape[0] else None
+    out["diagnostics"] = diagnostics_to_dict(traj)
+    return out
+
+
+def trajectory_to_dict(traj: Trajectory, layout: str = "columns") -> dict[str, Any]:
+    """The trajectory as JSON-ready values.
+
+    Args:
+        traj: A planned trajectory.
+        layout: "columns": ``time_from_start`` (n,) and ``positions``/``velocities``/
+            ``accelerations`` as n rows of 6 (about 10x cheaper to build); "points": a list of
+            ``{"positions", "velocities", "accelerations", "time_from_start"}`` as in
+            trajectory_msgs/JointTrajectory.
+
+    Returns:
+        A dict with ``joint_names``, the samples, ``waypoint_times``, ``waypoint_positions``,
+        ``branches``, ``start`` (the configuration it starts from) and ``diagnostics``: the
+        document of :func:`trajectory_document` with every array as (nested) lists.
+
+    Raises:
+        ValueError: unknown layout.
+        PlanningError: a non-finite number in the output (a bug: it is never serialised).
+    """
+    out = trajectory_document(traj, layout)
+    if layout == "columns":
+        for key in ("time_from_start", "positions", "velocities", "accelerations"):
+            out[key] = out[key].tolist()
+    else:
+        for point in out["points"]:
+            for key in ("positions", "velocities", "accelerations"):
+                point[key] = point[key].tolist()
+    return out
