@@ -61,13 +61,14 @@ def solve_hiika(
     order = np.argsort(res, kind="stable")
     idx, q1, q2, res = idx[order], q1[order], q2[order], res[order]
     E_rel, t, gam = slot_signs(robot, tg, idx, q1, q2)
-    idx, q1, q2, E_rel, t, gam = partners(robot, tg, idx, q1, q2, E_rel, t, gam, res <= 1e-10)
+    idx, q1, q2, E_rel, t, gam, exact = partners(robot, tg, idx, q1, q2, E_rel, t, gam,
+                                                 res <= 1e-10)
     e_bit = (t < 0).astype(np.int64)
     s_bit = (gam < 0).astype(np.int64)
     flip_first = np.where(np.abs(gam) < np.abs(t), 2, 4)
     cand = complete(robot, tg, idx, q1, q2, seed=seed, singular_tol=singular_tol)
     return assemble(robot, tg, cand, e_bit, s_bit, seed=seed, method="hiika", reasons=None,
-                    q1_estimates=est, flip_first=flip_first)
+                    q1_estimates=est, flip_first=flip_first, rank=(~exact).astype(np.int64))
 
 
 def solve_hiika_generic(

@@ -84,7 +84,8 @@ def slot_signs_batch(K, line_dir, idx, q1, q2):
 
 
 def place(
-    cand: Candidates, base: NDArray[np.int64], n: int, flip_first: NDArray[np.int64]
+    cand: Candidates, base: NDArray[np.int64], n: int, flip_first: NDArray[np.int64],
+    rank: NDArray[np.int64] | None = None,
 ) -> NDArray[np.int64]:
     """Final slot key per candidate, or -1 to drop it.
 
@@ -93,11 +94,28 @@ def place(
     sign was least sure of (``flip_first``: 4 for the elbow point, 2 for the shoulder), then
     across the other: where two branches nearly coincide, the sign that tells them apart is lost
     in rounding.
+
+    ``rank`` (None: all 0): candidates of a lower rank are placed first, all three attempts,
+    before any of a higher rank aims at a slot, so that an exact root moved across a bit wins
+    its slot against a mere start for the refinement that aims at it directly.
     """
     out = np.full(base.shape, -1, dtype=np.int64)
     taken = np.full((n, N_SLOTS), -1, dtype=np.int64)
+    if rank is None or not rank.any():  # the usual case: one rank
+        _place_rank(cand, base, flip_first, base >= 0, out, taken)
+        return out
+    for r in np.unique(rank):
+        _place_rank(cand, base, flip_first, (base >= 0) & (rank == r), out, taken)
+    return out
+
+
+def _place_rank(
+    cand: Candidates, base: NDArray[np.int64], flip_first: NDArray[np.int64],
+    mine: NDArray[np.bool_], out: NDArray[np.int64], taken: NDArray[np.int64],
+) -> None:
+    """The three attempts of :func:`place` for the candidates ``mine``, into out and taken."""
     for attempt in range(3):
-        todo = np.nonzero((out < 0) & (base >= 0))[0]
+        todo = np.nonzero((out < 0) & mine & (base >= 0))[0]
         if todo.size == 0:  # the usual case after the first attempt: every candidate placed
             break
         if attempt == 0:
@@ -115,7 +133,6 @@ def place(
         todo, target = todo[first], target[first]
         out[todo] = target
         taken[cand.idx[todo], target] = todo
-    return out
 
 
 def assemble(
@@ -132,6 +149,7 @@ def assemble(
     accept: bool = True,
     only_col: NDArray[np.int64] | None = None,
     flip_first: NDArray[np.int64] | None = None,
+    rank: NDArray[np.int64] | None = None,
 ) -> IKResult:
     """Scatter candidates into the 8 fixed slots, measure them by FK, build the batch result.
 
@@ -150,9 +168,11 @@ def assemble(
         only_col: Per candidate, the one elbow-axis column to place (None: both).
         flip_first: Per candidate, the slot bit (4 elbow, 2 shoulder) whose sign was least
             certain (see :func:`place`); None: the elbow bit.
+        rank: Per candidate, its rank in the placement (see :func:`place`): 0 for exact roots,
+            1 for starts of the refinement; None: all one rank.
     """
     n = tg.w.shape[0]
-    q, flags, filled = _scatter(cand, e_bit, s_bit, n, only_col, flip_first)
+    q, flags, filled = _scatter(cand, e_bit, s_bit, n, only_col, flip_first, rank)
     raw = q.copy() if accept else q  # the candidates before the limits' clip
     within, dp, dr = slot_limits_errors(robot, q, filled, tg, seed)
     exists = filled.copy()
@@ -198,6 +218,7 @@ def assemble(
 def _scatter(
     cand: Candidates, e_bit: NDArray[np.int64], s_bit: NDArray[np.int64], n: int,
     only_col: NDArray[np.int64] | None, flip_first: NDArray[np.int64] | None,
+    rank: NDArray[np.int64] | None = None,
 ) -> tuple[FloatArray, NDArray[np.int64], NDArray[np.bool_]]:
     """The candidates placed in their slots: ``(q (n, 8, 6), flags (n, 8), filled (n, 8))``.
 
@@ -210,7 +231,8 @@ def _scatter(
     extra = 0 if only_col is None else only_col
     if flip_first is None:
         flip_first = np.full(cand.idx.shape, 4, dtype=np.int64)
-    base = place(cand, np.where(cand.ok, 4 * e_bit + 2 * s_bit + extra, -1), n, flip_first)
+    base = place(cand, np.where(cand.ok, 4 * e_bit + 2 * s_bit + extra, -1), n, flip_first,
+                 rank)
     keep = base >= 0
     # Scatter by flat slot index (one fancy index instead of two).
     q_flat, flags_flat, filled_flat = q.reshape(-1, 6), flags.reshape(-1), filled.reshape(-1)

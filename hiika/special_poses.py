@@ -116,7 +116,8 @@ def partners(robot, tg, idx, q1, q2, E_rel, t, gam, exact):
     mirror images along their line, E' = E - 2 t L. Where the scan found a root but not its
     partner (two roots closer than rounding lets the residual tell apart, near full stretch or
     where the elbow points merge), the partner follows exactly from E. Candidates are ordered
-    exact first; the partners are inserted after the exact ones.
+    exact first; the partners are inserted after the exact ones, and ``exact`` is returned
+    with the candidates (the partners are exact).
     """
     g = robot.geometry
     n = tg.w.shape[0]
@@ -155,7 +156,7 @@ def partners(robot, tg, idx, q1, q2, E_rel, t, gam, exact):
                 (exact, np.ones(sel.size, dtype=bool)),
             )
         )
-    return idx, q1, q2, E_rel, t, gam
+    return idx, q1, q2, E_rel, t, gam, exact
 
 
 def _replace_roots(
