@@ -68,7 +68,8 @@ def solve_hiika(
     flip_first = np.where(np.abs(gam) < np.abs(t), 2, 4)
     cand = complete(robot, tg, idx, q1, q2, seed=seed, singular_tol=singular_tol)
     return assemble(robot, tg, cand, e_bit, s_bit, seed=seed, method="hiika", reasons=None,
-                    q1_estimates=est, flip_first=flip_first, rank=(~exact).astype(np.int64))
+                    q1_estimates=est, flip_first=flip_first, rank=(~exact).astype(np.int64),
+                    partner_tol=singular_tol)
 
 
 def solve_hiika_generic(

@@ -8,6 +8,7 @@ configuration from pose to pose.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -17,9 +18,9 @@ from .completion import Candidates, complete
 from .elementary import helper, kernel, wrapped_gap
 from .kinematics import forward_kinematics, pose_errors
 from .level2 import elbow_point
-from .result import N_SLOTS, SHOULDER, WRIST, IKResult
+from .result import ELBOW, N_SLOTS, SHOULDER, WRIST, IKResult
 from .robot import Robot
-from .subproblems import rot_about
+from .subproblems import rot_about, shoulder_batch
 from .targets import Targets, reach_reasons
 from .verify import (
     ORIENTATION_TOL,
@@ -150,6 +151,7 @@ def assemble(
     only_col: NDArray[np.int64] | None = None,
     flip_first: NDArray[np.int64] | None = None,
     rank: NDArray[np.int64] | None = None,
+    partner_tol: float | None = None,
 ) -> IKResult:
     """Scatter candidates into the 8 fixed slots, measure them by FK, build the batch result.
 
@@ -170,6 +172,9 @@ def assemble(
             certain (see :func:`place`); None: the elbow bit.
         rank: Per candidate, its rank in the placement (see :func:`place`): 0 for exact roots,
             1 for starts of the refinement; None: all one rank.
+        partner_tol: Where given (the singular tolerance), a slot left empty or holding its
+            partner's branch again is given the structural partner (see
+            :func:`_structural_partners`).
     """
     n = tg.w.shape[0]
     q, flags, filled = _scatter(cand, e_bit, s_bit, n, only_col, flip_first, rank)
@@ -196,6 +201,8 @@ def assemble(
                         for arr in (q, within, dp, dr, flags):
                             arr[copy, s] = arr[copy, partner]
                         exists[copy, s] = True
+        if partner_tol is not None:
+            _structural_partners(robot, tg, seed, partner_tol, q, exists, within, dp, dr, flags)
     if not exists.all():  # the usual case: every slot holds a verified solution
         q[~exists] = np.nan
         dp = np.where(exists, dp, np.nan)
@@ -260,16 +267,16 @@ def _refine(
     miss: NDArray[np.bool_], q: FloatArray, within: NDArray[np.bool_], dp: FloatArray,
     dr: FloatArray,
 ) -> None:
-    """Refine the slots ``miss`` (n, 8) from their candidates ``raw``; results into q ... dr.
+    """Refine the slots ``miss`` (n, m) from their candidates ``raw``; results into q ... dr.
 
     Last digits lost near two singular sets at once, or an exact solution a hair outside a limit
     that the clip into the limits spoilt (near a singular set the solutions are determined only
     to ~1e-10 rad, q2 = pi is a limit of the paper arm): the caller keeps only what then meets
     the bounds (an exact solution, not a least-squares one).
     """
-    n = q.shape[0]
-    Tm = np.broadcast_to(tg.T_world_tool[:, None], (n, N_SLOTS, 4, 4))[miss]
-    ref = None if seed is None else np.broadcast_to(seed[:, None], (n, N_SLOTS, 6))[miss]
+    n, m = q.shape[0], q.shape[1]
+    Tm = np.broadcast_to(tg.T_world_tool[:, None], (n, m, 4, 4))[miss]
+    ref = None if seed is None else np.broadcast_to(seed[:, None], (n, m, 6))[miss]
     qi, wi = newton_refine(robot, raw[miss], Tm, ref=ref, project=True)
     dpi, dri = pose_errors(forward_kinematics(robot, qi), Tm)
     bad = np.nonzero((dpi > POSITION_TOL) | (dri > ORIENTATION_TOL))[0]
@@ -317,6 +324,93 @@ def _split_flips(
         new, w = into_limits(robot, new, ref)
         ep, er = pose_errors(forward_kinematics(robot, new), tg.T_world_tool[rows])
         q[rows, s], within[rows, s], dp[rows, s], dr[rows, s] = new, w, ep, er
+
+
+def _structural_partners(
+    robot: Robot, tg: Targets, seed: FloatArray | None, singular_tol: float, q: FloatArray,
+    exists: NDArray[np.bool_], within: NDArray[np.bool_], dp: FloatArray, dr: FloatArray,
+    flags: NDArray[np.int64],
+) -> None:
+    """Slots left empty, or holding the branch of their partner across the shoulder or the
+    elbow-axis bit again, given that partner's structural partner; in place (n, 8) arrays.
+
+    Near two singular sets at once the hierarchical method can resolve a branch to a slot that
+    its partner already holds (two candidates refined onto one branch, a shoulder sign lost in
+    rounding), or not at all. The partner of a verified solution X is closed form given X: the
+    other elbow-axis column of joints 3-6 for X's (q1, q2) (bit 1), or the other shoulder
+    column of joints 1-2 for X's elbow point, with joints 3-6 for it (bit 2), the same
+    subproblems that build every slot. A slot is taken to hold X's branch again where its
+    solution is nearer X than X's partner, unless X is flagged on that bit's singular set
+    (there the branches meet and the copy is the exact representative). The partner is mapped
+    into the limits and checked by FK (refined if it misses the bounds, as every slot); a slot
+    whose partner fails stays or becomes empty (its reason says so).
+    """
+    for bit, flag in ((2, SHOULDER), (1, ELBOW)):
+        for s in range(N_SLOTS):
+            a = s ^ bit
+            rows = np.nonzero(exists[:, a])[0]
+            if not rows.size:
+                continue
+            X = q[rows, a]
+            P, pflags, ok, on_set = _partner(robot, tg, seed, singular_tol, rows, X, bit, flag)
+            gap_xy = wrapped_gap(q[rows, s], X)
+            gap_py = wrapped_gap(q[rows, s], P)
+            fix = ok & ~on_set & (~exists[rows, s] | (gap_xy < gap_py))
+            if not fix.any():  # the usual case: every slot its own branch
+                continue
+            rows, P, pflags = rows[fix], P[fix], pflags[fix]
+            slot_q = P[:, None].copy()
+            filled = np.ones((rows.size, 1), dtype=bool)
+            sub = _rows(tg, rows)
+            sd = None if seed is None else seed[rows]
+            w, ep, er = slot_limits_errors(robot, slot_q, filled, sub, sd)
+            miss = ~((ep <= POSITION_TOL) & (er <= ORIENTATION_TOL))
+            if miss.any():
+                _refine(robot, sub, sd, P[:, None].copy(), miss, slot_q, w, ep, er)
+            good = ((ep <= POSITION_TOL) & (er <= ORIENTATION_TOL))[:, 0]
+            q[rows, s] = np.where(good[:, None], slot_q[:, 0], q[rows, s])
+            within[rows, s] = np.where(good, w[:, 0], within[rows, s])
+            dp[rows, s] = np.where(good, ep[:, 0], dp[rows, s])
+            dr[rows, s] = np.where(good, er[:, 0], dr[rows, s])
+            flags[rows, s] = np.where(good, pflags, flags[rows, s])
+            exists[rows, s] = good
+
+
+def _partner(
+    robot: Robot, tg: Targets, seed: FloatArray | None, singular_tol: float,
+    rows: NDArray[np.int64], X: FloatArray, bit: int, flag: int,
+) -> tuple[FloatArray, NDArray[np.int64], NDArray[np.bool_], NDArray[np.bool_]]:
+    """The structural partner of the solutions X (k, 6) of poses ``rows`` across ``bit``.
+
+    Returns ``(P (k, 6), flags (k,), ok (k,), on_set (k,))``: the partner, its singularity
+    bits, whether its subproblems had a solution, and whether X itself is flagged ``flag`` (on
+    the bit's singular set). See :func:`_structural_partners`.
+    """
+    k = rows.size
+    at = np.arange(k)
+    own = complete(robot, tg, rows, X[:, 0], X[:, 1], seed=seed, singular_tol=singular_tol)
+    on_set = (own.flags[:, 0] & flag) > 0
+    if bit == 1:  # the other elbow-axis column for X's (q1, q2)
+        col = np.argmax(np.stack([wrapped_gap(own.q[:, c], X) for c in range(2)], axis=1),
+                        axis=1)
+        return own.q[at, col], own.flags[:, 0], own.ok, on_set
+    # The other shoulder column for X's elbow point, then joints 3-6 for it: the column
+    # with X's joints 4-6 (the shoulder branches differ in joints 1-3 only).
+    E = slot_signs(robot, tg, rows, X[:, 0], X[:, 1])[0]
+    qs, _, gam2 = shoulder_batch(robot.constants, np.ascontiguousarray(E))
+    col = np.argmax(np.stack([wrapped_gap(qs[:, c], X[:, :2]) for c in range(2)], axis=1),
+                    axis=1)
+    other = complete(robot, tg, rows, qs[at, col, 0], qs[at, col, 1], seed=seed,
+                     singular_tol=singular_tol)
+    c3 = np.argmin(np.stack([wrapped_gap(other.q[:, c, 3:], X[:, 3:]) for c in range(2)],
+                            axis=1), axis=1)
+    ok = other.ok & (gam2 >= -(1e-12 * robot.geometry.d3) ** 2)
+    return other.q[at, c3], other.flags[:, 0], ok, on_set
+
+
+def _rows(tg: Targets, rows: NDArray[np.int64]) -> Targets:
+    """The targets of the poses ``rows``."""
+    return Targets(**{f.name: getattr(tg, f.name)[rows] for f in dataclasses.fields(tg)})
 
 
 def _reasons(
