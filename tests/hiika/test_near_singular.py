@@ -246,6 +246,31 @@ HARD = {
     "paper-arm-seeded-q4~2e-5-q5~-pi/2": ("paper-arm", [
         1.2277762480877406, 3.127219004413444, 1.155923643965204, 2.336148366293192e-05,
         -1.5707984558105084, -2.076441504671366], True),
+    # Found by the same sweep on the restructured modules (near_singular seeds 8 and 40-45):
+    # theta2 = pi, theta5 = -pi/2 - 5e-6: slot 4 repeated slot 6's shoulder branch (the elbow
+    # partners of a root on axis 1 and of its shoulder partner took one shoulder column).
+    "ceiling-short-q2=pi-q5~-pi/2-5e-6": ("ceiling-short", [
+        2.901872181510244, 3.307949011860495, -0.43377597367464166, -1.8021666330630959,
+        -2.202360497637242, -1.3101650199740542], False),
+    # theta2 = pi, theta5 = -pi/2 - 3.3e-5: slots 2 and 3 empty.
+    "ceiling-short-q2=pi-q5~-pi/2-3e-5": ("ceiling-short", [
+        2.4529090131367735, 3.307949011860495, 0.44745587958974875, 2.712377071207995,
+        -2.2023882634714873, -1.7712661216971586], False),
+    # theta2 = pi - 8.8e-4, theta4 = -1.3e-7: slots 0 and 1 refined onto one branch.
+    "ceiling-short-q2~pi-9e-4-q4~-1e-7": ("ceiling-short", [
+        2.72232143988586, 3.307073288769582, 2.0899066585670125, 0.4521533220835753,
+        0.8124437215113884, -1.9804522868490897], False),
+    "offset-base-tool-q2=pi-q4~-1e-7": ("offset-base-tool", [
+        -2.376199438771196, 4.024876351396509, -0.046907649435518506, -0.5735178794129884,
+        2.692210065270678, -4.3180644896998235], False),
+    # Seeded by the configuration: theta4 = 1.6e-5, theta5 = -pi/2 - 1.2e-5 (a stretched start
+    # took the slot of an exact elbow partner), and theta4 = -4.7e-6, theta5 = -pi/2 - 4.4e-6.
+    "long-wide-seeded-q4~2e-5-q5~-pi/2": ("long-wide", [
+        3.2892851558234195, 3.1288524171193837, 0.9344083953292227, 1.555277916058773e-05,
+        -1.570808369746135, -6.136711810024737], True),
+    "ceiling-short-seeded-q4~-5e-6-q5~-pi/2": ("ceiling-short", [
+        1.2731151864060801, 3.2067688749077368, -0.01123215110360476, 0.45214874891726525,
+        -2.2023597680430367, -0.3673869729950596], True),
 }
 
 
