@@ -388,14 +388,14 @@ def _partner(
     """
     k = rows.size
     at = np.arange(k)
-    own = complete(robot, tg, rows, X[:, 0], X[:, 1], seed=seed, singular_tol=singular_tol)
-    on_set = (own.flags[:, 0] & flag) > 0
     if bit == 1:  # the other elbow-axis column for X's (q1, q2)
+        own = complete(robot, tg, rows, X[:, 0], X[:, 1], seed=seed, singular_tol=singular_tol)
         col = np.argmax(np.stack([wrapped_gap(own.q[:, c], X) for c in range(2)], axis=1),
                         axis=1)
-        return own.q[at, col], own.flags[:, 0], own.ok, on_set
+        return own.q[at, col], own.flags[:, 0], own.ok, (own.flags[:, 0] & flag) > 0
     # The other shoulder column for X's elbow point, then joints 3-6 for it: the column
-    # with X's joints 4-6 (the shoulder branches differ in joints 1-3 only).
+    # with X's joints 4-6 (the shoulder branches differ in joints 1-3 only). The shoulder
+    # flag depends on the elbow point alone: the partner's is X's.
     E = slot_signs(robot, tg, rows, X[:, 0], X[:, 1])[0]
     qs, _, gam2 = shoulder_batch(robot.constants, np.ascontiguousarray(E))
     col = np.argmax(np.stack([wrapped_gap(qs[:, c], X[:, :2]) for c in range(2)], axis=1),
@@ -405,7 +405,7 @@ def _partner(
     c3 = np.argmin(np.stack([wrapped_gap(other.q[:, c, 3:], X[:, 3:]) for c in range(2)],
                             axis=1), axis=1)
     ok = other.ok & (gam2 >= -(1e-12 * robot.geometry.d3) ** 2)
-    return other.q[at, c3], other.flags[:, 0], ok, on_set
+    return other.q[at, c3], other.flags[:, 0], ok, (other.flags[:, 0] & flag) > 0
 
 
 def _rows(tg: Targets, rows: NDArray[np.int64]) -> Targets:
