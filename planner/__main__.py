@@ -50,13 +50,12 @@ def plot(traj: Trajectory, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    jerks = np.asarray(traj.extras.get("jerks", np.zeros_like(traj.positions)))
     fig, axes = plt.subplots(4, 1, figsize=(9, 10), sharex=True)
     series = [
         (traj.positions, "position [rad]"),
         (traj.velocities, "velocity [rad/s]"),
         (traj.accelerations, "acceleration [rad/s^2]"),
-        (jerks, "jerk [rad/s^3]"),
+        (traj.jerks, "jerk [rad/s^3]"),
     ]
     for ax, (y, label) in zip(axes, series, strict=True):
         for j in range(y.shape[1]):

@@ -25,7 +25,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Any, ParamSpec, TypeVar
+from typing import ParamSpec, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -134,10 +134,9 @@ def plan(
 
     Returns:
         The trajectory: samples every ``options.sample_period`` (the last at the exact end), the
-        time, joint vector and IK branch slot of each request waypoint, and diagnostics.
-        ``extras`` holds ``"evaluate"`` (t -> positions, velocities, accelerations, jerks at
-        any times), ``"jerks"`` (n, 6), ``"start"``, ``"approach_duration"``, ``"limits"``
-        (the effective :class:`Limits`) and ``"max_joint_step"`` (6,).
+        time, joint vector and IK branch slot of each request waypoint, diagnostics, the
+        jerks at the samples, the evaluator of the exact state at any times, the approach
+        move's duration and the effective :class:`Limits` (see :class:`Trajectory`).
 
     Raises:
         InvalidRequest: too few waypoints, malformed waypoints (naming the waypoint), limits
@@ -198,16 +197,6 @@ def _output(robot: Robot, req: _Request, solved: SolvedPath, motion: Motion,
             path.waypoint_samples]  # fmt: skip
     else:
         waypoint_times = np.full(req.waypoints.shape[0], float(full.duration))
-    jerks = np.asarray(full.jerks, dtype=np.float64)
-    extras: dict[str, Any] = {
-        "evaluate": full.evaluate,
-        "jerks": jerks,
-        "start": motion.positions[0].copy(),
-        "approach_duration": motion.offset,
-        "limits": req.limits,
-        "max_joint_step": sel.max_step,
-        "path_poses": path.poses,
-    }
     return Trajectory(
         times=np.asarray(full.times, dtype=np.float64),
         positions=motion.positions,
@@ -218,7 +207,10 @@ def _output(robot: Robot, req: _Request, solved: SolvedPath, motion: Motion,
         waypoint_positions=sel.q[path.waypoint_samples],
         joint_names=tuple(robot.joint_names),
         diagnostics=diagnostics(robot, solved, motion, off, req.limits, {}),
-        extras=extras,
+        jerks=np.asarray(full.jerks, dtype=np.float64),
+        evaluate=full.evaluate,
+        approach_duration=float(motion.offset),
+        limits=req.limits,
     )
 
 

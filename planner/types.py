@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -260,6 +261,14 @@ class Trajectory:
         waypoint_positions: Joint vector at each request waypoint, shape (m, 6) [rad].
         joint_names: Six names.
         diagnostics: See :class:`Diagnostics`.
+        jerks: Jerks at the sample times, shape (n, 6) [rad/s^3].
+        evaluate: The exact state at any times: ``t`` of shape (k,) [s] -> ``(q, qd, qdd,
+            qddd)``, each shape (k, 6) [rad, rad/s, rad/s^2, rad/s^3]; at rest at the end
+            points outside ``[0, times[-1]]``.
+        approach_duration: Duration of the approach move from an off-path start to the path
+            [s]; 0 when the start is on the path or not given.
+        limits: The limits the trajectory obeys: the robot's or the request's, intersected
+            (positions) and scaled by the options (see :func:`planner.plan.effective_limits`).
     """
 
     times: FloatArray
@@ -271,4 +280,9 @@ class Trajectory:
     waypoint_positions: FloatArray
     joint_names: tuple[str, ...]
     diagnostics: Diagnostics
-    extras: dict[str, object] = field(default_factory=dict)
+    jerks: FloatArray
+    evaluate: Callable[[FloatArray], tuple[FloatArray, FloatArray, FloatArray, FloatArray]] = field(
+        repr=False, compare=False
+    )
+    approach_duration: float
+    limits: Limits

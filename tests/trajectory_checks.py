@@ -15,7 +15,7 @@ Two levels:
   the sample period T only mean values and quadrature relations are exact, so the bounds are
   stated per check (mean value theorem; Peano kernels of the trapezoid rules).
 * :func:`check_trajectory` adds, for an in-process plan, the trajectory's evaluator
-  (``traj.extras["evaluate"]``) used for its POSITIONS only, on a fine grid: central differences
+  (``traj.evaluate``) used for its POSITIONS only, on a fine grid: central differences
   of positions are weighted averages (positive kernels) of the derivative they approximate, so
   they never exceed its supremum; they fall short of it by at most the step's smoothing, and
   the rounding noise of the positions is measured (fourth differences at 1 us) and added as an
@@ -598,7 +598,7 @@ def check_trajectory(
     """Every planning promise of an in-process plan (a ``planner.Trajectory``).
 
     The samples are checked as :func:`check_samples` does; the evaluator
-    ``traj.extras["evaluate"]`` then gives POSITIONS on a 0.1 ms grid (at rest outside the
+    ``traj.evaluate`` then gives POSITIONS on a 0.1 ms grid (at rest outside the
     trajectory, as the robot is), checked to be the samples' trajectory, and differenced:
 
     * limits: central differences with half-width h = 1 ms; a first/second/third difference is
@@ -632,7 +632,7 @@ def check_trajectory(
         precision=precision,
         precision_rotation=precision_rotation,
     )
-    evaluate = traj.extras["evaluate"]
+    evaluate = traj.evaluate
     ts = np.asarray(traj.times, dtype=np.float64)
     duration = float(ts[-1])
     j_bound = limits.j_max * LIMIT_FACTOR

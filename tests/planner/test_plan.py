@@ -153,7 +153,7 @@ def test_start_on_the_path_needs_no_approach(robot, line):
     first = plan(robot, line)
     checked(robot, line, first)
     traj = plan(robot, line, start=first.waypoint_positions[0])
-    assert traj.extras["approach_duration"] == 0.0
+    assert traj.approach_duration == 0.0
     assert traj.waypoint_times[0] == 0.0
     np.testing.assert_array_equal(traj.positions[0], first.waypoint_positions[0])
     checked(robot, line, traj, start=first.waypoint_positions[0])
@@ -161,9 +161,9 @@ def test_start_on_the_path_needs_no_approach(robot, line):
 
 def test_start_elsewhere_adds_an_approach_and_anchors_the_branch(robot, line):
     traj = plan(robot, line, start=robot.home)
-    assert traj.extras["approach_duration"] > 0
+    assert traj.approach_duration > 0
     np.testing.assert_array_equal(traj.positions[0], robot.home)
-    assert traj.waypoint_times[0] == pytest.approx(traj.extras["approach_duration"])
+    assert traj.waypoint_times[0] == pytest.approx(traj.approach_duration)
     assert np.all(np.abs(traj.velocities[0]) == 0)
     # Through the approach move and the join: limits, derivatives, rest, every waypoint.
     checked(robot, line, traj, start=robot.home)

@@ -20,7 +20,7 @@ from planner.request import (
     pose_to_dict,
 )
 from planner.selection import COSTS
-from planner.types import Diagnostics, InvalidRequest, PlanningError, Trajectory
+from planner.types import Diagnostics, InvalidRequest, Limits, PlanningError, Trajectory
 
 
 def quaternion_to_matrix(w: float, x: float, y: float, z: float) -> np.ndarray:
@@ -254,7 +254,9 @@ def small_trajectory(value: float = 0.0) -> Trajectory:
         times=np.array([0.0, 0.004, 0.008]), positions=q, velocities=np.zeros((n, 6)),
         accelerations=np.zeros((n, 6)), waypoint_times=np.array([0.0, 0.008]),
         branches=np.array([3, 3]), waypoint_positions=np.zeros((2, 6)),
-        joint_names=tuple(f"j{i}" for i in range(6)), diagnostics=diag,
+        joint_names=tuple(f"j{i}" for i in range(6)), diagnostics=diag, jerks=np.zeros((n, 6)),
+        evaluate=lambda t: (np.zeros((t.size, 6)),) * 4, approach_duration=0.0,
+        limits=Limits(np.full(6, -3.0), np.full(6, 3.0), np.ones(6), np.ones(6), np.ones(6)),
     )  # fmt: skip
 
 
