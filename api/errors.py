@@ -15,7 +15,13 @@ from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from hiika import HiikaError, InvalidJoints, InvalidPose, InvalidRobot, UnknownRobot
-from planner import DeadlineExceeded, InvalidRequest, PlanningError, robot_error_loc
+from planner import (
+    DeadlineExceeded,
+    InvalidRequest,
+    NonFiniteOutput,
+    PlanningError,
+    robot_error_loc,
+)
 
 from .context import request_id_var
 
@@ -125,7 +131,7 @@ def from_domain(exc: Exception, *, poses_field: str = "poses") -> Problem | None
             504, "deadline", detail, ((("body", "deadline_s"), "deadline_exceeded", str(exc)),)
         )
     if isinstance(exc, PlanningError):
-        if exc.reason == "non_finite_output":
+        if isinstance(exc, NonFiniteOutput):
             return None  # a bug of ours, not of the request
         kind = "invalid-request" if isinstance(exc, InvalidRequest) else "planning-failed"
         items = tuple((("body", *loc), t, m) for loc, t, m in exc.errors)

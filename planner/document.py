@@ -12,7 +12,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .types import FloatArray, Loc, PlanningError, Trajectory, format_loc
+from .types import FloatArray, Loc, NonFiniteOutput, Trajectory
 
 Layout = Literal["columns", "points"]
 """The trajectory layouts of :func:`trajectory_document`."""
@@ -22,15 +22,13 @@ LAYOUTS: tuple[str, ...] = Layout.__args__  # type: ignore[attr-defined]
 def _finite_list(a: Any, loc: Loc) -> list:
     arr = np.asarray(a, dtype=np.float64)
     if not np.all(np.isfinite(arr)):
-        raise PlanningError(f"non-finite value in output field {format_loc(loc)}", loc=loc,
-                            reason="non_finite_output")  # fmt: skip
+        raise NonFiniteOutput(loc)
     return arr.tolist()
 
 
 def _finite(x: float, loc: Loc) -> float:
     if not math.isfinite(x):
-        raise PlanningError(f"non-finite value in output field {format_loc(loc)}", loc=loc,
-                            reason="non_finite_output")  # fmt: skip
+        raise NonFiniteOutput(loc)
     return float(x)
 
 
@@ -55,8 +53,7 @@ def _finite_array(a: Any, loc: Loc) -> FloatArray:
     """``a`` as a C-contiguous float64 array, checked finite."""
     arr = np.ascontiguousarray(a, dtype=np.float64)
     if not np.isfinite(arr).all():
-        raise PlanningError(f"non-finite value in output field {format_loc(loc)}", loc=loc,
-                            reason="non_finite_output")  # fmt: skip
+        raise NonFiniteOutput(loc)
     return arr
 
 
@@ -71,7 +68,7 @@ def trajectory_document(traj: Trajectory, layout: str = "columns") -> dict[str, 
 
     Raises:
         ValueError: unknown layout.
-        PlanningError: a non-finite number in the output (a bug: it is never serialised).
+        NonFiniteOutput: a non-finite number in the output (a bug: it is never serialised).
     """
     if layout not in LAYOUTS:
         raise ValueError(f"unknown layout {layout!r}; expected one of {list(LAYOUTS)}")
@@ -112,7 +109,7 @@ def trajectory_to_dict(traj: Trajectory, layout: str = "columns") -> dict[str, A
 
     Raises:
         ValueError: unknown layout.
-        PlanningError: a non-finite number in the output (a bug: it is never serialised).
+        NonFiniteOutput: a non-finite number in the output (a bug: it is never serialised).
     """
     out = trajectory_document(traj, layout)
     if layout == "columns":

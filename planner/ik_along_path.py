@@ -21,8 +21,8 @@ from .selection import Ladder, Selection, SelectionError, expand_candidates, sel
 from .types import (
     Discontinuity,
     FloatArray,
+    IKRefused,
     Limits,
-    PlanningError,
     PlanOptions,
     UnreachableWaypoint,
 )
@@ -52,7 +52,7 @@ class PathIK:
         try:
             r = solve_ik(robot, poses, method=method, seed=seed)
         except HiikaError as err:  # the poses were checked: this is the IK's own refusal
-            raise PlanningError(f"IK failed: {err}", reason="ik_failed") from err
+            raise IKRefused(err) from err
         reasons = np.atleast_1d(r.reason).tolist()
         return cls(
             np.asarray(r.q).reshape(-1, N_SLOTS, 6),

@@ -11,6 +11,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 if TYPE_CHECKING:  # selection imports this module; the annotation only needs the name
+    from hiika import HiikaError
+
     from .selection import Cost
 
 FloatArray = NDArray[np.float64]
@@ -116,6 +118,36 @@ class Discontinuity(PlanningError):
             f"no continuous joint path near waypoint {index}: {detail}", index=index,
             reason="discontinuity",
         )
+
+
+class IKRefused(PlanningError):
+    """hiika refused to solve the path's sample poses (a :class:`hiika.HiikaError`, kept as
+    ``error`` and attached as the cause).
+
+    Not a waypoint without a solution (that is :class:`UnreachableWaypoint`, found by branch
+    selection): the waypoints were checked before sampling, so this is the IK rejecting the
+    samples or seeds it was given; no waypoint is named.
+
+    Attributes:
+        error: hiika's error.
+    """
+
+    def __init__(self, error: HiikaError) -> None:
+        self.error = error
+        super().__init__(f"IK failed: {error}", reason="ik_failed")
+
+
+class NonFiniteOutput(PlanningError):
+    """A non-finite number in a trajectory's output document (:mod:`planner.document`).
+
+    A bug of the planner, never the request's fault (the service answers 500): the value is
+    never serialised. ``loc`` is the output field, ``("positions",)``, ``("diagnostics",
+    "duration")``.
+    """
+
+    def __init__(self, loc: Loc) -> None:
+        super().__init__(f"non-finite value in output field {format_loc(loc)}", loc=loc,
+                         reason="non_finite_output")  # fmt: skip
 
 
 class TimingError(PlanningError):

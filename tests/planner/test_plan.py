@@ -18,10 +18,10 @@ import pytest
 
 from hiika import forward_kinematics
 from planner import (
+    DeadlineExceeded,
     Discontinuity,
     InvalidRequest,
     Limits,
-    PlanningError,
     PlanOptions,
     UnreachableWaypoint,
     parse_request,
@@ -144,9 +144,9 @@ def test_start_outside_the_limits(robot, line):
 
 
 def test_deadline(robot, line):
-    with pytest.raises(PlanningError) as err:
+    with pytest.raises(DeadlineExceeded) as err:
         plan(robot, line, options=PlanOptions(deadline=time.monotonic() - 1.0))
-    assert err.value.reason == "deadline"
+    assert err.value.stage == "sampling"
 
 
 def test_start_on_the_path_needs_no_approach(robot, line):

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from hiika import load_robot, quaternions_to_matrices
-from planner import PlanOptions, plan, trajectory_to_dict
+from planner import NonFiniteOutput, PlanOptions, plan, trajectory_to_dict
 from planner.request import (
     SAMPLE_PERIOD_RANGE,
     PlanRequest,
@@ -20,7 +20,7 @@ from planner.request import (
     pose_to_dict,
 )
 from planner.selection import COSTS
-from planner.types import Diagnostics, InvalidRequest, Limits, PlanningError, Trajectory
+from planner.types import Diagnostics, InvalidRequest, Limits, Trajectory
 
 
 def quaternion_to_matrix(w: float, x: float, y: float, z: float) -> np.ndarray:
@@ -280,7 +280,7 @@ def test_trajectory_to_dict(layout):
 
 
 def test_non_finite_output_is_refused():
-    with pytest.raises(PlanningError) as err:
+    with pytest.raises(NonFiniteOutput) as err:
         trajectory_to_dict(small_trajectory(float("nan")))
     assert err.value.field == "positions"
 
