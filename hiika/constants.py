@@ -17,7 +17,10 @@ Fields (frame 0 is the DH base frame, lengths in m, angles in rad):
   ``Tbi``, ``Bi`` the inverses of T_world_base and T_6_tool (4, 4); ``BRt`` the tool rotation's
   transpose (3, 3);
 - FK and limits (:mod:`hiika.verify`): ``a``, ``ca``, ``sa``, ``d``, ``off`` DH a, cos alpha,
-  sin alpha, d, theta offset (6,); ``b`` the tool point in frame 6; ``lo``, ``hi`` the limits;
+  sin alpha, d, theta offset (6,); ``cr``, ``sr`` cos and sin alpha snapped to 0, +-1 for the
+  rotations (:func:`hiika.kinematics.frame6`); ``b`` the tool point in frame 6; ``B``,
+  ``Tb`` the top rows (3, 4) of T_6_tool (rounding of 0 dropped) and of T_world_base;
+  ``lo``, ``hi`` the limits;
 - level 1 (:mod:`hiika.level1`): ``E_start`` the start elbow points (2, 3), joint 1 at
   ``q1_start`` (2,); ``radial`` the elbow's distance from axis 6; ``ch``, ``sh`` cosine and sine
   of the joint-4 cone's half-angle;
@@ -53,6 +56,7 @@ ARM_DTYPE = np.dtype(
         ("wrist6", *_V3), ("z6", *_V3), ("Tbi", "f8", (4, 4)), ("Bi", "f8", (4, 4)),
         ("BRt", *_M3),
         ("a", *_V6), ("ca", *_V6), ("sa", *_V6), ("d", *_V6), ("off", *_V6), ("b", *_V3),
+        ("cr", *_V6), ("sr", *_V6), ("B", "f8", (3, 4)), ("Tb", "f8", (3, 4)),
         ("lo", *_V6), ("hi", *_V6),
         ("E_start", "f8", (2, 3)), ("q1_start", "f8", (2,)), ("radial", "f8"), ("ch", "f8"),
         ("sh", "f8"),
@@ -101,6 +105,17 @@ def arm_constants(robot: Robot) -> NDArray[np.void]:
     c["a"], c["d"], c["off"] = robot.dh_a, robot.dh_d, robot.dh_theta_offset
     c["ca"], c["sa"] = np.cos(robot.dh_alpha), np.sin(robot.dh_alpha)
     c["b"] = robot.T_6_tool[:3, 3]
+    # The link rotations' cos and sin alpha snapped to 0, +-1 within 1e-15 (6e-17 at 90 deg), and
+    # the tool rotation's rounding of a signed permutation dropped: no mixing where none is meant.
+    cr, sr = c["ca"].copy(), c["sa"].copy()
+    on_x = np.abs(sr) < 1e-15
+    on_y = ~on_x & (np.abs(cr) < 1e-15)
+    cr[on_x], sr[on_x] = np.where(cr[on_x] > 0, 1.0, -1.0), 0.0
+    cr[on_y], sr[on_y] = 0.0, np.where(sr[on_y] > 0, 1.0, -1.0)
+    c["cr"], c["sr"] = cr, sr
+    B = robot.T_6_tool[:3].copy()
+    B[:, :3][np.abs(B[:, :3]) < 1e-15] = 0.0
+    c["B"], c["Tb"] = B, robot.T_world_base[:3]
     c["lo"], c["hi"] = robot.q_min, robot.q_max
     _level1(robot, c)
     _level2(robot, c)

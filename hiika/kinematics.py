@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .elementary import kernel
+from .elementary import helper, kernel
 from .errors import InvalidJoints, InvalidPose
 from .robot import Robot
 
@@ -86,145 +85,6 @@ def link_frames(robot: Robot, qs: FloatArray) -> FloatArray:
     return out
 
 
-Entry = Any  # a matrix entry: a Python float (a constant of the arm) or an array (n,)
-
-
-def _is_const(x: Entry) -> bool:
-    return type(x) is float
-
-
-def _mul(a: Entry, x: Entry) -> Entry:
-    """a * x, skipping the work where either factor is a constant 0 or +-1."""
-    if _is_const(a):
-        a, x = x, a
-    if _is_const(x):
-        if _is_const(a):
-            return a * x
-        if x == 0.0:
-            return 0.0
-        if x == 1.0:
-            return a
-        if x == -1.0:
-            return -a
-    return a * x
-
-
-def _add(x: Entry, y: Entry) -> Entry:
-    """x + y, skipping a constant 0."""
-    if _is_const(x) and x == 0.0:
-        return y
-    if _is_const(y) and y == 0.0:
-        return x
-    return x + y
-
-
-def _sub(x: Entry, y: Entry) -> Entry:
-    """x - y, skipping a constant 0."""
-    if _is_const(y) and y == 0.0:
-        return x
-    if _is_const(x) and x == 0.0:
-        return -y
-    return x - y
-
-
-def _neg(x: Entry) -> Entry:
-    return -x
-
-
-def _links(
-    robot: Robot, ct: FloatArray, st: FloatArray, first: int, last: int,
-    cols: list[list[Entry]], p: list[Entry],
-) -> tuple[list[list[Entry]], list[Entry]]:
-    """Carry rotation columns ``cols[col][row]`` and origin ``p[row]`` through links first..last-1.
-
-    The chain of eq. (1) written on columns: post-multiplying by RotX(alpha) RotZ(theta) mixes
-    columns, and each link adds R_{i-1} (a, -d sin(alpha), d cos(alpha)). Entries that are
-    constants of the arm (the zeros and ones of the first links) stay Python floats, so the
-    first links cost next to nothing; ``ct``, ``st`` hold cos and sin of theta, row j for link
-    first + j.
-    """
-    c0, c1, c2 = cols
-    for i in range(first, last):
-        a, al, d = float(robot.dh_a[i]), float(robot.dh_alpha[i]), float(robot.dh_d[i])
-        ca, sa = math.cos(al), math.sin(al)
-        for r in range(3):
-            if a:
-                p[r] = _add(p[r], _mul(a, c0[r]))
-            if d:
-                # cos(alpha) as rounded (6e-17 at 90 deg), in this order: poses made by FK stay
-                # bit for bit those of earlier versions (the sweeps' near-singular inputs).
-                p[r] = _add(_add(p[r], _mul(-d * sa, c1[r])), _mul(d * ca, c2[r]))
-        if abs(sa) < 1e-15:
-            sa, ca = 0.0, (1.0 if ca > 0 else -1.0)
-        elif abs(ca) < 1e-15:
-            ca, sa = 0.0, (1.0 if sa > 0 else -1.0)
-        # RotX(alpha): a column mix; for alpha = 0 or +-90 deg (most arms) a signed swap.
-        if sa == 0.0:
-            if ca < 0:
-                c1, c2 = [_neg(x) for x in c1], [_neg(x) for x in c2]
-        elif ca == 0.0:
-            c1, c2 = (c2, [_neg(x) for x in c1]) if sa > 0 else ([_neg(x) for x in c2], c1)
-        else:
-            c1, c2 = (
-                [_add(_mul(ca, x), _mul(sa, y)) for x, y in zip(c1, c2, strict=True)],
-                [_sub(_mul(ca, y), _mul(sa, x)) for x, y in zip(c1, c2, strict=True)],
-            )
-        c, s = ct[i - first], st[i - first]
-        c0, c1 = (
-            [_add(_mul(c, x), _mul(s, y)) for x, y in zip(c0, c1, strict=True)],
-            [_sub(_mul(c, y), _mul(s, x)) for x, y in zip(c0, c1, strict=True)],
-        )
-    return [c0, c1, c2], p
-
-
-def _frame6(robot: Robot, qs: FloatArray) -> tuple[list[list[Entry]], list[Entry]]:
-    """Frame 6 in frame 0 as entries ``cols[col][row]`` and ``p[row]``, for qs (n, 6) [rad]."""
-    # Joint by joint into a (6, n) array: numpy broadcasts a short trailing axis row by row.
-    th = np.empty((6, qs.shape[0]))
-    for j in range(6):
-        np.add(qs[:, j], robot.dh_theta_offset[j], out=th[j])
-    eye: list[list[Entry]] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
-    p0: list[Entry] = [0.0, 0.0, 0.0]
-    ct, st = np.cos(th), np.sin(th)
-    return _links(robot, ct, st, 0, 6, eye, p0)
-
-
-def _tool_entries(robot: Robot, qs: FloatArray) -> tuple[list[list[Entry]], list[Entry]]:
-    """Tool pose in the world frame as entries ``R[row][col]`` and ``p[row]``."""
-    cols, p = _frame6(robot, qs)
-    T6t, Tb = robot.T_6_tool, robot.T_world_base
-    # Frame 6 -> tool: p += R t, columns mixed by B (often a signed permutation).
-    for j in range(3):
-        tj = float(T6t[j, 3])
-        if tj:
-            p = [_add(p[r], _mul(tj, cols[j][r])) for r in range(3)]
-    R = [[0.0, 0.0, 0.0] for _ in range(3)]
-    for m in range(3):
-        for r in range(3):
-            acc: Entry = 0.0
-            for j in range(3):
-                b = float(T6t[j, m])
-                if abs(b) >= 1e-15:  # the rounding of a signed permutation is no mixing
-                    acc = _add(acc, _mul(b, cols[j][r]))
-            R[r][m] = acc
-    if not np.array_equal(Tb, np.eye(4)):
-        A = Tb[:3, :3]
-
-        def mix(v: list[Entry], off: float) -> list[Entry]:
-            out = []
-            for r in range(3):
-                acc: Entry = float(Tb[r, 3]) * off
-                for j in range(3):
-                    acc = _add(acc, _mul(float(A[r, j]), v[j]))
-                out.append(acc)
-            return out
-
-        R = [list(col) for col in zip(*[mix([R[j][m] for j in range(3)], 0.0)
-                                        for m in range(3)], strict=True)]
-        p = mix(p, 1.0)
-    return R, p
-
-
 def forward_kinematics(robot: Robot, q: ArrayLike) -> FloatArray:
     """Tool pose in the world frame for one or many joint vectors.
 
@@ -239,15 +99,7 @@ def forward_kinematics(robot: Robot, q: ArrayLike) -> FloatArray:
         InvalidJoints: wrong shape or non-finite values.
     """
     arr = check_joints(q)
-    qs = arr.reshape(-1, 6)
-    R, p = _tool_entries(robot, qs)
-    out = np.zeros((4, 4, qs.shape[0]))
-    for r in range(3):
-        out[r, 3] = p[r]
-        for c in range(3):
-            out[r, c] = R[r][c]
-    out[3, 3] = 1.0
-    out = np.ascontiguousarray(np.moveaxis(out, -1, 0))
+    out = tool_poses(robot.constants, np.ascontiguousarray(arr.reshape(-1, 6)))
     return out[0] if arr.ndim == 1 else out
 
 
@@ -304,3 +156,75 @@ def pose_faults(T, tol):
             if bad and first[k] < 0:
                 first[k] = i
     return first
+
+
+@kernel
+def tool_poses(K, qs):
+    """``T_world_tool`` (n, 4, 4) [m] for joint vectors qs (n, 6) [rad] by :func:`frame6`.
+
+    ``K`` is the arm's record (:mod:`hiika.constants`). Cosines and sines by libm (any finite
+    angle); the accuracy check's :func:`hiika.verify.fk_error` takes them from ``cos_sin``.
+    """
+    arm = K[0]
+    B, Tb = arm.B, arm.Tb
+    n = qs.shape[0]
+    out = np.zeros((n, 4, 4))
+    S = np.empty((2, 6))
+    F = np.empty((3, 4))  # frame 6 in frame 0, then the tool in frame 0
+    for i in range(n):
+        for j in range(6):
+            th = qs[i, j] + arm.off[j]
+            S[0, j], S[1, j] = math.cos(th), math.sin(th)
+        x0, x1, x2, y0, y1, y2, z0, z1, z2, p0, p1, p2 = frame6(arm, S)
+        # Frame 6 -> tool: p += R t, the columns mixed by B (often a signed permutation).
+        F[0, 3] = ((p0 + B[0, 3] * x0) + B[1, 3] * y0) + B[2, 3] * z0
+        F[1, 3] = ((p1 + B[0, 3] * x1) + B[1, 3] * y1) + B[2, 3] * z1
+        F[2, 3] = ((p2 + B[0, 3] * x2) + B[1, 3] * y2) + B[2, 3] * z2
+        for m in range(3):
+            F[0, m] = (B[0, m] * x0 + B[1, m] * y0) + B[2, m] * z0
+            F[1, m] = (B[0, m] * x1 + B[1, m] * y1) + B[2, m] * z1
+            F[2, m] = (B[0, m] * x2 + B[1, m] * y2) + B[2, m] * z2
+        # World <- frame 0.
+        for r in range(3):
+            for c in range(3):
+                out[i, r, c] = (Tb[r, 0] * F[0, c] + Tb[r, 1] * F[1, c]) + Tb[r, 2] * F[2, c]
+            out[i, r, 3] = ((Tb[r, 3] + Tb[r, 0] * F[0, 3]) + Tb[r, 1] * F[1, 3]) + (
+                Tb[r, 2] * F[2, 3])
+        out[i, 3, 3] = 1.0
+    return out
+
+
+@helper
+def frame6(arm, S):
+    """Frame 6 in frame 0: rotation columns x, y, z and origin p, 12 numbers (row-wise each).
+
+    The chain of eq. (1), modified DH T_i = Rot_x(alpha) Trans_x(a) Rot_z(theta) Trans_z(d),
+    carried on the columns: each link adds R_{i-1} (a, -d sin(alpha), d cos(alpha)), then
+    mixes the columns by Rot_x(alpha) (``cr``, ``sr``: a signed swap for alpha = 0, +-90 deg)
+    and Rot_z(theta). ``arm`` is the arm's record (:mod:`hiika.constants`); ``S`` (2, 6) holds
+    cos and sin of theta = q + offset.
+    """
+    a, ca, sa, d, cr, sr = arm.a, arm.ca, arm.sa, arm.d, arm.cr, arm.sr
+    x0, x1, x2 = 1.0, 0.0, 0.0
+    y0, y1, y2 = 0.0, 1.0, 0.0
+    z0, z1, z2 = 0.0, 0.0, 1.0
+    p0, p1, p2 = 0.0, 0.0, 0.0
+    for i in range(6):
+        ct, st = S[0, i], S[1, i]
+        p0 += a[i] * x0
+        p1 += a[i] * x1
+        p2 += a[i] * x2
+        # cos(alpha) as rounded (6e-17 at 90 deg) in the offset: poses made by FK stay bit for
+        # bit those of earlier versions (the sweeps' near-singular inputs).
+        u, v = -d[i] * sa[i], d[i] * ca[i]
+        p0 = (p0 + u * y0) + v * z0
+        p1 = (p1 + u * y1) + v * z1
+        p2 = (p2 + u * y2) + v * z2
+        c, s = cr[i], sr[i]
+        y0, z0 = c * y0 + s * z0, c * z0 - s * y0
+        y1, z1 = c * y1 + s * z1, c * z1 - s * y1
+        y2, z2 = c * y2 + s * z2, c * z2 - s * y2
+        x0, y0 = ct * x0 + st * y0, ct * y0 - st * x0
+        x1, y1 = ct * x1 + st * y1, ct * y1 - st * x1
+        x2, y2 = ct * x2 + st * y2, ct * y2 - st * x2
+    return x0, x1, x2, y0, y1, y2, z0, z1, z2, p0, p1, p2

@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .elementary import TWO_PI, cos_sin, helper, kernel, wrap_angle
-from .kinematics import forward_kinematics, link_frames, pose_errors
+from .kinematics import forward_kinematics, frame6, link_frames, pose_errors
 from .robot import Robot
 from .subproblems import cross
 from .targets import Targets
@@ -201,38 +201,17 @@ def fk_error(arm, qrow, Tp, TR, S):
     """FK position [m] and orientation [rad] error of one joint vector against a target.
 
     Args:
-        arm: The arm's record (:mod:`hiika.constants`): DH a, cos alpha, sin alpha, d, theta
-            offset, the tool point b in frame 6.
+        arm: The arm's record (:mod:`hiika.constants`): DH values and the tool point b in
+            frame 6 (frame 6 by :func:`hiika.kinematics.frame6`).
         qrow: Joint vector (6,) [rad].
         Tp: Target tool point in frame 0, (3,) [m].
         TR: Target tool rotation in frame 0 times the tool rotation's transpose, (3, 3).
         S: A (2, 6) scratch array.
     """
-    a, ca, sa, d, off, b = arm.a, arm.ca, arm.sa, arm.d, arm.off, arm.b
-    # Columns (x, y, z) of the rotation and the origin, joint by joint:
-    # modified DH, T_i = Rot_x(alpha) Trans_x(a) Rot_z(theta) Trans_z(d).
-    x0, x1, x2 = 1.0, 0.0, 0.0
-    y0, y1, y2 = 0.0, 1.0, 0.0
-    z0, z1, z2 = 0.0, 0.0, 1.0
-    p0, p1, p2 = 0.0, 0.0, 0.0
-    # The cosines and sines first, then the chain.
+    off, b = arm.off, arm.b
     for i in range(6):
         S[0, i], S[1, i] = cos_sin(qrow[i] + off[i])
-    for i in range(6):
-        ct, st = S[0, i], S[1, i]
-        p0 += a[i] * x0
-        p1 += a[i] * x1
-        p2 += a[i] * x2
-        c, s = ca[i], sa[i]
-        y0, z0 = c * y0 + s * z0, c * z0 - s * y0
-        y1, z1 = c * y1 + s * z1, c * z1 - s * y1
-        y2, z2 = c * y2 + s * z2, c * z2 - s * y2
-        x0, y0 = ct * x0 + st * y0, ct * y0 - st * x0
-        x1, y1 = ct * x1 + st * y1, ct * y1 - st * x1
-        x2, y2 = ct * x2 + st * y2, ct * y2 - st * x2
-        p0 += d[i] * z0
-        p1 += d[i] * z1
-        p2 += d[i] * z2
+    x0, x1, x2, y0, y1, y2, z0, z1, z2, p0, p1, p2 = frame6(arm, S)
     # The tool point p6 + R6 b against the target's, the rotation R6 against TR = R_0_tool B^T:
     # the distances of the tool pose to the target, as rigid motions preserve them.
     e0 = p0 + x0 * b[0] + y0 * b[1] + z0 * b[2] - Tp[0]
