@@ -17,7 +17,17 @@ from numpy.typing import NDArray
 from hiika import N_SLOTS, HiikaError, Robot, pose_errors, solve_ik
 
 from .path import SampledPath
-from .selection import Ladder, Selection, SelectionError, expand_candidates, select_dp
+from .selection import (
+    JointJump,
+    Ladder,
+    NoSolution,
+    OutsideLimits,
+    Selection,
+    SelectionError,
+    SingularJump,
+    expand_candidates,
+    select_dp,
+)
 from .types import (
     Discontinuity,
     FloatArray,
@@ -162,12 +172,12 @@ def where_on_path(path: SampledPath, k: int) -> tuple[int, str]:
 
 def _raise_for(err: SelectionError, path: SampledPath) -> None:
     r, where = where_on_path(path, err.sample)
-    if err.kind == "no_solution":
+    if isinstance(err, NoSolution):
         raise UnreachableWaypoint(r, f"{err.detail} {where}", reason="unreachable") from err
-    if err.kind == "outside_limits":
+    if isinstance(err, OutsideLimits):
         raise UnreachableWaypoint(r, f"{err.detail} {where}", reason="outside_limits") from err
-    assert err.joint is not None  # a jump names its joint
+    assert isinstance(err, JointJump), type(err)  # the selection's failures are these three
     jump = f"joint {err.joint + 1} would jump by {err.jump:.3f} rad (threshold {err.threshold:.3f})"
-    prefix = f"only through a {err.singular} singularity: " if err.kind == "singular" else ""
+    prefix = f"only through a {err.singular} singularity: " if isinstance(err, SingularJump) else ""
     d = Discontinuity(r, f"{prefix}{jump} {where}", joint=err.joint, jump=err.jump)
     raise d from err

@@ -43,31 +43,60 @@ _SINGULAR_NAMES = {1: "shoulder", 2: "elbow", 4: "wrist"}
 class SelectionError(PlanningError):
     """No continuous, in-limit candidate sequence exists; carries the failing sample.
 
+    The subclass says why: :class:`NoSolution`, :class:`OutsideLimits`, :class:`JointJump`
+    (:class:`SingularJump` when the jump is at a singularity).
+
     Attributes:
         sample: The first sample (rung) that cannot be reached.
-        kind: "no_solution", "outside_limits", "jump" or "singular".
-        joint: For a jump, the joint (0-based) whose step is the largest, else None.
-        jump: For a jump, the smallest achievable largest joint step at that sample [rad].
-        threshold: The jump threshold of that joint [rad], or None.
-        singular: For kind "singular", the names of the singularities there, else None.
         detail: A sentence with the numbers.
     """
 
-    def __init__(
-        self,
-        sample: int,
-        kind: str,
-        detail: str,
-        *,
-        joint: int | None = None,
-        jump: float | None = None,
-        threshold: float | None = None,
-        singular: str | None = None,
-    ) -> None:
-        self.sample, self.kind, self.detail = sample, kind, detail
-        self.singular = singular
+    def __init__(self, sample: int, detail: str, *, reason: str) -> None:
+        self.sample, self.detail = sample, detail
+        super().__init__(f"sample {sample}: {detail}", reason=reason)
+
+
+class NoSolution(SelectionError):
+    """The IK found no solution at the sample."""
+
+    def __init__(self, sample: int, detail: str) -> None:
+        super().__init__(sample, detail, reason="no_solution")
+
+
+class OutsideLimits(SelectionError):
+    """The IK found solutions at the sample, none within the joint limits."""
+
+    def __init__(self, sample: int, detail: str) -> None:
+        super().__init__(sample, detail, reason="outside_limits")
+
+
+class JointJump(SelectionError):
+    """Every way to the sample makes a joint step beyond its jump threshold.
+
+    Attributes:
+        joint: The joint (0-based) whose step is the largest.
+        jump: The smallest achievable largest joint step at that sample [rad].
+        threshold: The jump threshold of that joint [rad].
+    """
+
+    def __init__(self, sample: int, detail: str, *, joint: int, jump: float, threshold: float,
+                 reason: str = "jump") -> None:  # fmt: skip
         self.joint, self.jump, self.threshold = joint, jump, threshold
-        super().__init__(f"sample {sample}: {detail}", reason=kind)
+        super().__init__(sample, detail, reason=reason)
+
+
+class SingularJump(JointJump):
+    """A joint jump where the path passes a singularity (a joint is free there).
+
+    Attributes:
+        singular: The names of the singularities there ("shoulder, elbow", ...).
+    """
+
+    def __init__(self, sample: int, detail: str, *, joint: int, jump: float, threshold: float,
+                 singular: str) -> None:  # fmt: skip
+        self.singular = singular
+        super().__init__(sample, detail, joint=joint, jump=jump, threshold=threshold,
+                         reason="singular")  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -316,11 +345,9 @@ def _diagnose(
     if not ladder.valid[k].any():
         if ladder.n_exist[k] == 0:
             why = ladder.reasons[k] or "the IK found no solution"
-            return SelectionError(k, "no_solution", f"no IK solution ({why})")
-        return SelectionError(
-            k,
-            "outside_limits",
-            f"{int(ladder.n_exist[k])} IK solution(s), none within the joint limits",
+            return NoSolution(k, f"no IK solution ({why})")
+        return OutsideLimits(
+            k, f"{int(ladder.n_exist[k])} IK solution(s), none within the joint limits"
         )
     a = ladder.q[k - 1][reachable] if prev_q is None else prev_q[None]
     b = ladder.q[k][ladder.valid[k]]
@@ -336,16 +363,15 @@ def _diagnose(
     )
     if bits:
         names = ", ".join(v for b_, v in _SINGULAR_NAMES.items() if bits & b_)
-        return SelectionError(
+        return SingularJump(
             k,
-            "singular",
             f"only through a singularity ({names}): {detail}",
             joint=joint,
             jump=jump,
             threshold=float(thr[joint]),
             singular=names,
         )
-    return SelectionError(k, "jump", detail, joint=joint, jump=jump, threshold=float(thr[joint]))
+    return JointJump(k, detail, joint=joint, jump=jump, threshold=float(thr[joint]))
 
 
 def _finish(

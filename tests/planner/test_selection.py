@@ -9,7 +9,11 @@ import pytest
 
 from planner.path import sample_path
 from planner.selection import (
+    JointJump,
+    NoSolution,
+    OutsideLimits,
     SelectionError,
+    SingularJump,
     expand_candidates,
     path_cost,
     select_dp,
@@ -104,10 +108,11 @@ def test_two_pi_copies_make_a_turning_joint_continuous():
     assert np.all(sel.slot == 0)
     # With a +-pi range the same path must cross the cut: a 2*pi jump, reported where it happens.
     lad_narrow = expand_candidates(q, ok, ok, LO, HI)
-    with pytest.raises(SelectionError) as err:
+    with pytest.raises(JointJump) as err:
         select_dp(lad_narrow, VMAX, start=start)
     first_wrap = int(np.argmax(np.abs(np.diff(wrapped)) > np.pi)) + 1
-    assert err.value.sample == first_wrap and err.value.joint == 5 and err.value.kind == "jump"
+    assert err.value.sample == first_wrap and err.value.joint == 5
+    assert not isinstance(err.value, SingularJump)
     assert err.value.jump == pytest.approx(2 * np.pi - (true[1] - true[0]), abs=1e-9)
 
 
@@ -134,16 +139,16 @@ def test_failure_kinds_and_sample_index():
     lad = expand_candidates(
         np.where(exists[..., None], q, np.nan), exists, within & exists, LO, HI, reasons=reasons
     )
-    with pytest.raises(SelectionError) as err:
+    with pytest.raises(NoSolution) as err:
         select_dp(lad, VMAX)
-    assert (err.value.sample, err.value.kind) == (6, "no_solution")
+    assert err.value.sample == 6
     assert "target beyond reach" in str(err.value)
 
     within[3] = False  # sample 3: a solution, but outside the limits
     lad = expand_candidates(q, exists, within & exists, LO, HI)
-    with pytest.raises(SelectionError) as err:
+    with pytest.raises(OutsideLimits) as err:
         select_dp(lad, VMAX)
-    assert (err.value.sample, err.value.kind) == (3, "outside_limits")
+    assert err.value.sample == 3
 
 
 def test_singular_jump_is_named():
@@ -155,9 +160,9 @@ def test_singular_jump_is_named():
     sing = np.zeros((n, 1), np.int64)
     sing[3] = 2  # the elbow singularity: q3 and q5 coupled
     lad = expand_candidates(q, ok, ok, LO, HI, singular=sing)
-    with pytest.raises(SelectionError) as err:
+    with pytest.raises(SingularJump) as err:
         select_dp(lad, VMAX)
-    assert err.value.sample == 3 and err.value.kind == "singular" and err.value.joint == 2
+    assert err.value.sample == 3 and err.value.joint == 2
     assert "elbow" in str(err.value) and err.value.jump == pytest.approx(1.1)
 
 
