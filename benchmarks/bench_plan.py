@@ -29,8 +29,9 @@ from machine import cpu_name  # noqa: E402
 import hiika
 from hiika import forward_kinematics, pose_errors
 from planner import parse_request, plan
+from planner.ladder import expand_candidates
 from planner.path import sample_path
-from planner.selection import SelectionError, expand_candidates, select_dp, select_greedy
+from planner.selection import SelectionError, select_dp, select_greedy
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -27,8 +27,9 @@ import numpy as np
 import hiika
 from hiika import Robot, forward_kinematics, load_robot
 from planner import pose_to_dict
+from planner.ladder import expand_candidates
 from planner.path import sample_path
-from planner.selection import SelectionError, expand_candidates, select_dp
+from planner.selection import SelectionError, select_dp
 
 HERE = Path(__file__).resolve().parent
 ROBOT = "paper-arm"

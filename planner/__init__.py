@@ -5,7 +5,9 @@ pipeline order:
 
 - ``path``: Cartesian path sampling (lines, slerps) and the path's geometry (deviation).
 - ``ik_along_path``: hiika's IK of every sample, singular samples reseeded; branch selection
-  (``selection``: Descartes' ladder DP) with its failures placed on the request's waypoints.
+  with its failures placed on the request's waypoints: ``ladder`` (the candidates: in-limit
+  solutions and their 2*pi copies), ``step_costs`` (the costs, defined once: names, functions,
+  descriptions), ``selection`` (Descartes' ladder DP over them, and greedy for comparison).
 - ``precision``: MoveIt's midpoint check and bisection before timing, and the deviation of the
   timed samples from the path after it.
 - ``motion``: the timed motion (an approach move, then the timed path) and its verification.

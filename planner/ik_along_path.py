@@ -16,16 +16,15 @@ from numpy.typing import NDArray
 
 from hiika import N_SLOTS, HiikaError, Robot, pose_errors, solve_ik
 
+from .ladder import Ladder, expand_candidates
 from .path import SampledPath
 from .selection import (
     JointJump,
-    Ladder,
     NoSolution,
     OutsideLimits,
     Selection,
     SelectionError,
     SingularJump,
-    expand_candidates,
     select_dp,
 )
 from .types import (

@@ -64,7 +64,7 @@ from hiika import (
 )
 
 from .document import Layout
-from .selection import Cost, cost_descriptions
+from .step_costs import Cost, cost_descriptions
 from .types import (
     ErrorItem,
     FloatArray,

@@ -1,37 +1,32 @@
 """Branch selection along a path: pure functions on arrays, no robot needed.
 
-The IK gives each path sample a rung of candidate joint vectors (every in-limit solution, plus its
-2*pi copies for joints whose range exceeds 2*pi). :func:`select_dp` picks one candidate per rung
-by global dynamic programming over this ladder (Descartes' ladder graph), minimising the sum of a
-time-like step cost ``max_j |dq_j| / v_max_j``, with an absolute per-joint jump threshold that no
-step may exceed. :func:`select_greedy` is MoveIt-style nearest-branch selection, kept only as a
-comparison for the benchmark: it commits to the nearest candidate at every step and may paint
-itself into a corner that the DP sees coming.
+The IK gives each path sample a rung of candidate joint vectors (:mod:`planner.ladder`: every
+in-limit solution, plus its 2*pi copies for joints whose range exceeds 2*pi). :func:`select_dp`
+picks one candidate per rung by global dynamic programming over this ladder (Descartes' ladder
+graph), minimising the sum of a step cost of :mod:`planner.step_costs` (by default the time-like
+``max_j |dq_j| / v_max_j``), with an absolute per-joint jump threshold that no step may exceed.
+:func:`select_greedy` is MoveIt-style nearest-branch selection, kept only as a comparison for the
+benchmark: it commits to the nearest candidate at every step and may paint itself into a corner
+that the DP sees coming.
 
 Indices in this module are sample (rung) indices; the caller maps them to request waypoints.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal, get_args
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .ladder import Ladder
+from .step_costs import joint_cost, path_cost, step_cost
 from .types import FloatArray, PlanningError
-
-TWO_PI = 2.0 * np.pi
 
 #: Default absolute jump threshold: the largest change of any joint between neighbouring samples
 #: [rad]. With samples 5 mm / 0.05 rad apart a continuous branch moves a few hundredths of a
 #: radian per sample; a branch switch (elbow or wrist flip) moves one or more joints by ~1-3 rad.
 DEFAULT_JUMP_THRESHOLD = 0.5
-
-#: The "time" cost adds this fraction of sum_j |dq_j| / v_max_j to break ties between steps whose
-#: slowest joint is the same (otherwise the other joints could wander at no cost).
-TIE_BREAK = 1e-3
 
 #: Rungs per batch when computing edge costs (bounds memory at (chunk, C, C, 6) floats).
 _CHUNK = 1024
@@ -100,33 +95,6 @@ class SingularJump(JointJump):
 
 
 @dataclass(frozen=True)
-class Ladder:
-    """Candidate joint vectors per path sample, padded to a fixed width C.
-
-    Attributes:
-        q: Candidates, shape (n, C, 6) [rad]; NaN where invalid.
-        valid: Whether a candidate exists within the limits, shape (n, C).
-        slot: IK branch slot each candidate comes from, shape (n, C) (int, -1 where invalid).
-        singular: Singularity bits of the candidate's solution, shape (n, C) (int).
-        n_exist: Exact IK solutions per sample before the limit filter, shape (n,) (int).
-        n_within: Solutions per sample within the limits, shape (n,) (int).
-        reasons: Per sample, the IK's reason when it found no solution ("" otherwise).
-    """
-
-    q: FloatArray
-    valid: NDArray[np.bool_]
-    slot: NDArray[np.int64]
-    singular: NDArray[np.int64]
-    n_exist: NDArray[np.int64]
-    n_within: NDArray[np.int64]
-    reasons: tuple[str, ...]
-
-    def __len__(self) -> int:
-        """Number of rungs n."""
-        return int(self.q.shape[0])
-
-
-@dataclass(frozen=True)
 class Selection:
     """One candidate per rung.
 
@@ -145,163 +113,6 @@ class Selection:
     cost: float
     max_step: FloatArray
     jumps: int
-
-
-def expand_candidates(
-    q: ArrayLike,
-    exists: ArrayLike,
-    within_limits: ArrayLike,
-    q_min: ArrayLike,
-    q_max: ArrayLike,
-    *,
-    singular: ArrayLike | None = None,
-    reasons: tuple[str, ...] | None = None,
-    tol: float = 1e-9,
-) -> Ladder:
-    """Build the ladder: every in-limit IK solution per sample plus its 2*pi copies.
-
-    Args:
-        q: IK solutions per sample and slot, shape (n, S, 6) [rad]; NaN for empty slots.
-        exists: Slot holds an exact solution, shape (n, S).
-        within_limits: The solution lies within the limits, shape (n, S).
-        q_min, q_max: Joint position limits, shape (6,) [rad]. A solution outside them is
-            dropped even if ``within_limits`` says otherwise (narrower request limits).
-        singular: Singularity bits per slot, shape (n, S) (int), or None.
-        reasons: The IK's reason per sample, or None.
-        tol: Slack on the position limits [rad].
-
-    Returns:
-        The ladder with C = S * P candidates per rung, P the number of 2*pi offset combinations
-        of the joints whose range exceeds 2*pi (P = 1 when none does). Candidate ``c`` comes from
-        slot ``c // P``.
-    """
-    Q = np.asarray(q, dtype=np.float64)
-    n, S, _ = Q.shape
-    ex = np.asarray(exists, dtype=bool)
-    ok = ex & np.asarray(within_limits, dtype=bool)
-    lo = np.asarray(q_min, dtype=np.float64)
-    hi = np.asarray(q_max, dtype=np.float64)
-    sing = np.zeros((n, S), np.int64) if singular is None else np.asarray(singular, np.int64)
-    wide = np.flatnonzero(hi - lo > TWO_PI)
-    copies = [int(np.floor((hi[j] - lo[j]) / TWO_PI)) + 1 for j in wide]
-    # Offsets (P, 6) in turns: the Cartesian product over the wide joints.
-    grids = np.meshgrid(*[np.arange(c) for c in copies], indexing="ij") if wide.size else []
-    P = int(np.prod(copies)) if wide.size else 1
-    turns = np.zeros((P, 6))
-    for j, g in zip(wide, grids, strict=True):
-        turns[:, j] = g.reshape(-1)
-    base = np.where(ok[..., None], Q, np.nan)
-    if wide.size:
-        # The lowest 2*pi-equivalent within the limits, then whole turns upwards from it.
-        base[..., wide] = lo[wide] + np.mod(base[..., wide] - lo[wide], TWO_PI)
-    cand = base[:, :, None, :] + TWO_PI * turns[None, None, :, :]  # (n, S, P, 6)
-    inside = np.all((cand >= lo - tol) & (cand <= hi + tol), axis=-1)
-    valid = ok[:, :, None] & inside
-    C = S * P
-    cand = np.where(valid[..., None], cand, np.nan).reshape(n, C, 6)
-    slot = np.where(valid, np.arange(S)[None, :, None], -1).reshape(n, C)
-    sing_c = np.broadcast_to(sing[:, :, None], (n, S, P)).reshape(n, C)
-    n_within = valid.any(axis=2).sum(axis=1)
-    valid = valid.reshape(n, C)
-    return Ladder(
-        q=cand,
-        valid=valid,
-        slot=slot.astype(np.int64),
-        singular=np.where(valid, sing_c, 0).astype(np.int64),
-        n_exist=ex.sum(axis=1).astype(np.int64),
-        n_within=n_within.astype(np.int64),
-        reasons=tuple(reasons) if reasons is not None else ("",) * n,
-    )
-
-
-def _time_cost(d: list[FloatArray], v_max: FloatArray, weights: FloatArray) -> FloatArray:
-    """the slowest joint's time, max_j |dq_j| / v_max_j (plus 1e-3 of the sum to break ties)"""
-    t = d[0] / v_max[0]
-    top, total = t, t
-    for j in range(1, len(d)):
-        t = d[j] / v_max[j]
-        top = np.maximum(top, t)
-        total = total + t
-    return top + TIE_BREAK * total
-
-
-def _l2_cost(d: list[FloatArray], v_max: FloatArray, weights: FloatArray) -> FloatArray:
-    """the weighted joint distance, sqrt(sum_j w_j dq_j^2), with the weights of the request"""
-    total = weights[0] * d[0] * d[0]
-    for j in range(1, len(d)):
-        total = total + weights[j] * d[j] * d[j]
-    return np.sqrt(total)
-
-
-#: The names of the branch-selection costs: the request schema (``branch.cost``), the options
-#: type and :func:`planner.plan` take them from here. A new cost is a name here and a function
-#: in :data:`_COST_FUNCTIONS`, nothing else.
-Cost = Literal["time", "l2"]
-
-#: Each cost from the joints' |dq_j| as separate arrays (joint by joint, so that no reduction
-#: runs along a short last axis, numpy's slowest case; sums accumulate in joint order, as
-#: numpy's reduction over six values does, so the costs are bit for bit those of a reduction),
-#: the velocity limits (6,) and the weights (6,).
-_COST_FUNCTIONS: dict[str, Callable[[list[FloatArray], FloatArray, FloatArray], FloatArray]] = {
-    "time": _time_cost,
-    "l2": _l2_cost,
-}
-COSTS: tuple[str, ...] = get_args(Cost)
-assert set(COSTS) == set(_COST_FUNCTIONS), "every cost name needs its function"
-
-
-def cost_descriptions() -> str:
-    """One line per cost for documentation: ``"time": the slowest joint's time ...``."""
-    return "; ".join(f'"{name}": {(_COST_FUNCTIONS[name].__doc__ or "").strip()}'
-                     for name in COSTS)  # fmt: skip
-
-
-def step_cost(
-    dq: ArrayLike, v_max: ArrayLike, *, cost: str = "time", weights: ArrayLike | None = None
-) -> FloatArray:
-    """Cost of joint steps, shape (...,), for steps ``dq`` of shape (..., 6) [rad].
-
-    Args:
-        dq: Joint steps [rad].
-        v_max: Velocity limits, shape (6,) [rad/s]; the "time" cost is the slowest joint's time.
-        cost: One of :data:`COSTS`: "time": ``max_j |dq_j| / v_max_j`` plus :data:`TIE_BREAK`
-            times the sum; "l2": ``sqrt(sum_j w_j dq_j^2)``.
-        weights: Per-joint weights of "l2", shape (6,); ones if None.
-
-    Raises:
-        ValueError: an unknown cost.
-    """
-    d = np.abs(np.asarray(dq, dtype=np.float64))
-    return _joint_cost([d[..., j] for j in range(d.shape[-1])], v_max, weights, cost)
-
-
-def _joint_cost(d: list[FloatArray], v_max: ArrayLike, weights: ArrayLike | None, cost: str
-                ) -> FloatArray:  # fmt: skip
-    """:func:`step_cost` from the joints' |dq_j| as separate arrays."""
-    fn = _COST_FUNCTIONS.get(cost)
-    if fn is None:
-        raise ValueError(f"unknown cost {cost!r}; expected one of {list(COSTS)}")
-    n = len(d)
-    vm = np.broadcast_to(np.asarray(v_max, dtype=np.float64), (n,))
-    w = np.broadcast_to(np.ones(n) if weights is None else np.asarray(weights, dtype=np.float64),
-                        (n,))  # fmt: skip
-    return fn(d, vm, w)
-
-
-def path_cost(
-    qs: ArrayLike,
-    v_max: ArrayLike,
-    *,
-    start: ArrayLike | None = None,
-    cost: str = "time",
-    weights: ArrayLike | None = None,
-) -> float:
-    """Total step cost of a joint path, shape (n, 6) [rad], from ``start`` (6,) when given."""
-    q = np.asarray(qs, dtype=np.float64)
-    if start is not None:
-        q = np.concatenate([np.asarray(start, dtype=np.float64)[None], q])
-    return float(step_cost(np.diff(q, axis=0), v_max, cost=cost, weights=weights).sum())
-
 
 def _thresholds(jump_threshold: float | ArrayLike) -> FloatArray:
     thr = np.broadcast_to(np.asarray(jump_threshold, dtype=np.float64), (6,)).copy()
@@ -328,7 +139,7 @@ def _edges(
         bad = d[0] > thr[0]
         for j in range(1, 6):
             bad |= d[j] > thr[j]
-        e = _joint_cost(d, v_max, weights, cost)
+        e = joint_cost(d, v_max, weights, cost)
         bad |= np.isnan(e)
     e[bad] = np.inf
     return e

@@ -10,10 +10,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-if TYPE_CHECKING:  # selection imports this module; the annotation only needs the name
+if TYPE_CHECKING:  # step_costs imports this module; the annotation only needs the name
     from hiika import HiikaError
 
-    from .selection import Cost
+    from .step_costs import Cost
 
 FloatArray = NDArray[np.float64]
 
@@ -222,7 +222,7 @@ class PlanOptions:
         densify: Interpolate between waypoints (False: take the waypoints as the path, for a path
             that is already dense).
         jump_threshold: Largest joint change allowed between neighbouring path samples [rad].
-        cost: Branch-selection cost, one of :data:`planner.selection.COSTS`: "time"
+        cost: Branch-selection cost, one of :data:`planner.step_costs.COSTS`: "time"
             (max_j |dq_j| / v_max_j) or "l2" (weighted L2).
         weights: Per-joint weights of the "l2" cost, shape (6,).
         sample_period: Output sample period [s].

@@ -19,7 +19,7 @@ from planner.request import (
     parse_request,
     pose_to_dict,
 )
-from planner.selection import COSTS
+from planner.step_costs import COSTS
 from planner.types import Diagnostics, InvalidRequest, Limits, Trajectory
 
 

@@ -7,6 +7,7 @@ import itertools
 import numpy as np
 import pytest
 
+from planner.ladder import expand_candidates
 from planner.path import sample_path
 from planner.selection import (
     JointJump,
@@ -14,11 +15,10 @@ from planner.selection import (
     OutsideLimits,
     SelectionError,
     SingularJump,
-    expand_candidates,
-    path_cost,
     select_dp,
     select_greedy,
 )
+from planner.step_costs import path_cost
 
 VMAX = np.array([2.0, 2.0, 2.5, 3.0, 3.0, 3.5])
 LO = np.full(6, -np.pi)
