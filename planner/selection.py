@@ -19,6 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from hiika import SINGULAR_NAMES
+
 from .ladder import Ladder
 from .step_costs import joint_cost, path_cost, step_cost
 from .types import FloatArray, PlanningError
@@ -30,9 +32,6 @@ DEFAULT_JUMP_THRESHOLD = 0.5
 
 #: Rungs per batch when computing edge costs (bounds memory at (chunk, C, C, 6) floats).
 _CHUNK = 1024
-
-#: Names of the singularity bits of ``hiika.result`` (kept here so that selection needs no robot).
-_SINGULAR_NAMES = {1: "shoulder", 2: "elbow", 4: "wrist"}
 
 
 class SelectionError(PlanningError):
@@ -173,7 +172,7 @@ def _diagnose(
         f"(threshold {thr[joint]:.3f} rad)"
     )
     if bits:
-        names = ", ".join(v for b_, v in _SINGULAR_NAMES.items() if bits & b_)
+        names = ", ".join(v for b_, v in SINGULAR_NAMES.items() if bits & b_)
         return SingularJump(
             k,
             f"only through a singularity ({names}): {detail}",
