@@ -308,6 +308,21 @@ CORRECTED_TRAPEZOID = 0.032075014597999996
 TRAPEZOID = 0.25
 
 
+def _expect_waypoints(F: Findings, W: np.ndarray, Tw: np.ndarray, msg: str) -> None:
+    """Expect the poses ``Tw`` (m, 4, 4) to be the waypoints ``W`` within the promise.
+
+    Keeps the largest errors seen in ``F``; ``msg`` names the waypoint ``{i}``, the error
+    ``{err}`` and its ``{unit}``.
+    """
+    ep = np.linalg.norm(Tw[:, :3, 3] - W[:, :3, 3], axis=1)
+    er = rotation_distance(W[:, :3, :3], Tw[:, :3, :3])
+    F.waypoint_position_error = max(F.waypoint_position_error, float(ep.max()))
+    F.waypoint_rotation_error = max(F.waypoint_rotation_error, float(er.max()))
+    for e, tol, unit in ((ep, WAYPOINT_POSITION_TOL, "m"), (er, WAYPOINT_ROTATION_TOL, "rad")):
+        F.expect("waypoints", e.max() <= tol,
+                 msg.format(i=int(np.argmax(e)), err=float(e.max()), unit=unit))  # fmt: skip
+
+
 def check_samples(
     robot: hiika.Robot,
     waypoints: np.ndarray,
@@ -442,20 +457,7 @@ def check_samples(
     if waypoint_positions is not None:
         wq = np.asarray(waypoint_positions, dtype=np.float64)
         Tw = hiika.forward_kinematics(robot, wq)
-        ep = np.linalg.norm(Tw[:, :3, 3] - W[:, :3, 3], axis=1)
-        er = rotation_distance(W[:, :3, :3], Tw[:, :3, :3])
-        F.waypoint_position_error = float(ep.max())
-        F.waypoint_rotation_error = float(er.max())
-        F.expect(
-            "waypoints",
-            ep.max() <= WAYPOINT_POSITION_TOL,
-            f"FK of waypoint {int(np.argmax(ep))}'s joint vector is {ep.max():.3g} m off",
-        )
-        F.expect(
-            "waypoints",
-            er.max() <= WAYPOINT_ROTATION_TOL,
-            f"FK of waypoint {int(np.argmax(er))}'s joint vector is {er.max():.3g} rad off",
-        )
+        _expect_waypoints(F, W, Tw, "FK of waypoint {i}'s joint vector is {err:.3g} {unit} off")
         # The trajectory passes there at the waypoint time: Taylor from the nearest sample
         # with the returned q, v, a; the remainder is at most j_max |dt|^3 / 6.
         k = np.clip(np.rint(wt / T).astype(np.int64), 0, n - 1)
@@ -741,20 +743,7 @@ def check_trajectory(
         return F  # filed by check_samples
     qw = _positions(evaluate, wt)
     Tw = hiika.forward_kinematics(robot, qw)
-    ep = np.linalg.norm(Tw[:, :3, 3] - W[:, :3, 3], axis=1)
-    er = rotation_distance(W[:, :3, :3], Tw[:, :3, :3])
-    F.waypoint_position_error = max(F.waypoint_position_error, float(ep.max()))
-    F.waypoint_rotation_error = max(F.waypoint_rotation_error, float(er.max()))
-    F.expect(
-        "waypoints",
-        ep.max() <= WAYPOINT_POSITION_TOL,
-        f"at its time, waypoint {int(np.argmax(ep))} is missed by {ep.max():.3g} m",
-    )
-    F.expect(
-        "waypoints",
-        er.max() <= WAYPOINT_ROTATION_TOL,
-        f"at its time, waypoint {int(np.argmax(er))} is missed by {er.max():.3g} rad",
-    )
+    _expect_waypoints(F, W, Tw, "at its time, waypoint {i} is missed by {err:.3g} {unit}")
     eps = 1e-9
     jump = np.abs(_positions(evaluate, wt + eps) - _positions(evaluate, wt - eps))
     allowed_jump = 2 * eps * limits.v_max * LIMIT_FACTOR + 2 * noise

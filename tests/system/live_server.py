@@ -12,6 +12,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import httpx
 
@@ -110,3 +111,11 @@ def is_running(pid: int) -> bool:
     except OSError:
         return False
     return stat[stat.rindex(")") + 2] != "Z"
+
+
+def shipped_example(base: str, name: str) -> dict[str, Any]:
+    """A request the server ships; a missing one fails the test (a broken package)."""
+    resp = httpx.get(f"{base}/v1/examples/{name}", timeout=10)
+    assert resp.status_code == 200, f"the server does not ship {name!r}: {resp.text}"
+    doc: dict[str, Any] = resp.json()
+    return doc

@@ -19,7 +19,7 @@ from typing import Any
 
 import httpx
 import pytest
-from live_server import LiveServer, is_running, live_server, pool_workers
+from live_server import LiveServer, is_running, live_server, pool_workers, shipped_example
 
 pytestmark = pytest.mark.system
 
@@ -34,16 +34,8 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
         yield s
 
 
-def _example(base: str, name: str) -> dict[str, Any]:
-    """A request the server ships; a missing one fails the test (a broken package)."""
-    resp = httpx.get(f"{base}/v1/examples/{name}", timeout=10)
-    assert resp.status_code == 200, f"the server does not ship {name!r}: {resp.text}"
-    doc: dict[str, Any] = resp.json()
-    return doc
-
-
 def _slow_plan(base: str) -> dict[str, Any]:
-    return {**_example(base, "helix"), "deadline_s": 30.0, "sample_period": 0.002,
+    return {**shipped_example(base, "helix"), "deadline_s": 30.0, "sample_period": 0.002,
             "interpolation": {"densify": True, "max_step_translation": 0.00025,
                               "max_step_rotation": 0.01}}  # fmt: skip
 
@@ -51,7 +43,7 @@ def _slow_plan(base: str) -> dict[str, Any]:
 def _quick_plan(base: str) -> dict[str, Any]:
     # The longest deadline the server allows: sent to a replacement pool, the job waits for
     # its processes to start (imports, IK kernels from numba's cache), seconds on a busy machine.
-    return {**_example(base, "square"), "deadline_s": 30.0}
+    return {**shipped_example(base, "square"), "deadline_s": 30.0}
 
 
 def _in_flight(base: str) -> int:

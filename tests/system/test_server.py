@@ -15,7 +15,7 @@ from typing import Any
 
 import httpx
 import pytest
-from live_server import live_server
+from live_server import live_server, shipped_example
 
 from tests.api.api_helpers import land_in_stage
 
@@ -36,17 +36,9 @@ def server(
         yield srv.base, srv.proc, srv.log
 
 
-def _example(base: str, name: str) -> dict[str, Any]:
-    """A request the server ships; a missing one fails the test (a broken package)."""
-    resp = httpx.get(f"{base}/v1/examples/{name}", timeout=10)
-    assert resp.status_code == 200, f"the server does not ship {name!r}: {resp.text}"
-    doc: dict[str, Any] = resp.json()
-    return doc
-
-
 def _slow_plan(base: str) -> dict[str, Any]:
     """The shipped helix sampled every 0.25 mm: a plan that keeps a worker busy for a while."""
-    return {**_example(base, "helix"), "sample_period": 0.002,
+    return {**shipped_example(base, "helix"), "sample_period": 0.002,
             "interpolation": {"densify": True, "max_step_translation": 0.00025,
                               "max_step_rotation": 0.01}}  # fmt: skip
 
@@ -57,7 +49,7 @@ def _in_flight(c: httpx.Client) -> int:
 
 def test_plans_the_square_over_http(server: tuple[str, subprocess.Popen, Path]) -> None:
     base, _, _ = server
-    doc = _example(base, "square")
+    doc = shipped_example(base, "square")
     resp = httpx.post(f"{base}/v1/plan", json=doc, timeout=60,
                       headers={"x-request-id": "system-test-1"})  # fmt: skip
     assert resp.status_code == 200, resp.text
@@ -108,7 +100,7 @@ def test_a_deadline_expiring_in_the_jerk_stage_is_a_504(
     """Over real HTTP: a deadline that passes inside the jerk stage (found by searching the
     deadline, see ``land_in_stage``) is answered 504 problem+json naming the stage, not 422."""
     base, _, _ = server
-    heavy = {**_example(base, "circle"), "interpolation": {
+    heavy = {**shipped_example(base, "circle"), "interpolation": {
         "densify": True, "max_step_translation": 0.00025, "max_step_rotation": 0.01}}  # fmt: skip
     answers: dict[float, httpx.Response] = {}
     with httpx.Client(base_url=base, timeout=60) as c:
