@@ -9,7 +9,7 @@ the joint-space midpoint of a step against the Cartesian midpoint of the same st
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -46,10 +46,47 @@ class SampledPath:
             straight-line/slerp segment between two request waypoints.
         waypoint_samples: Sample index of each request waypoint, shape (m,) (int),
             non-decreasing; merged duplicates share a sample.
+        segment: The request segment (from waypoint r to r + 1) each sample lies on, shape
+            (n,) (int); a waypoint's own sample belongs to the segment it starts.
+        blend: The request waypoint whose blend zone the sample lies in, -1 outside blends,
+            shape (n,) (int).
+        roll: Rotation about the tool's z axis added to each sample [rad], shape (n,); chosen
+            by :mod:`planner.redundancy` where the request leaves it free, else 0.
     """
 
     poses: FloatArray
     waypoint_samples: NDArray[np.int64]
+    segment: NDArray[np.int64] = field(default=None)  # type: ignore[assignment,arg-type]
+    blend: NDArray[np.int64] = field(default=None)  # type: ignore[assignment,arg-type]
+    roll: FloatArray = field(default=None)  # type: ignore[assignment,arg-type]
+
+    def __post_init__(self) -> None:
+        n = self.poses.shape[0]
+        if self.segment is None:
+            ws = self.waypoint_samples
+            seg = np.searchsorted(ws, np.arange(n), side="right") - 1
+            object.__setattr__(self, "segment",
+                               np.clip(seg, 0, max(ws.shape[0] - 2, 0)).astype(np.int64))
+        if self.blend is None:
+            object.__setattr__(self, "blend", np.full(n, -1, dtype=np.int64))
+        if self.roll is None:
+            object.__setattr__(self, "roll", np.zeros(n))
+
+    @property
+    def targets(self) -> FloatArray:
+        """The poses the IK solves, shape (n, 4, 4): each sample turned by its roll about its
+        tool z axis, ``poses[i] @ RotZ(roll[i])``."""
+        if not np.any(self.roll):
+            return self.poses
+        c, s = np.cos(self.roll), np.sin(self.roll)
+        rz = np.zeros((len(self), 4, 4))
+        rz[:, 0, 0], rz[:, 0, 1], rz[:, 1, 0], rz[:, 1, 1] = c, -s, s, c
+        rz[:, 2, 2] = rz[:, 3, 3] = 1.0
+        return self.poses @ rz
+
+    def with_roll(self, roll: ArrayLike) -> SampledPath:
+        """This path with the given roll per sample, shape (n,) [rad]."""
+        return replace(self, roll=np.asarray(roll, dtype=np.float64).copy())
 
     def __len__(self) -> int:
         """Number of samples n."""
