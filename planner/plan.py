@@ -37,6 +37,7 @@ from .ik_along_path import select_branches, solve_along_path
 from .motion import Motion, approach_to, time_motion, verify
 from .path import SampledPath, check_waypoints, sample_path
 from .precision import MAX_BISECTIONS, Deviation, SolvedPath, bisect, raise_off_path, refine
+from .process import Process, Start
 from .request import check_options
 from .types import (
     FloatArray,
@@ -118,6 +119,7 @@ def plan(
     start: ArrayLike | None = None,
     options: PlanOptions = PlanOptions(),  # noqa: B008 (a frozen dataclass)
     limits: Limits | None = None,
+    process: Process | None = None,
 ) -> Trajectory:
     """Plan a jerk-limited joint trajectory along a Cartesian tool path.
 
@@ -125,12 +127,15 @@ def plan(
         robot: The arm.
         waypoints: Tool poses ``T_world_tool``, shape (m, 4, 4) [m]; m >= 2, or m >= 1 with a
             start. The tool moves on straight lines (slerp in orientation) between them.
-        start: Configuration the trajectory starts from, shape (6,) [rad]; the first output
+        start: Configuration the trajectory starts from, shape (6,) [rad], at rest; or a
+            :class:`Start` with its velocities and accelerations. The first output
             point equals it exactly. When it is not the path's first configuration, an
             approach move (joint space, jerk-limited) leads to the path.
         options: Sampling, branch-selection and timing options.
         limits: Per-request limits replacing the robot's (position limits are intersected with
             the robot's); the options' scale factors apply on top.
+        process: Blend radii, segment speeds, the roll tolerance about the tool axis and the
+            tool limits (see :class:`Process`); None: every waypoint exact, no tool limits.
 
     Returns:
         The trajectory: samples every ``options.sample_period`` (the last at the exact end), the
@@ -149,6 +154,8 @@ def plan(
         DeadlineExceeded: ``options.deadline`` passed, with the stage it passed in.
     """
     o, stages = options, _Stages(options.deadline)
+    if isinstance(start, Start):
+        start = start.positions
     req, path = stages.run("sampling", _sample, robot, waypoints, start, limits, o)
     ik = stages.run("ik", solve_along_path, robot, path.poses, o.ik_method)
     sel = stages.run("selection", select_branches, ik, req.limits, req.start, o, path)

@@ -150,3 +150,44 @@ class Start:
     def moving(self) -> bool:
         """Whether the start has a non-zero velocity or acceleration."""
         return bool(np.any(self.velocities != 0.0) or np.any(self.accelerations != 0.0))
+
+
+@dataclass(frozen=True)
+class SegmentSpeed:
+    """The tool speed a plan reached on one segment, and what held it below the request.
+
+    Attributes:
+        segment: The segment, from request waypoint ``segment`` to ``segment + 1``.
+        requested: The requested speed limit [m/s] (the segment's ``speed`` or the tool
+            limit's ``linear_speed``, the smaller), None when neither is given.
+        reached: The largest tool point speed on the segment [m/s].
+        limited_by: When the requested speed is not reached (below 99 % of it): what
+            limited it, "velocity", "acceleration" or "jerk" of a joint, or a tool limit
+            ("linear_acceleration", "angular_speed", "angular_acceleration", "blend" for a
+            segment that is all blend zone); None when it is reached or nothing is requested.
+        joint: The joint (0-based) whose limit it is, None for a tool limit.
+    """
+
+    segment: int
+    requested: float | None
+    reached: float
+    limited_by: str | None = None
+    joint: int | None = None
+
+
+@dataclass(frozen=True)
+class BlendReport:
+    """A blended corner.
+
+    Attributes:
+        waypoint: The request waypoint whose corner is blended.
+        requested: The requested blend radius [m].
+        radius: The radius used [m]: the requested one, or less where half of a neighbouring
+            segment is shorter (with a warning).
+        deviation: Distance of the planned path from the waypoint [m], <= radius.
+    """
+
+    waypoint: int
+    requested: float
+    radius: float
+    deviation: float
