@@ -10,6 +10,7 @@ solution, so that the free joint stays where the path has it. :func:`select_bran
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import NoReturn
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,6 +26,7 @@ from .selection import (
     Selection,
     SelectionError,
     SingularJump,
+    ValueJump,
     select_dp,
 )
 from .types import (
@@ -102,20 +104,46 @@ class PathIK:
         singular[s, sl] = other.singular[r, sl]
         return replace(self, q=q, exists=exists, within=within, singular=singular)
 
+    def rows(self, index: NDArray[np.int64]) -> PathIK:
+        """These results at the given rows (samples), shape (k,) (int), in that order."""
+        idx = np.asarray(index, dtype=np.int64)
+        return PathIK(self.q[idx], self.exists[idx], self.within[idx], self.singular[idx],
+                      tuple(self.reasons[int(i)] for i in idx))  # fmt: skip
+
+    @classmethod
+    def concatenated(cls, parts: list[PathIK]) -> PathIK:
+        """The rows of several results, one after the other."""
+        return cls(np.concatenate([p.q for p in parts]),
+                   np.concatenate([p.exists for p in parts]),
+                   np.concatenate([p.within for p in parts]),
+                   np.concatenate([p.singular for p in parts]),
+                   tuple(r for p in parts for r in p.reasons))  # fmt: skip
+
     def ladder(self, limits: Limits) -> Ladder:
         """The candidates of branch selection: in-limit solutions and their 2*pi copies."""
         return expand_candidates(self.q, self.exists, self.within, limits.q_min, limits.q_max,
                                  singular=self.singular, reasons=self.reasons)  # fmt: skip
 
 
-def solve_along_path(robot: Robot, poses: FloatArray, method: str) -> PathIK:
-    """Solves every sample pose (n, 4, 4) [m]; singular samples again, seeded (see module)."""
+def solve_along_path(robot: Robot, poses: FloatArray, method: str,
+                     group: NDArray[np.int64] | None = None) -> PathIK:  # fmt: skip
+    """Solves every sample pose (n, 4, 4) [m]; singular samples again, seeded (see module).
+
+    Args:
+        robot, poses, method: The arm, the poses in path order, the IK method.
+        group: For poses of several paths in one batch (a redundancy's values, see
+            :mod:`planner.redundancy`), the path each pose lies on, shape (n,) (int); the poses
+            of one group are contiguous and in path order. A singular pose is reseeded only
+            from a regular neighbour of its own group. None: one path.
+    """
     ik = PathIK.solve(robot, poses, method)
-    return _reseed_singular(robot, ik, poses, method)
+    return _reseed_singular(robot, ik, poses, method, group)
 
 
-def _reseed_singular(robot: Robot, ik: PathIK, poses: FloatArray, method: str) -> PathIK:
-    """Solve singular samples again, per slot seeded by the nearest regular sample's solution.
+def _reseed_singular(robot: Robot, ik: PathIK, poses: FloatArray, method: str,
+                     group: NDArray[np.int64] | None = None) -> PathIK:  # fmt: skip
+    """Solve singular samples again, per slot seeded by the nearest regular sample's solution
+    (of the same ``group``, when given: see :func:`solve_along_path`).
 
     At a singularity one joint is free (q3 with the arm stretched, q1 on the shoulder axis) and
     the IK takes it from the seed; the neighbour's value keeps the joint path continuous.
@@ -127,6 +155,16 @@ def _reseed_singular(robot: Robot, ik: PathIK, poses: FloatArray, method: str) -
     pos = np.clip(np.searchsorted(regular, sing), 1, regular.size) - 1
     left = regular[pos]
     right = regular[np.minimum(pos + 1, regular.size - 1)]
+    if group is not None:
+        # Groups are contiguous: the nearest regular row on either side is the group's
+        # nearest there if it is in the group at all.
+        same_l, same_r = group[left] == group[sing], group[right] == group[sing]
+        keep = same_l | same_r
+        sing, left, right = sing[keep], left[keep], right[keep]
+        right = np.where(same_r[keep], right, left)
+        left = np.where(same_l[keep], left, right)
+        if sing.size == 0:
+            return ik
     nb = np.where(np.abs(sing - left) <= np.abs(right - sing), left, right)
     samples = np.repeat(sing, N_SLOTS)
     slots = np.tile(np.arange(N_SLOTS), sing.size)
@@ -151,8 +189,7 @@ def select_branches(ik: PathIK, limits: Limits, start: FloatArray | None, o: Pla
                          jump_threshold=o.jump_threshold, cost=o.cost,
                          weights=np.asarray(o.weights))  # fmt: skip
     except SelectionError as err:
-        _raise_for(err, path)
-        raise  # unreachable: _raise_for always raises
+        raise_on_path(err, path)
 
 
 def where_on_path(path: SampledPath, k: int) -> tuple[int, str]:
@@ -169,13 +206,17 @@ def where_on_path(path: SampledPath, k: int) -> tuple[int, str]:
     return r, f"between waypoints {r - 1} and {r} ({100 * frac:.0f} % along the segment)"
 
 
-def _raise_for(err: SelectionError, path: SampledPath) -> None:
+def raise_on_path(err: SelectionError, path: SampledPath) -> NoReturn:
+    """Raises the selection's failure as :class:`UnreachableWaypoint` or :class:`Discontinuity`
+    at the request's waypoint, with the place on the path."""
     r, where = where_on_path(path, err.sample)
     if isinstance(err, NoSolution):
         raise UnreachableWaypoint(r, f"{err.detail} {where}", reason="unreachable") from err
     if isinstance(err, OutsideLimits):
         raise UnreachableWaypoint(r, f"{err.detail} {where}", reason="outside_limits") from err
-    assert isinstance(err, JointJump), type(err)  # the selection's failures are these three
+    if isinstance(err, ValueJump):
+        raise Discontinuity(r, f"{err.detail} {where}") from err
+    assert isinstance(err, JointJump), type(err)  # the selection's failures are these four
     jump = f"joint {err.joint + 1} would jump by {err.jump:.3f} rad (threshold {err.threshold:.3f})"
     prefix = f"only through a {err.singular} singularity: " if isinstance(err, SingularJump) else ""
     d = Discontinuity(r, f"{prefix}{jump} {where}", joint=err.joint, jump=err.jump)

@@ -7,6 +7,7 @@ Pure functions on arrays, no robot needed; :mod:`planner.selection` picks one ca
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -28,6 +29,11 @@ class Ladder:
         n_exist: Exact IK solutions per sample before the limit filter, shape (n,) (int).
         n_within: Solutions per sample within the limits, shape (n,) (int).
         reasons: Per sample, the IK's reason when it found no solution ("" otherwise).
+        value: Where the path has a redundancy (:mod:`planner.redundancy`), the value of the
+            redundancy parameter each candidate was solved at, shape (n, C) (its unit, e.g.
+            [rad]; NaN where invalid); None for a path without one.
+        value_index: The index of that value in the sample's grid of values, shape (n, C)
+            (int, -1 where invalid); None without a redundancy.
     """
 
     q: FloatArray
@@ -37,11 +43,42 @@ class Ladder:
     n_exist: NDArray[np.int64]
     n_within: NDArray[np.int64]
     reasons: tuple[str, ...]
+    value: FloatArray | None = None
+    value_index: NDArray[np.int64] | None = None
 
     def __len__(self) -> int:
         """Number of rungs n."""
         return int(self.q.shape[0])
 
+
+def compact(ladder: Ladder) -> Ladder:
+    """The same candidates, the valid ones first in each rung, padded to the widest rung.
+
+    A ladder over many redundancy values is mostly empty (most values and slots have no
+    in-limit solution); the DP's edge cost is quadratic in the width, so it runs on this.
+    The order of the valid candidates within a rung is kept.
+    """
+    n, C = ladder.valid.shape
+    width = max(int(ladder.valid.sum(axis=1).max()) if n else 0, 1)
+    order = np.argsort(~ladder.valid, axis=1, kind="stable")[:, :width]  # (n, width)
+
+    def take(a: NDArray[Any]) -> NDArray[Any]:
+        idx = order.reshape(order.shape + (1,) * (a.ndim - 2))
+        return np.take_along_axis(a, idx, axis=1)
+
+    valid = take(ladder.valid)
+    return Ladder(
+        q=take(ladder.q),
+        valid=valid,
+        slot=np.where(valid, take(ladder.slot), -1),
+        singular=np.where(valid, take(ladder.singular), 0),
+        n_exist=ladder.n_exist,
+        n_within=ladder.n_within,
+        reasons=ladder.reasons,
+        value=None if ladder.value is None else np.where(valid, take(ladder.value), np.nan),
+        value_index=None if ladder.value_index is None
+        else np.where(valid, take(ladder.value_index), -1),
+    )
 
 
 def expand_candidates(

@@ -33,6 +33,11 @@ DEFAULT_JUMP_THRESHOLD = 0.5
 #: Rungs per batch when computing edge costs (bounds memory at (chunk, C, C, 6) floats).
 _CHUNK = 1024
 
+#: Largest number of edges (chunk * C * C) computed at once: a wide ladder (a redundancy's
+#: values times the branch slots) takes fewer rungs per batch, so memory stays bounded (about
+#: ten float arrays of this size, 40 MB each).
+_CHUNK_EDGES = 5_000_000
+
 
 class SelectionError(PlanningError):
     """No continuous, in-limit candidate sequence exists; carries the failing sample.
@@ -77,6 +82,49 @@ class JointJump(SelectionError):
                  reason: str = "jump") -> None:  # fmt: skip
         self.joint, self.jump, self.threshold = joint, jump, threshold
         super().__init__(sample, detail, reason=reason)
+
+
+class ValueJump(SelectionError):
+    """Every way to the sample changes the redundancy value by more than allowed (the
+    joints could follow, the redundancy may not).
+
+    Attributes:
+        change: The smallest achievable change of the value at that sample (its unit).
+        max_change: The largest change allowed between neighbouring samples.
+    """
+
+    def __init__(self, sample: int, detail: str, *, change: float, max_change: float) -> None:
+        self.change, self.max_change = change, max_change
+        super().__init__(sample, detail, reason="jump")
+
+
+@dataclass(frozen=True)
+class ValueStep:
+    """How far a redundancy value may change between neighbouring samples.
+
+    Attributes:
+        max_change: The largest change of :attr:`Ladder.value` between neighbouring rungs
+            (the value's unit, e.g. [rad]), > 0.
+        period: The value's period (2*pi for an angle), or None for a value that does not
+            wrap; the change is then measured the short way round.
+    """
+
+    max_change: float
+    period: float | None = None
+
+    def change(self, a: FloatArray, b: FloatArray) -> FloatArray:
+        """|b - a|, the short way round when the value is periodic (broadcasting)."""
+        d = np.abs(b - a)
+        if self.period is not None:
+            d = np.mod(d, self.period)
+            d = np.minimum(d, self.period - d)
+        return d
+
+    def allowed(self, a: FloatArray, b: FloatArray) -> NDArray[np.bool_]:
+        """Whether the step from a to b is within :attr:`max_change` (1e-9 relative slack for
+        the rounding of grid values)."""
+        with np.errstate(invalid="ignore"):
+            return self.change(a, b) <= self.max_change * (1.0 + 1e-9)
 
 
 class SingularJump(JointJump):
@@ -128,8 +176,13 @@ def _edges(
     thr: FloatArray,
     cost: str,
     weights: ArrayLike | None,
+    value_step: ValueStep | None = None,
 ) -> FloatArray:
-    """Edge costs from rung k to k + 1 for k in [k0, k1), shape (k1 - k0, C, C); inf = no edge."""
+    """Edge costs from rung k to k + 1 for k in [k0, k1), shape (k1 - k0, C, C); inf = no edge.
+
+    With ``value_step`` (and a ladder with values), an edge whose redundancy value changes by
+    more than it allows is no edge either.
+    """
     a = ladder.q[k0:k1]
     b = ladder.q[k0 + 1 : k1 + 1]
     with np.errstate(invalid="ignore"):
@@ -140,6 +193,9 @@ def _edges(
             bad |= d[j] > thr[j]
         e = joint_cost(d, v_max, weights, cost)
         bad |= np.isnan(e)
+    if value_step is not None and ladder.value is not None:
+        va, vb = ladder.value[k0:k1], ladder.value[k0 + 1 : k1 + 1]
+        bad |= ~value_step.allowed(va[:, :, None], vb[:, None, :])
     e[bad] = np.inf
     return e
 
@@ -150,6 +206,7 @@ def _diagnose(
     reachable: NDArray[np.bool_],
     thr: FloatArray,
     prev_q: FloatArray | None = None,
+    value_step: ValueStep | None = None,
 ) -> SelectionError:
     """Explain why rung k cannot be reached from the reachable candidates of rung k - 1."""
     if not ladder.valid[k].any():
@@ -163,6 +220,23 @@ def _diagnose(
     b = ladder.q[k][ladder.valid[k]]
     dq = np.abs(b[None, :, :] - a[:, None, :])  # (A, B, 6)
     ratio = (dq / thr).max(axis=-1)
+    if value_step is not None and ladder.value is not None and prev_q is None:
+        va = ladder.value[k - 1][reachable]
+        vb = ladder.value[k][ladder.valid[k]]
+        ok = value_step.allowed(va[:, None], vb[None, :])
+        joints_ok = ratio <= 1.0
+        if not (ok & joints_ok).any() and joints_ok.any():
+            # The joints could make the step, the redundancy value may not.
+            change = np.where(joints_ok, value_step.change(va[:, None], vb[None, :]), np.inf)
+            least = float(change.min())
+            return ValueJump(
+                k,
+                f"the redundancy value would change by {least:.4g} between samples {k - 1} "
+                f"and {k} (at most {value_step.max_change:.4g})",
+                change=least,
+                max_change=value_step.max_change,
+            )
+        ratio = np.where(ok, ratio, np.inf) if ok.any() else ratio
     ia, ib = np.unravel_index(int(np.argmin(ratio)), ratio.shape)
     joint = int(np.argmax(dq[ia, ib] / thr))
     jump = float(dq[ia, ib, joint])
@@ -215,6 +289,7 @@ def select_dp(
     cost: str = "time",
     weights: ArrayLike | None = None,
     start_weight: float = 1.0,
+    value_step: ValueStep | None = None,
 ) -> Selection:
     """Globally cheapest continuous candidate sequence (dynamic programming over the ladder).
 
@@ -229,14 +304,16 @@ def select_dp(
         cost: One of :data:`COSTS` (see :func:`step_cost`).
         weights: Per-joint weights of "l2", shape (6,).
         start_weight: Weight of the anchor step against the path steps.
+        value_step: For a ladder over a redundancy's values (:attr:`Ladder.value`), how far
+            the value may change between neighbouring rungs; None: no such constraint.
 
     Returns:
         The selection; ``jumps`` is 0.
 
     Raises:
         SelectionError: at the first sample no continuous in-limit sequence reaches, with the
-            reason (no IK solution, none within limits, a joint jump and its size, or only
-            through a singularity).
+            reason (no IK solution, none within limits, a joint jump and its size, only
+            through a singularity, or a redundancy value that would change too much).
     """
     vm = np.asarray(v_max, dtype=np.float64)
     thr = _thresholds(jump_threshold)
@@ -252,15 +329,17 @@ def select_dp(
         raise _diagnose(ladder, 0, np.zeros(0, bool), thr)
     back = np.empty((max(n - 1, 0), C), dtype=np.int64)
     cols = np.arange(C)
-    for k0 in range(0, n - 1, _CHUNK):
-        k1 = min(k0 + _CHUNK, n - 1)
-        E = _edges(ladder, k0, k1, vm, thr, cost, weights)
+    chunk = max(1, min(_CHUNK, _CHUNK_EDGES // (C * C)))
+    for k0 in range(0, n - 1, chunk):
+        k1 = min(k0 + chunk, n - 1)
+        E = _edges(ladder, k0, k1, vm, thr, cost, weights, value_step)
         for i in range(k1 - k0):
             tot = acc[:, None] + E[i]
             b = np.argmin(tot, axis=0)
             new = tot[b, cols]
             if not np.isfinite(new).any():
-                raise _diagnose(ladder, k0 + i + 1, np.isfinite(acc), thr)
+                raise _diagnose(ladder, k0 + i + 1, np.isfinite(acc), thr,
+                                value_step=value_step)  # fmt: skip
             back[k0 + i] = b
             acc = new
     choice = np.empty(n, dtype=np.int64)
