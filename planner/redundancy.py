@@ -208,7 +208,8 @@ class ToolRoll:
         G = np.full((len(self.path), K), np.nan)
         circle = 2.0 * math.pi * np.arange(k_full) / k_full
         circle = np.where(circle > math.pi + 1e-12, circle - 2.0 * math.pi, circle)
-        G[full, :k_full] = np.sort(circle)
+        if full.any():
+            G[full, :k_full] = np.sort(circle)
         for m in np.unique(half[~full]):
             rows = np.flatnonzero(~full & (half == m))
             if m == 0:
@@ -362,12 +363,19 @@ def resolve(red: ScalarRedundancy, path: SampledPath, limits: Limits, start: Flo
     ik_all = red.solve(ii.astype(np.int64), G[ii, kk], kk.astype(np.int64))
     lad = _search_ladder(red, G, ik_all, rows, limits)
     step = ValueStep(red.max_change, red.period)
+    # A sample no value reaches is a fact of the pose, whatever the path does before it: it is
+    # named first (a joint jump on the way to it would otherwise hide it).
+    empty = np.flatnonzero(~lad.valid.any(axis=1))
+    if empty.size:
+        k = int(empty[0])
+        err: SelectionError = (NoSolution(k, "") if lad.n_exist[k] == 0
+                               else OutsideLimits(k, ""))  # fmt: skip
+        _raise_search(err, red, lad, path)
     try:
         sel = select_dp(lad, limits.v_max, start=start, jump_threshold=o.jump_threshold,
                         cost=o.cost, weights=np.asarray(o.weights), value_step=step)  # fmt: skip
-    except SelectionError as err:
-        _raise_search(err, red, lad, path)
-        raise  # unreachable: _raise_search always raises
+    except SelectionError as failure:
+        _raise_search(failure, red, lad, path)
     assert lad.value is not None and lad.value_index is not None
     at = np.arange(n)
     kidx = lad.value_index[at, sel.choice]
