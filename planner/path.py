@@ -2,9 +2,11 @@
 
 A request's waypoints are checked (finite, rigid), near-duplicates are merged, and each segment is
 cut into equal steps no longer than ``max_step_translation`` [m] and ``max_step_rotation`` [rad].
-Every request waypoint keeps its sample index, so that errors and timings can be reported per
-request waypoint. After IK, :func:`midpoint_deviation` is MoveIt's 2024 precision check: the FK of
-the joint-space midpoint of a step against the Cartesian midpoint of the same step.
+A waypoint with a blend radius has its corner replaced by a curve inside that radius
+(:mod:`planner.blend`), sampled within the same bounds. Every request waypoint keeps its sample
+index, so that errors and timings can be reported per request waypoint. After IK,
+:func:`midpoint_deviation` is MoveIt's 2024 precision check: the FK of the joint-space midpoint of
+a step against the Cartesian midpoint of the same step (turned by the samples' roll).
 """
 
 from __future__ import annotations
@@ -46,7 +48,8 @@ class SampledPath:
 
     Attributes:
         poses: Samples ``T_world_tool``, shape (n, 4, 4) [m]; consecutive samples lie on one
-            straight-line/slerp segment between two request waypoints.
+            straight-line/slerp segment between two request waypoints, or on one blend curve
+            (within :data:`planner.blend.BLEND_CHORD_TOLERANCE` of the step between them).
         waypoint_samples: Sample index of each request waypoint, shape (m,) (int),
             non-decreasing; merged duplicates share a sample.
         segment: The request segment (from waypoint r to r + 1) each sample lies on, shape

@@ -373,3 +373,14 @@ def test_radius_of_the_wrong_shape():
     W = np.stack([pose([0, 0, 0]), pose([0.1, 0, 0]), pose([0.1, 0.1, 0])])
     with pytest.raises(InvalidRequest, match="blend_radius"):
         sample_path(W, blend_radius=[0.0, 0.01])
+
+
+def test_blends_on_a_path_that_is_not_densified():
+    W = np.stack([pose([0, 0, 0]), pose([0.1, 0, 0]), pose([0.1, 0.1, 0]), pose([0.2, 0.1, 0])])
+    p = sample_path(W, densify=False, max_step_translation=0.002, blend_radius=[0, 0.01, 0, 0])
+    dp, _ = pose_errors(p.poses[:-1], p.poses[1:])
+    zone = p.blend == 1
+    # The straight parts are single steps; the curve is sampled within the bounds.
+    assert np.sum(p.blend < 0) == 3  # waypoints 0, 2, 3 (the zone ends where 1-2 goes straight)
+    assert dp[np.flatnonzero(zone)[:-1]].max() <= 0.002
+    np.testing.assert_array_equal(p.poses[p.waypoint_samples[[0, 2, 3]]], W[[0, 2, 3]])
