@@ -38,6 +38,7 @@ from .motion import Motion, approach_to, time_motion, verify
 from .path import SampledPath, check_waypoints, sample_path
 from .precision import MAX_BISECTIONS, Deviation, SolvedPath, bisect, raise_off_path, refine
 from .process import Process, Start
+from .redundancy import resolve_roll, sample_tolerance
 from .request import check_options
 from .types import (
     FloatArray,
@@ -86,18 +87,23 @@ class _Stages:
 
 @dataclass(frozen=True)
 class _Request:
-    """The checked request: effective limits, start (6,) [rad] or None, waypoints (m, 4, 4)."""
+    """The checked request: effective limits, start (6,) [rad] or None, its state, waypoints
+    (m, 4, 4) and the process settings per waypoint."""
 
     limits: Limits
     start: FloatArray | None
     waypoints: FloatArray
+    process: Process
+    start_state: Start | None
 
 
-def _sample(robot: Robot, waypoints: ArrayLike, start: ArrayLike | None,
-            limits: Limits | None, o: PlanOptions) -> tuple[_Request, SampledPath]:  # fmt: skip
-    """The checked request and its sampled path."""
+def _sample(robot: Robot, waypoints: ArrayLike, start: ArrayLike | Start | None,
+            limits: Limits | None, o: PlanOptions,
+            process: Process | None) -> tuple[_Request, SampledPath]:  # fmt: skip
+    """The checked request and its sampled path (corners blended where the process says)."""
     lim = effective_limits(robot, limits, o)
-    q_start = _check_start(start, lim)
+    state = start if isinstance(start, Start) or start is None else Start.at_rest(start)
+    q_start = _check_start(None if state is None else state.positions, lim)
     W = check_waypoints(waypoints)
     m = W.shape[0]
     if m < 2 and q_start is None:
@@ -105,18 +111,35 @@ def _sample(robot: Robot, waypoints: ArrayLike, start: ArrayLike | None,
                                              f"start), got {m}")  # fmt: skip
     if m < 1:
         raise InvalidRequest(("waypoints",), "at least 1 waypoint is needed with a start")
+    proc = (process or Process.exact(m)).check(m)
     path = sample_path(W, max_step_translation=o.max_step_translation,
-                       max_step_rotation=o.max_step_rotation, densify=o.densify)  # fmt: skip
+                       max_step_rotation=o.max_step_rotation, densify=o.densify,
+                       blend_radius=proc.blend_radius if proc.blended else None)  # fmt: skip
     if len(path) == 1 and m > 1 and q_start is None:
         raise InvalidRequest(("waypoints",), "all waypoints are the same pose: nothing to plan")
-    return _Request(lim, q_start, W), path
+    return _Request(lim, q_start, W, proc, state), path
+
+
+def _solve(robot: Robot, path: SampledPath, req: _Request, o: PlanOptions,
+           stages: _Stages) -> SolvedPath:  # fmt: skip
+    """IK of every sample and one candidate per sample; where the rotation about the tool axis
+    is free, it is chosen with the branch (:func:`planner.redundancy.resolve_roll`, timed as
+    "ik": its batched IK is most of its work)."""
+    if req.process.free_roll:
+        tolerance = sample_tolerance(path, req.process.roll_tolerance)
+        path, ik, sel = stages.run("ik", resolve_roll, robot, path, tolerance, req.limits,
+                                   req.start, o)  # fmt: skip
+    else:
+        ik = stages.run("ik", solve_along_path, robot, path.poses, o.ik_method)
+        sel = stages.run("selection", select_branches, ik, req.limits, req.start, o, path)
+    return SolvedPath.unrefined(path, ik, sel)
 
 
 def plan(
     robot: Robot,
     waypoints: ArrayLike,
     *,
-    start: ArrayLike | None = None,
+    start: ArrayLike | Start | None = None,
     options: PlanOptions = PlanOptions(),  # noqa: B008 (a frozen dataclass)
     limits: Limits | None = None,
     process: Process | None = None,
@@ -154,12 +177,8 @@ def plan(
         DeadlineExceeded: ``options.deadline`` passed, with the stage it passed in.
     """
     o, stages = options, _Stages(options.deadline)
-    if isinstance(start, Start):
-        start = start.positions
-    req, path = stages.run("sampling", _sample, robot, waypoints, start, limits, o)
-    ik = stages.run("ik", solve_along_path, robot, path.poses, o.ik_method)
-    sel = stages.run("selection", select_branches, ik, req.limits, req.start, o, path)
-    solved = SolvedPath.unrefined(path, ik, sel)
+    req, path = stages.run("sampling", _sample, robot, waypoints, start, limits, o, process)
+    solved = _solve(robot, path, req, o, stages)
     solved = stages.timed("precision", refine, robot, solved, req.limits, req.start, o)
     for round_ in range(MAX_BISECTIONS + 1):
         motion, off = _time_and_verify(robot, solved, req, o, stages)

@@ -73,7 +73,8 @@ def refine(robot: Robot, solved: SolvedPath, limits: Limits, start: FloatArray |
         UnreachableWaypoint, Discontinuity: from the selection on the bisected path.
     """
     for round_ in range(MAX_BISECTIONS + 1):
-        dp, dr = midpoint_deviation(robot, solved.selection.q, solved.path.poses)
+        dp, dr = midpoint_deviation(robot, solved.selection.q, solved.path.poses,
+                                    roll=solved.path.roll)  # fmt: skip
         check_deadline(o.deadline, "precision")
         bad = np.flatnonzero((dp > o.precision) | (dr > o.precision_rotation))
         if bad.size == 0:
@@ -103,7 +104,7 @@ def bisect(robot: Robot, solved: SolvedPath, steps: NDArray[np.int64], limits: L
     bisected[old_to_new], bisected[inserted] = solved.bisected, True
     q = solved.selection.q
     seed = 0.5 * (q[steps] + q[steps + 1])
-    new = PathIK.solve(robot, path.poses[inserted], o.ik_method, seed=seed)
+    new = PathIK.solve(robot, path.targets[inserted], o.ik_method, seed=seed)
     ik = solved.ik.inserted(old_to_new, new)
     check_deadline(o.deadline, "ik")
     selection = select_branches(ik, limits, start, o, path)
@@ -158,7 +159,8 @@ def deviation(robot: Robot, path: SampledPath, times: FloatArray, positions: Flo
             between two of them lies on that step.
     """
     seg = np.clip(np.searchsorted(step_times, times, side="right") - 1, 0, len(path) - 2)
-    dp, dr = deviation_from_path(path.poses, forward_kinematics(robot, positions), seg)
+    dp, dr = deviation_from_path(path.poses, forward_kinematics(robot, positions), seg,
+                                 roll=path.roll)  # fmt: skip
     return Deviation(dp, dr, seg)
 
 
