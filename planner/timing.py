@@ -37,7 +37,7 @@ from planner.joint_path import (
     dedupe,
     joint_derivatives,
 )
-from planner.ruckig_move import rest_to_rest
+from planner.ruckig_move import check_position_limits, rest_to_rest, state_to_state
 from planner.time_law import jerk_limited
 from planner.types import FloatArray, Limits, TimingError, check_deadline
 
@@ -262,35 +262,59 @@ def approach_move(
     limits: Limits,
     *,
     sample_period: float = 0.004,
+    start_velocity: FloatArray | None = None,
+    start_acceleration: FloatArray | None = None,
 ) -> TimedPath:
-    """Returns the time-optimal jerk-limited rest-to-rest move along the straight joint line.
+    """Returns the time-optimal jerk-limited move from the start state to rest at q_target.
+
+    From rest (no start velocity or acceleration, or zeros) it is the rest-to-rest move along
+    the straight joint line. From a moving start it is Ruckig's time-synchronised
+    state-to-state move (not on the line; needed even when the positions coincide), checked
+    against the position limits, which Ruckig does not hold.
 
     Args:
         q_start, q_target: Joint positions, shape (6,) [rad].
         limits: Joint limits (the straight line between in-limit ends stays in limits).
         sample_period: Output sample period [s].
+        start_velocity, start_acceleration: The start's joint velocities and accelerations,
+            shape (6,) [rad/s, rad/s^2], within their limits (see
+            :func:`planner.motion.check_start_state`); None: zero.
 
     Returns:
-        The move; ``waypoint_times`` is [0, duration]. ``time_optimal_duration`` is the
-        velocity/acceleration-only optimum of the same line (a trapezoid, exact).
-        ``stage_times``: "approach" (Ruckig) and "output".
+        The move; ``waypoint_times`` is [0, duration], the first sample is the start state.
+        ``time_optimal_duration``: from rest, the velocity/acceleration-only optimum of the
+        same line (a trapezoid, exact); from a moving start, Ruckig's own (jerk-limited,
+        time-optimal) duration, as there is no line to time. ``stage_times``: "approach"
+        (Ruckig and, from a moving start, the position check) and "output".
 
     Raises:
-        TimingError: stage "ruckig" when Ruckig fails.
+        TimingError: stage "ruckig" when Ruckig fails, or when a moving start is carried
+            beyond a position limit (naming the joint).
     """
     q_start = np.asarray(q_start, dtype=float)
     q_target = np.asarray(q_target, dtype=float)
+    v_start = np.zeros_like(q_start) if start_velocity is None else np.asarray(
+        start_velocity, dtype=float)  # fmt: skip
+    a_start = np.zeros_like(q_start) if start_acceleration is None else np.asarray(
+        start_acceleration, dtype=float)  # fmt: skip
+    moving_start = bool(np.any(v_start != 0.0) or np.any(a_start != 0.0))
     delta = q_target - q_start
-    if np.max(np.abs(delta)) <= DUPLICATE_TOLERANCE:
+    if not moving_start and np.max(np.abs(delta)) <= DUPLICATE_TOLERANCE:
         return _at_rest(q_start, 2, ("approach", "output"))
     t0 = time.perf_counter()
-    move = rest_to_rest(q_start, q_target, limits.v_max, limits.a_max, limits.j_max)
+    if moving_start:
+        move = state_to_state(q_start, v_start, a_start, q_target, limits.v_max, limits.a_max,
+                              limits.j_max)  # fmt: skip
+        check_position_limits(move, limits.q_min, limits.q_max)
+        optimal = move.duration
+    else:
+        move = rest_to_rest(q_start, q_target, limits.v_max, limits.a_max, limits.j_max)
+        moving = np.abs(delta) > 0.0
+        # The line sigma in [0, 1]: |sigma'| <= V, |sigma''| <= A; a trapezoid or a triangle.
+        v_line = float(np.min(np.asarray(limits.v_max)[moving] / np.abs(delta[moving])))
+        a_line = float(np.min(np.asarray(limits.a_max)[moving] / np.abs(delta[moving])))
+        optimal = 1.0 / v_line + v_line / a_line if v_line**2 < a_line else 2.0 / np.sqrt(a_line)
     t1 = time.perf_counter()
-    moving = np.abs(delta) > 0.0
-    # The line sigma in [0, 1]: |sigma'| <= V, |sigma''| <= A; a trapezoid or a triangle.
-    v_line = float(np.min(np.asarray(limits.v_max)[moving] / np.abs(delta[moving])))
-    a_line = float(np.min(np.asarray(limits.a_max)[moving] / np.abs(delta[moving])))
-    optimal = 1.0 / v_line + v_line / a_line if v_line**2 < a_line else 2.0 / np.sqrt(a_line)
 
     def evaluator(t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         return move.evaluate(t)
