@@ -34,7 +34,7 @@ from hiika import Robot
 
 from .diagnostics import diagnostics
 from .ik_along_path import select_branches, solve_along_path
-from .motion import Motion, approach_to, time_motion, verify
+from .motion import Motion, approach_to, check_start_state, time_motion, verify
 from .path import SampledPath, check_waypoints, sample_path
 from .precision import MAX_BISECTIONS, Deviation, SolvedPath, bisect, raise_off_path, refine
 from .process import Process, Start
@@ -102,8 +102,12 @@ def _sample(robot: Robot, waypoints: ArrayLike, start: ArrayLike | Start | None,
             process: Process | None) -> tuple[_Request, SampledPath]:  # fmt: skip
     """The checked request and its sampled path (corners blended where the process says)."""
     lim = effective_limits(robot, limits, o)
-    state = start if isinstance(start, Start) or start is None else Start.at_rest(start)
-    q_start = _check_start(None if state is None else state.positions, lim)
+    given = start if isinstance(start, Start) else None
+    q_start = _check_start(start.positions if isinstance(start, Start) else start, lim)
+    state = None
+    if q_start is not None:
+        state = check_start_state(Start.at_rest(q_start) if given is None else
+                                  Start(q_start, given.velocities, given.accelerations), lim)
     W = check_waypoints(waypoints)
     m = W.shape[0]
     if m < 2 and q_start is None:
@@ -202,13 +206,13 @@ def _time_and_verify(robot: Robot, solved: SolvedPath, req: _Request, o: PlanOpt
     (:attr:`SolvedPath.exact`); when its samples' FK leaves the precision, every sample is
     passed. Returns the motion and its samples' deviation, which the caller checks.
     """
-    approach = approach_to(solved, req.limits, req.start, o)
+    approach = approach_to(solved, req.limits, req.start_state, o)
     exact = solved.exact
-    motion = time_motion(solved, approach, req.limits, req.start, o, exact=exact)
+    motion = time_motion(solved, approach, req.limits, req.start_state, o, exact=exact)
     stages.add(motion.stage_times)
     off = stages.timed("precision", verify, robot, solved, motion)
     if off.beyond(o).any() and not exact.all():
-        motion = time_motion(solved, approach, req.limits, req.start, o, exact=None)
+        motion = time_motion(solved, approach, req.limits, req.start_state, o, exact=None)
         stages.add(motion.stage_times)
         off = stages.timed("precision", verify, robot, solved, motion)
     return motion, off
