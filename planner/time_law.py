@@ -11,6 +11,12 @@ The law is built in two steps, both exact piecewise polynomials in time:
    factor covers what a refined check finds between the grid samples of cells near a limit.
 
 :func:`jerk_limited` is the default time-law stage of :func:`planner.timing.time_parameterize`.
+
+Tool limits (:class:`planner.tool_limits.ToolAlongPath`) join the check grid as more limit
+ratios: the tool point's and the tool's angular speed (|P1| ds/dt / limit, which falls as 1/k
+like a joint velocity) and the norms of the tool's accelerations (P1 d2s/dt2 + P2 (ds/dt)^2,
+which transform under the warp as a joint acceleration does, component by component). The
+refined check between grid samples covers the joints only; the tool keeps the target's margin.
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ from scipy.sparse import csr_matrix
 from planner.joint_path import PathEvaluator, QuinticPath, path_derivatives, path_joint_derivatives
 from planner.smoothed_law import BoxSmoothedLaw
 from planner.time_warp import TimeWarp, warped_path_derivatives
+from planner.tool_limits import ToolAlongPath
 from planner.types import FloatArray, Limits
 
 logger = logging.getLogger(__name__)
@@ -76,6 +83,8 @@ def jerk_limited(
     x: FloatArray,
     limits: Limits,
     deadline_check: Callable[[], None],
+    *,
+    tool: ToolAlongPath | None = None,
 ) -> WarpedLaw:
     """The time-law stage: the jerk-limited law along ``path`` from TOPP-RA's speeds.
 
@@ -85,6 +94,8 @@ def jerk_limited(
         x: TOPP-RA squared path speed at the gridpoints, shape (N + 1,).
         limits: Joint limits; velocity, acceleration and jerk hold at every instant.
         deadline_check: Raises when the deadline has passed (called between passes).
+        tool: Tool limits along the path, held on the check grid too (whose extra times then
+            include where the tool speed limit changes), or None.
 
     Returns:
         The law; the path's knots (where its third derivative may jump) are checked points.
@@ -96,11 +107,13 @@ def jerk_limited(
 
     def knot_check_times(law: BoxSmoothedLaw) -> FloatArray:
         old_knot_times.append(law.time_at(path.s))
-        return old_knot_times[-1]
+        if tool is None:
+            return old_knot_times[-1]
+        return np.concatenate([old_knot_times[-1], law.time_at(tool.boundaries())])
 
     result = jerk_limited_law(
         path, gridpoints, x, limits.v_max, limits.a_max, limits.j_max,
-        extra_check_times=knot_check_times, deadline_check=deadline_check,
+        extra_check_times=knot_check_times, deadline_check=deadline_check, tool=tool,
     )  # fmt: skip
     warp = result.warp
     knot_times = warp.new_time(old_knot_times[-1])
@@ -142,6 +155,7 @@ def jerk_limited_law(
     deadline_check: Callable[[], None] | None = None,
     refine: int = 16,
     refine_above: float = 0.9,
+    tool: ToolAlongPath | None = None,
 ) -> LawResult:
     """Returns a time law along the path that respects every velocity, acceleration, jerk limit.
 
@@ -161,6 +175,8 @@ def jerk_limited_law(
             deadline has passed (the error goes through to the caller).
         refine: Samples per check cell in the final check of cells near a limit.
         refine_above: A cell is refined when a limit ratio at either end exceeds this.
+        tool: Tool limits along the path (``evaluate`` must be its path), held on the check
+            grid at ``target`` as well, or None.
 
     Returns:
         The law, its warp and its utilisation.
@@ -169,13 +185,14 @@ def jerk_limited_law(
     law = BoxSmoothedLaw(gridpoints, x, tau)
     warp = TimeWarp(law.duration, knot_spacing)
     grid = _CheckGrid.build(law, warp, evaluate, (v_max, a_max, j_max), target,
-                            extra_check_times, check_period)  # fmt: skip
+                            extra_check_times, check_period, tool)  # fmt: skip
     r, iterations = _warp_passes(grid, warp, max_iterations, deadline_check)
     r_max = float(r.max())
     if r_max > 1.0:
         logger.debug("jerk-limited law: uniform factor %.4f", r_max)
         warp.scale(r_max)
     _, _, ra, rj = grid.ratios(warp.coef)
+    ra = ra[: grid.v0.shape[0]]  # the joints' rows (the tool's follow)
     rv = grid.v0 / (grid.basis @ warp.coef)[: grid.t.size]
     factor = _refined_factor(grid, law, warp, evaluate, (rv, ra, rj), (v_max, a_max, j_max),
                              target, refine, refine_above)  # fmt: skip
@@ -210,6 +227,9 @@ class _CheckGrid:
         j0_j, a0_j, a1_j: J0 / j_lim, A0 / j_lim, A1 / j_lim, each (dof, n).
         basis: k, dk/dt and d2k/dt2 at every sample as a sparse linear map of the warp's
             coefficients (rows 0..n-1, n..2n-1, 2n..3n-1).
+        tool_a0, tool_a1: With tool acceleration limits, the tool's acceleration vectors'
+            A0 = P1 s2 + P2 s1^2 and A1 = P1 s1 over their target limits, each (b, 3, n) for
+            b bounds; None without. (Tool speeds are in ``v0_max``.)
     """
 
     t: FloatArray
@@ -221,6 +241,8 @@ class _CheckGrid:
     a0_j: FloatArray
     a1_j: FloatArray
     basis: csr_matrix
+    tool_a0: FloatArray | None = None
+    tool_a1: FloatArray | None = None
 
     @classmethod
     def build(
@@ -232,6 +254,7 @@ class _CheckGrid:
         target: float,
         extra_check_times: Callable[[BoxSmoothedLaw], FloatArray] | None,
         check_period: float,
+        tool: ToolAlongPath | None = None,
     ) -> _CheckGrid:
         """The uniform grid, the law's kinks and the extra times, at ``target`` x limits."""
         v_lim, a_lim, j_lim = (np.asarray(m, dtype=float) * target for m in limits)
@@ -259,13 +282,29 @@ class _CheckGrid:
         indptr = np.arange(0, 12 * t.size + 1, 4)
         basis = csr_matrix((np.concatenate([values.ravel(), d1.ravel(), d2.ravel()]), columns,
                             indptr), shape=(3 * t.size, warp.coef.size))  # fmt: skip
-        return cls(t=t, v0=v0, v0_max=v0.max(axis=0), a0_a=a0 / a_col, a1_a=a1 / a_col,
-                   j0_j=j0 / j_col, a0_j=a0 / j_col, a1_j=a1 / j_col, basis=basis)  # fmt: skip
+        v0_max = v0.max(axis=0)
+        tool_a0 = tool_a1 = None
+        if tool is not None:
+            terms = tool.terms(s)
+            speed_bound = tool.speed_limit(s) * target
+            v0_max = np.maximum(v0_max, np.linalg.norm(terms.p1, axis=1) * s1 / speed_bound)
+            if tool.tool.angular_speed is not None:
+                rate = np.linalg.norm(terms.w1, axis=1) * s1
+                v0_max = np.maximum(v0_max, rate / (tool.tool.angular_speed * target))
+            bounds = tool.norm_bounds(terms)
+            if bounds:
+                tool_a0 = np.stack([(b.a * s2[:, None] + b.b * (s1**2)[:, None]).T
+                                    / (b.limit * target) for b in bounds])  # fmt: skip
+                tool_a1 = np.stack([(b.a * s1[:, None]).T / (b.limit * target) for b in bounds])
+        return cls(t=t, v0=v0, v0_max=v0_max, a0_a=a0 / a_col, a1_a=a1 / a_col,
+                   j0_j=j0 / j_col, a0_j=a0 / j_col, a1_j=a1 / j_col, basis=basis,
+                   tool_a0=tool_a0, tool_a1=tool_a1)  # fmt: skip
 
     def ratios(self, coef: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """Returns k (n,) and the limit ratios (value / target limit) under warp coefficients
         ``coef``: the largest velocity ratio per sample (n,), and the acceleration and jerk
-        ratios per joint (dof, n)."""
+        ratios per joint (dof, n); with tool acceleration bounds, their ratios follow the
+        joints' acceleration rows ((dof + b, n))."""
         k, dk, ddk = (self.basis @ coef).reshape(3, self.t.size)
         inv = 1.0 / k
         inv2 = inv * inv
@@ -274,6 +313,9 @@ class _CheckGrid:
         a_r = np.abs(self.a0_a * inv2 - self.a1_a * (dk * inv3))
         j_r = np.abs(self.j0_j * inv3 - self.a0_j * (3.0 * dk * inv4)
                      - self.a1_j * ((ddk - 3.0 * dk * dk * inv) * inv4))  # fmt: skip
+        if self.tool_a0 is not None and self.tool_a1 is not None:
+            tool = np.linalg.norm(self.tool_a0 * inv2 - self.tool_a1 * (dk * inv3), axis=1)
+            a_r = np.vstack([a_r, tool])
         return k, self.v0_max * inv, a_r, j_r
 
     def combined(self, coef: FloatArray) -> tuple[FloatArray, FloatArray]:

@@ -13,6 +13,10 @@ Pipeline of :func:`time_parameterize` (qs: (m, 6) joint waypoints of one continu
    over a window tau = a/j, then slowed down locally by a smooth time warp until every limit
    holds on a 1 kHz check grid that also contains every kink of the law and every waypoint.
 
+With a :class:`planner.tool_limits.ToolConstraint` the tool's speed and acceleration limits
+join the joint limits in both TOPP-RA (as a first-order bound and polygonal second-order
+bounds) and the time-law stage's check grid (as limit ratios of the warp).
+
 The trajectory is q(t) = p(s(t)): it stays exactly on the path, passes every waypoint, starts
 and ends at rest, and its derivatives are analytic (:meth:`TimedPath.evaluate`).
 :func:`approach_move` is the jerk-limited joint move to the path (Ruckig,
@@ -39,6 +43,7 @@ from planner.joint_path import (
 )
 from planner.ruckig_move import rest_to_rest
 from planner.time_law import jerk_limited
+from planner.tool_limits import TOPP_FRACTION, ToolConstraint
 from planner.types import FloatArray, Limits, TimingError, check_deadline
 
 TOPP_GRIDPOINTS = 300
@@ -66,12 +71,13 @@ class PathTimeLaw(Protocol):
         """When the law first reaches each path parameter (non-decreasing), shape (m,) [s]."""
 
 
-TimeLawStage = Callable[[QuinticPath, FloatArray, FloatArray, Limits, Callable[[], None]],
-                        PathTimeLaw]  # fmt: skip
+TimeLawStage = Callable[..., PathTimeLaw]
 """``stage(path, gridpoints, x, limits, deadline_check)``: the time law along ``path`` from
 TOPP-RA's squared path speeds ``x`` at ``gridpoints`` (both (N + 1,)), within ``limits``;
 ``deadline_check()`` raises :class:`planner.DeadlineExceeded` (stage "jerk") once the
-deadline has passed. Raises :class:`planner.TimingError` (stage "jerk") when it fails."""
+deadline has passed. Raises :class:`planner.TimingError` (stage "jerk") when it fails. With tool
+limits it is called with the keyword ``tool=`` (a :class:`planner.tool_limits.ToolAlongPath`)
+too, whose limits it must hold as well."""
 
 
 
@@ -158,6 +164,7 @@ def time_parameterize(
     deadline: float | None = None,
     exact: ArrayLike | None = None,
     time_law: TimeLawStage = jerk_limited,
+    tool: ToolConstraint | None = None,
 ) -> TimedPath:
     """Returns a jerk-limited trajectory along the joint path through qs, at rest at both ends.
 
@@ -177,6 +184,9 @@ def time_parameterize(
             path stays close enough to them.
         time_law: The time-law stage, see :data:`TimeLawStage`; by default the jerk-limited
             law of :mod:`planner.time_law`.
+        tool: Limits on the tool's speed and acceleration (its ``linear_speed`` per interval
+            of qs, shape (m - 1,)), held by TOPP-RA and on the time law's check grid; None:
+            none (the result is then the same as without the argument, bit for bit).
 
     Returns:
         The trajectory; ``waypoint_times[i]`` is when ``qs[i]`` is passed (for a waypoint
@@ -185,7 +195,8 @@ def time_parameterize(
 
     Raises:
         TimingError: stage "path" (a waypoint or the path between two waypoints cannot be kept
-            inside the position limits), "toppra" or "jerk" (the time-law stage).
+            inside the position limits, or ``tool.linear_speed`` has the wrong shape),
+            "toppra" or "jerk" (the time-law stage).
         DeadlineExceeded: stage "toppra" or "jerk", when ``deadline`` has passed.
     """
     qs = np.asarray(qs, dtype=float)
@@ -197,6 +208,9 @@ def time_parameterize(
     if keep.shape != (m,):
         raise TimingError("path", f"exact must have shape ({m},), got {keep.shape}")
     keep[0] = keep[-1] = True
+    if tool is not None and tool.linear_speed is not None and tool.linear_speed.shape != (m - 1,):
+        raise TimingError("path", f"tool.linear_speed must have shape ({m - 1},), "
+                                  f"got {tool.linear_speed.shape}")  # fmt: skip
     kept = np.flatnonzero(keep)
     q, index = dedupe(qs[kept])
     if q.shape[0] == 1:
@@ -206,12 +220,27 @@ def time_parameterize(
     n_sub = max(1, int(np.ceil(TOPP_GRIDPOINTS / (q.shape[0] - 1))))
     grid = np.linspace(path.s[:-1], path.s[1:], n_sub + 1, axis=1)[:, :-1].ravel()
     grid = np.append(grid, path.s[-1])
-    x = topp.max_path_speed_squared(grid, path, limits.v_max, limits.a_max)
+    if tool is None:
+        along = None
+        x = topp.max_path_speed_squared(grid, path, limits.v_max, limits.a_max)
+    else:
+        along = tool.along(path, _waypoint_path_parameters(qs, keep, index, path))
+        grid = _with_points(grid, along.boundaries())
+        terms = along.terms(grid)
+        x = topp.max_path_speed_squared(
+            grid, path, limits.v_max, limits.a_max,
+            x_max=along.x_max(grid, terms, TOPP_FRACTION),
+            norm_bounds=tuple(along.norm_bounds(terms, TOPP_FRACTION)),
+        )  # fmt: skip
     sd = np.sqrt(x)
     time_optimal = float(np.sum(2.0 * np.diff(grid) / (sd[:-1] + sd[1:])))
     t1 = time.perf_counter()
     check_deadline(deadline, "toppra")
-    law = time_law(path, grid, x, limits, lambda: check_deadline(deadline, "jerk"))
+    if along is None:
+        law = time_law(path, grid, x, limits, lambda: check_deadline(deadline, "jerk"))
+    else:
+        law = time_law(path, grid, x, limits, lambda: check_deadline(deadline, "jerk"),
+                       tool=along)  # fmt: skip
     t2 = time.perf_counter()
 
     def evaluator(t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -229,6 +258,42 @@ def time_parameterize(
         stage_times={"toppra": t1 - t0, "jerk": t2 - t1, "output": t3 - t2},
         _evaluator=evaluator,
     )
+
+
+def _with_points(grid: FloatArray, points: FloatArray) -> FloatArray:
+    """The gridpoints (N + 1,) with ``points`` inserted, except where one is within 1 % of the
+    local spacing of a gridpoint already (a sliver of a stage would ill-condition TOPP-RA)."""
+    if points.size == 0:
+        return grid
+    j = np.clip(np.searchsorted(grid, points), 1, grid.size - 1)
+    spacing = grid[j] - grid[j - 1]
+    gap = np.minimum(points - grid[j - 1], grid[j] - points)
+    new = points[gap > 0.01 * spacing]
+    return np.union1d(grid, new) if new.size else grid
+
+
+def _waypoint_path_parameters(
+    qs: FloatArray, keep: np.ndarray, index: np.ndarray, path: QuinticPath
+) -> FloatArray:
+    """The path parameter of each waypoint qs (m, dof), shape (m,), non-decreasing.
+
+    An exact waypoint sits at its knot; one that is not passed at its fraction of chord length
+    between the exact neighbours, as :func:`_waypoint_times` places it in time.
+    """
+    kept = np.flatnonzero(keep)
+    s = np.empty(qs.shape[0])
+    s[kept] = path.s[index]
+    if kept.size < qs.shape[0]:
+        chord = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(qs, axis=0), axis=1))])
+        dropped = np.flatnonzero(~keep)
+        right = np.searchsorted(kept, dropped)
+        a, b = kept[right - 1], kept[right]
+        span = chord[b] - chord[a]
+        frac = np.where(span > 0.0, (chord[dropped] - chord[a]) / np.where(span > 0, span, 1),
+                        0.0)  # fmt: skip
+        s_a, s_b = path.s[index[right - 1]], path.s[index[right]]
+        s[dropped] = s_a + frac * (s_b - s_a)
+    return np.maximum.accumulate(s)
 
 
 def _waypoint_times(

@@ -2,6 +2,12 @@
 
 This is the only module that imports :mod:`toppra`; its types and errors never leave it.
 The path is given as a callable, so the caller owns the geometry (see :mod:`planner.timing`).
+
+Besides the joint limits it takes path-parameter-wise bounds that toppra's Python package has
+no constraint for: a first-order bound on (ds/dt)^2 (a tool speed limit) and second-order
+bounds on the norm of a 3-vector a u + b x (a tool acceleration limit), see
+:mod:`planner.tool_limits`. They enter the same seidel LPs as constraints of their own
+(:class:`_SquaredSpeedBound`, :class:`_NormConstraint`).
 """
 
 from __future__ import annotations
@@ -18,6 +24,7 @@ import toppra.interpolator
 from toppra.constants import MAX_TRIES, SMALL, TINY
 from toppra.solverwrapper.cy_seidel_solverwrapper import seidelWrapper
 
+from planner.tool_limits import NormBound
 from planner.types import FloatArray, TimingError
 
 logger = logging.getLogger(__name__)
@@ -61,11 +68,88 @@ def _constraints(v_max: tuple[float, ...], a_max: tuple[float, ...]) -> tuple[ob
     )
 
 
+POLYGON_SIDES = 16
+"""Facets of the polygon that replaces a norm bound |a u + b x| <= limit (see
+:class:`_NormConstraint`): at most 1 - cos(pi / 16) = 1.9 % conservative."""
+
+
+class _SquaredSpeedBound(toppra.constraint.LinearConstraint):
+    """x = (ds/dt)^2 <= x_max at each gridpoint: a first-order bound, as a joint velocity
+    limit is one."""
+
+    def __init__(self, x_max: FloatArray) -> None:
+        super().__init__()
+        self._x_max = x_max
+        self._format_string = "    Bound on the squared path speed\n"
+
+    def compute_constraint_params(self, path, gridpoints, *args, **kwargs):  # noqa: D102
+        if self._x_max.shape != (len(gridpoints),):
+            raise ValueError("the speed bound does not match the gridpoints")
+        xbound = np.column_stack([np.zeros(len(gridpoints)), self._x_max])
+        return None, None, None, None, None, None, xbound
+
+
+class _NormConstraint(toppra.constraint.LinearConstraint):
+    """|a_i u + b_i x| <= limit at each gridpoint i, a_i and b_i 3-vectors.
+
+    The vector a_i u + b_i x lies in the plane spanned by a_i and b_i whatever (u, x) are, so
+    the bound is a disc in that plane; in orthonormal coordinates of the plane (e1 along a_i)
+    it is replaced by the regular polygon of :data:`POLYGON_SIDES` facets inscribed in the
+    disc: rows n_k . v <= limit cos(pi / K), n_k = (cos 2 pi k / K, sin 2 pi k / K). Every
+    point of the polygon lies in the disc (no violation), and the polygon holds the disc of
+    radius limit cos(pi / K) (so at most 1.9 % of the limit is given away, in the directions
+    of its vertices). A polyhedron in 3-D (a box: |v_j| <= limit / sqrt(3), 42 % given away)
+    would be far more conservative. Interpolation discretisation, as toppra's joint
+    acceleration constraint: each stage's (u, x) is also checked at the next gridpoint.
+    """
+
+    def __init__(self, bound: NormBound) -> None:
+        super().__init__()
+        self.set_discretization_type(toppra.constraint.DiscretizationType.Interpolation)
+        self.identical = True
+        self._bound = bound
+        self._format_string = f"    Norm bound {bound.name} <= {bound.limit:g}\n"
+
+    def compute_constraint_params(self, path, gridpoints, *args, **kwargs):  # noqa: D102
+        a, b = self._bound.a, self._bound.b
+        if a.shape != (len(gridpoints), 3) or b.shape != a.shape:
+            raise ValueError("the norm bound does not match the gridpoints")
+        a2, b2 = _plane_coordinates(a, b)
+        angle = 2.0 * np.pi * np.arange(POLYGON_SIDES) / POLYGON_SIDES
+        F = np.column_stack([np.cos(angle), np.sin(angle)])
+        g = np.full(POLYGON_SIDES, self._bound.limit * np.cos(np.pi / POLYGON_SIDES))
+        return toppra.constraint.canlinear_colloc_to_interpolate(
+            a2, b2, np.zeros_like(a2), F, g, None, None, np.asarray(gridpoints), identical=True
+        )
+
+
+def _plane_coordinates(a: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Coordinates of a and b (n, 3) in an orthonormal basis of their span, each (n, 2).
+
+    e1 = a / |a| (or b / |b| where a = 0), e2 along b's part orthogonal to e1: an isometry of
+    the span, so |a u + b x| is the norm of the 2-D coordinates.
+    """
+    na = np.linalg.norm(a, axis=1)
+    nb = np.linalg.norm(b, axis=1)
+    use_a = na > 0.0
+    e1 = np.zeros_like(a)
+    e1[use_a] = a[use_a] / na[use_a, None]
+    use_b = ~use_a & (nb > 0.0)
+    e1[use_b] = b[use_b] / nb[use_b, None]
+    a1, b1 = np.einsum("ij,ij->i", a, e1), np.einsum("ij,ij->i", b, e1)
+    a_perp = np.linalg.norm(a - a1[:, None] * e1, axis=1)
+    b_perp = np.linalg.norm(b - b1[:, None] * e1, axis=1)
+    return np.column_stack([a1, a_perp]), np.column_stack([b1, b_perp])
+
+
 def max_path_speed_squared(
     gridpoints: FloatArray,
     evaluate: PathEvaluator,
     v_max: FloatArray,
     a_max: FloatArray,
+    *,
+    x_max: FloatArray | None = None,
+    norm_bounds: tuple[NormBound, ...] = (),
 ) -> FloatArray:
     """Returns TOPP-RA's time-optimal squared path speed at each gridpoint.
 
@@ -78,6 +162,11 @@ def max_path_speed_squared(
         evaluate: The path, see :data:`PathEvaluator`.
         v_max: Symmetric joint velocity limits, shape (dof,) [rad/s].
         a_max: Symmetric joint acceleration limits, shape (dof,) [rad/s^2].
+        x_max: A bound on x = (ds/dt)^2 at each gridpoint, shape (N + 1,), > 0, inf: none
+            (a tool speed limit); None: none.
+        norm_bounds: Second-order bounds |a u + b x| <= limit, a and b (N + 1, 3) at the
+            gridpoints (tool acceleration limits); replaced by inscribed polygons, see
+            :class:`_NormConstraint`.
 
     Returns:
         x = (ds/dt)^2 at each gridpoint, shape (N + 1,) [1/s^2 in path units], x >= 0.
@@ -90,6 +179,9 @@ def max_path_speed_squared(
     path = _CallablePath(evaluate, float(gridpoints[-1]), v_max.shape[0])
     try:
         constraints = list(_constraints(tuple(v_max.tolist()), tuple(a_max.tolist())))
+        if x_max is not None:
+            constraints.append(_SquaredSpeedBound(np.asarray(x_max, dtype=float)))
+        constraints.extend(_NormConstraint(bound) for bound in norm_bounds)
         grid = np.array(gridpoints, dtype=float)
         # toppra's checks of the gridpoints (ParameterizationAlgorithm.__init__).
         if grid[0] != 0.0:
