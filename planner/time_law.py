@@ -270,7 +270,11 @@ class _CheckGrid:
                  *(j + side for j in jumps)]  # fmt: skip
         t = np.unique(np.clip(np.concatenate(parts), 0.0, law.duration))
         s, s1, s2, s3 = law(t)
-        p1, p2, p3 = path_derivatives(evaluate, s, (1, 2, 3))  # (dof, n) each
+        if tool is None:
+            p1, p2, p3 = path_derivatives(evaluate, s, (1, 2, 3))  # (dof, n) each
+        else:
+            p0, p1, p2, p3 = path_derivatives(evaluate, s, (0, 1, 2, 3))
+            terms = tool.terms_at(p0.T, p1.T, p2.T)
         a1 = p1 * s1
         a0 = p1 * s2 + p2 * s1**2
         j0 = p1 * s3 + 3.0 * p2 * (s1 * s2) + p3 * s1**3
@@ -285,7 +289,6 @@ class _CheckGrid:
         v0_max = v0.max(axis=0)
         tool_a0 = tool_a1 = None
         if tool is not None:
-            terms = tool.terms(s)
             speed_bound = tool.speed_limit(s) * target
             v0_max = np.maximum(v0_max, np.linalg.norm(terms.p1, axis=1) * s1 / speed_bound)
             if tool.tool.angular_speed is not None:

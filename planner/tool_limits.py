@@ -20,6 +20,7 @@ P1, P2, W1, W2 come from the FK callable alone, by a 5-point stencil along the s
 Taylor curve q(e) = p(s) + e p'(s) + e^2/2 p''(s), whose first two derivatives at e = 0 are the
 path's (so the stencil never leaves the path's end, nor straddles a knot where p''' jumps);
 its error is O(h^4) plus rounding of about 1e-16 / h^2 relative (h = :data:`STENCIL_STEP`).
+Where only speeds are limited, a central difference (2 FK calls instead of 5) gives P1, W1.
 
 :class:`ToolConstraint` is what a caller gives :func:`planner.timing.time_parameterize`;
 :class:`ToolAlongPath` is it bound to one path (the per-interval speed limit at every path
@@ -49,7 +50,11 @@ ForwardKinematics = Callable[[FloatArray], FloatArray]
 [m]; for example ``lambda q: hiika.forward_kinematics(robot, q)``."""
 
 STENCIL_STEP = 1e-3
-"""Step of the derivative stencil in path parameter (joint chord length) [rad]."""
+"""Step of the 5-point derivative stencil in path parameter (joint chord length) [rad]."""
+
+FIRST_ORDER_STEP = 1e-5
+"""Step of the central difference when only first derivatives are needed [rad]: error about
+h^2 / 6 of the third derivative plus 1e-16 / h of rounding, 1e-11 relative."""
 
 NEAR_PEAK = 0.9
 """:func:`segment_speeds` looks for the limiting factor where the tool speed is at least this
@@ -158,6 +163,7 @@ class ToolTerms:
         p1, p2: First and second derivative of the tool point [m per unit s, per unit s^2].
         w1, w2: Angular velocity per unit s (base frame) and its derivative [rad per unit s,
             per unit s^2].
+        p2 and w2 are zeros when made with ``second=False``, w1 and w2 with ``rotation=False``.
     """
 
     p1: FloatArray
@@ -166,22 +172,35 @@ class ToolTerms:
     w2: FloatArray
 
 
-def tool_terms(fk: ForwardKinematics, q: FloatArray, q1: FloatArray, q2: FloatArray,
-               h: float = STENCIL_STEP) -> ToolTerms:  # fmt: skip
+def tool_terms(fk: ForwardKinematics, q: FloatArray, q1: FloatArray, q2: FloatArray, *,
+               second: bool = True, rotation: bool = True) -> ToolTerms:  # fmt: skip
     """The tool's derivatives along a curve with joint derivatives q, q', q'' (each (n, 6)).
 
-    A 5-point stencil on FK of the Taylor curve q + e q' + e^2/2 q'' (see the module text).
+    A 5-point stencil on FK of the Taylor curve q + e q' + e^2/2 q'' (see the module text);
+    with ``second=False`` a central difference for the first derivatives only.
     """
     n = q.shape[0]
-    steps = np.array([-2.0, -1.0, 0.0, 1.0, 2.0]) * h
+    h = STENCIL_STEP if second else FIRST_ORDER_STEP
+    steps = (np.array([-2.0, -1.0, 0.0, 1.0, 2.0]) if second else np.array([-1.0, 1.0])) * h
     curve = (q[None] + steps[:, None, None] * q1[None]
              + (0.5 * steps**2)[:, None, None] * q2[None])  # fmt: skip
-    T = np.asarray(fk(curve.reshape(-1, q.shape[1])), dtype=np.float64).reshape(5, n, 4, 4)
-    d1 = (T[0] - 8.0 * T[1] + 8.0 * T[3] - T[4]) / (12.0 * h)
-    d2 = (-T[0] + 16.0 * T[1] - 30.0 * T[2] + 16.0 * T[3] - T[4]) / (12.0 * h * h)
-    Rt = np.swapaxes(T[2, :, :3, :3], 1, 2)
-    return ToolTerms(p1=d1[:, :3, 3], p2=d2[:, :3, 3], w1=_vee(d1[:, :3, :3] @ Rt),
-                     w2=_vee(d2[:, :3, :3] @ Rt))  # fmt: skip
+    T = np.asarray(fk(curve.reshape(-1, q.shape[1])), dtype=np.float64)
+    T = T.reshape(steps.size, n, 4, 4)[:, :, :3]  # the rows of R and of the position
+    zeros = np.zeros((n, 3))
+    d2: FloatArray | None = None
+    if second:
+        d1 = (T[0] - 8.0 * T[1] + 8.0 * T[3] - T[4]) / (12.0 * h)
+        d2 = (-T[0] + 16.0 * T[1] - 30.0 * T[2] + 16.0 * T[3] - T[4]) / (12.0 * h * h)
+        R = T[2, :, :, :3]
+    else:
+        d1 = (T[1] - T[0]) / (2.0 * h)
+        R = 0.5 * (T[0, :, :, :3] + T[1, :, :, :3])  # to O(h^2), as the difference
+    p2 = zeros if d2 is None else d2[:, :, 3]
+    if not rotation:
+        return ToolTerms(p1=d1[:, :, 3], p2=p2, w1=zeros, w2=zeros)
+    Rt = np.swapaxes(R, 1, 2)
+    w2 = zeros if d2 is None else _vee(d2[:, :, :3] @ Rt)
+    return ToolTerms(p1=d1[:, :, 3], p2=p2, w1=_vee(d1[:, :, :3] @ Rt), w2=w2)
 
 
 def _vee(M: FloatArray) -> FloatArray:
@@ -221,9 +240,17 @@ class ToolAlongPath:
     waypoint_s: FloatArray
 
     def terms(self, s: FloatArray) -> ToolTerms:
-        """The tool's derivatives per unit path parameter at s (n,)."""
+        """The tool's derivatives per unit path parameter at s (n,): those the limits need
+        (second derivatives for acceleration limits, rotation for angular ones)."""
         q, q1, q2 = (x.T for x in path_derivatives(self.evaluate, np.asarray(s, float), (0, 1, 2)))
-        return tool_terms(self.tool.fk, q, q1, q2)
+        return self.terms_at(q, q1, q2)
+
+    def terms_at(self, q: FloatArray, q1: FloatArray, q2: FloatArray) -> ToolTerms:
+        """:meth:`terms` from the path's value and first two derivatives there, each (n, 6)."""
+        t = self.tool
+        second = t.linear_acceleration is not None or t.angular_acceleration is not None
+        rotation = t.angular_speed is not None or t.angular_acceleration is not None
+        return tool_terms(t.fk, q, q1, q2, second=second, rotation=rotation)
 
     def speed_limit(self, s: FloatArray) -> FloatArray:
         """The tool point speed limit at path parameters s (n,) [m/s]; inf: none.
