@@ -49,6 +49,12 @@ from planner.types import FloatArray, Limits, TimingError, check_deadline
 TOPP_GRIDPOINTS = 300
 """Minimum number of TOPP-RA grid intervals; each waypoint interval is subdivided evenly."""
 
+MAX_TOOL_DURATION = 1800.0
+"""Longest time-optimal duration [s] a path with tool limits may have: the time law checks
+1000 samples per second (about 1 MB of memory and 10 ms each), so a tool speed limit far
+below what the path needs (0.1 mm/s over a metre) is refused rather than planned for
+minutes."""
+
 _Evaluator = Callable[[FloatArray], tuple[FloatArray, FloatArray, FloatArray, FloatArray]]
 
 
@@ -196,7 +202,8 @@ def time_parameterize(
     Raises:
         TimingError: stage "path" (a waypoint or the path between two waypoints cannot be kept
             inside the position limits, or ``tool.linear_speed`` has the wrong shape),
-            "toppra" or "jerk" (the time-law stage).
+            "toppra" (also: the tool limits make the path longer than
+            :data:`MAX_TOOL_DURATION`) or "jerk" (the time-law stage).
         DeadlineExceeded: stage "toppra" or "jerk", when ``deadline`` has passed.
     """
     qs = np.asarray(qs, dtype=float)
@@ -234,6 +241,9 @@ def time_parameterize(
         )  # fmt: skip
     sd = np.sqrt(x)
     time_optimal = float(np.sum(2.0 * np.diff(grid) / (sd[:-1] + sd[1:])))
+    if tool is not None and not time_optimal <= MAX_TOOL_DURATION:
+        raise TimingError("toppra", f"the tool limits make the path last {time_optimal:.4g} s, "
+                                    f"more than {MAX_TOOL_DURATION:g} s")  # fmt: skip
     t1 = time.perf_counter()
     check_deadline(deadline, "toppra")
     if along is None:

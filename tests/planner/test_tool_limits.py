@@ -261,3 +261,10 @@ def test_bad_tool_limits_are_named(fk, kwargs, field):
 def test_interval_speeds_of_the_wrong_length_are_refused(line, limits, fk):
     with pytest.raises(TimingError, match="linear_speed"):
         time_parameterize(line, limits, tool=ToolConstraint(fk, np.full(N_SAMPLES, 0.1)))
+
+
+def test_a_speed_that_would_take_hours_is_refused(line, limits, fk):
+    # 30 cm at 10 um/s: 30,000 s, refused before the time law's check grid is built.
+    with pytest.raises(TimingError, match="more than") as err:
+        time_parameterize(line, limits, tool=ToolConstraint(fk, np.full(N_SAMPLES - 1, 1e-5)))
+    assert err.value.stage == "toppra"
