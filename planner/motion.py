@@ -15,6 +15,7 @@ from hiika import Robot
 from .precision import Deviation, SolvedPath, deviation
 from .process import Start
 from .timing import TimedPath, approach_move, concatenate, time_parameterize
+from .tool_limits import ToolConstraint
 from .types import FloatArray, InvalidRequest, Limits, PlanOptions
 
 #: A start closer than this to the path's first configuration is that configuration (no approach
@@ -137,7 +138,8 @@ def approach_to(solved: SolvedPath, limits: Limits, start: Start | FloatArray | 
 
 def time_motion(solved: SolvedPath, approach: TimedPath | None, limits: Limits,
                 start: Start | FloatArray | None, o: PlanOptions, *,
-                exact: NDArray[np.bool_] | None) -> Motion:  # fmt: skip
+                exact: NDArray[np.bool_] | None,
+                tool: ToolConstraint | None = None) -> Motion:  # fmt: skip
     """Times the selected joint path and puts the approach move before it.
 
     Args:
@@ -149,6 +151,7 @@ def time_motion(solved: SolvedPath, approach: TimedPath | None, limits: Limits,
             are the approach move's at 0, which are the start's).
         o: Sample period and deadline.
         exact: Which samples the timed path must pass (see ``time_parameterize``), None: all.
+        tool: Limits on the tool's motion along the path (see :mod:`planner.tool_limits`).
 
     Raises:
         InvalidRequest: a path of one sample and no approach: nothing to plan.
@@ -163,7 +166,7 @@ def time_motion(solved: SolvedPath, approach: TimedPath | None, limits: Limits,
         return Motion(approach, None, float(approach.duration),
                       _echo_start(approach.positions, start), stage_times)  # fmt: skip
     timed = time_parameterize(solved.selection.q, limits, sample_period=o.sample_period,
-                              deadline=o.deadline, exact=exact)  # fmt: skip
+                              deadline=o.deadline, exact=exact, tool=tool)  # fmt: skip
     for stage, seconds in timed.stage_times.items():
         stage_times[stage] = stage_times.get(stage, 0.0) + seconds
     t0 = time.perf_counter()

@@ -25,12 +25,13 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from functools import partial
 from typing import ParamSpec, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from hiika import Robot
+from hiika import Robot, forward_kinematics
 
 from .diagnostics import diagnostics
 from .ik_along_path import select_branches, solve_along_path
@@ -40,6 +41,7 @@ from .precision import MAX_BISECTIONS, Deviation, SolvedPath, bisect, raise_off_
 from .process import Process, Start
 from .redundancy import resolve_roll, sample_tolerance
 from .request import check_options
+from .tool_limits import ToolConstraint
 from .types import (
     FloatArray,
     InvalidRequest,
@@ -208,14 +210,24 @@ def _time_and_verify(robot: Robot, solved: SolvedPath, req: _Request, o: PlanOpt
     """
     approach = approach_to(solved, req.limits, req.start_state, o)
     exact = solved.exact
-    motion = time_motion(solved, approach, req.limits, req.start_state, o, exact=exact)
+    tool = _tool_constraint(robot, solved, req)
+    motion = time_motion(solved, approach, req.limits, req.start_state, o, exact=exact, tool=tool)
     stages.add(motion.stage_times)
     off = stages.timed("precision", verify, robot, solved, motion)
     if off.beyond(o).any() and not exact.all():
-        motion = time_motion(solved, approach, req.limits, req.start_state, o, exact=None)
+        motion = time_motion(solved, approach, req.limits, req.start_state, o, exact=None,
+                             tool=tool)  # fmt: skip
         stages.add(motion.stage_times)
         off = stages.timed("precision", verify, robot, solved, motion)
     return motion, off
+
+
+def _tool_constraint(robot: Robot, solved: SolvedPath, req: _Request) -> ToolConstraint | None:
+    """The request's tool speeds and limits along the sampled joint path, or None."""
+    if not req.process.limits_tool:
+        return None
+    return ToolConstraint.from_process(partial(forward_kinematics, robot), req.process,
+                                       solved.path.segment[:-1])  # fmt: skip
 
 
 def _output(robot: Robot, req: _Request, solved: SolvedPath, motion: Motion,
