@@ -24,6 +24,7 @@ from planner import (
     Interpolation,
     Matrix4,
     Orientation,
+    OrientationTolerance,
     PlanLimits,
     PlanRequest,
     Pose,
@@ -32,13 +33,16 @@ from planner import (
     RobotModel,
     RobotRef,
     StartState,
+    ToolLimitsModel,
     Vec6,
+    Waypoint,
 )
 
 __all__ = [  # the request models, re-exported for the routes and the tests
     "QUATERNION_NORM_TOLERANCE", "BranchOptions", "DHTable", "Flange", "IKMethod",
-    "Interpolation", "Orientation", "PlanLimits", "PlanRequest", "Pose", "Position",
-    "RobotLimits", "RobotModel", "RobotRef", "StartState",
+    "Interpolation", "Orientation", "OrientationTolerance", "PlanLimits", "PlanRequest", "Pose",
+    "Position", "RobotLimits", "RobotModel", "RobotRef", "StartState", "ToolLimitsModel",
+    "Waypoint",
 ]  # fmt: skip
 
 
@@ -171,6 +175,56 @@ class Utilisation(ApiModel):
     jerk: list[NonNegative]
 
 
+LimitedBy = Literal["velocity", "acceleration", "jerk", "linear_acceleration", "angular_speed",
+                    "angular_acceleration", "blend"]
+
+
+class SegmentSpeedOut(ApiModel):
+    """The tool speed reached on one segment, and what held it below the request."""
+
+    segment: Annotated[int, Field(ge=0)] = Field(
+        description="The segment, from waypoint `segment` to `segment + 1`."
+    )
+    requested: NonNegative | None = Field(
+        description="The requested tool speed limit [m/s] (the segment's speed or "
+        "tool_limits.linear_speed, the smaller); null: none requested."
+    )
+    reached: NonNegative = Field(description="The largest tool point speed on the segment [m/s].")
+    limited_by: LimitedBy | None = Field(
+        description="What kept the speed below 99 % of the request: a joint's velocity, "
+        "acceleration or jerk limit, a tool limit, or a segment that is all blend; null: "
+        "reached, or nothing requested."
+    )
+    joint: Annotated[int, Field(ge=0, le=5)] | None = Field(
+        description="The joint (0-based) whose limit it is; null for a tool limit."
+    )
+
+
+class BlendOut(ApiModel):
+    """A blended corner."""
+
+    waypoint: Annotated[int, Field(ge=0)] = Field(description="The waypoint whose corner it is.")
+    requested: NonNegative = Field(description="The requested blend radius [m].")
+    radius: NonNegative = Field(
+        description="The radius used [m]: the requested one, or less where half of a "
+        "neighbouring segment is shorter (with a warning)."
+    )
+    deviation: NonNegative = Field(description="Distance of the path from the waypoint [m].")
+
+
+class ToolLimitsOut(ApiModel):
+    """The limits on the tool's motion the plan obeyed; null: none."""
+
+    linear_speed: NonNegative | None = Field(description="Tool point speed limit [m/s].")
+    angular_speed: NonNegative | None = Field(description="Tool angular speed limit [rad/s].")
+    linear_acceleration: NonNegative | None = Field(
+        description="Tool point acceleration limit [m/s^2]."
+    )
+    angular_acceleration: NonNegative | None = Field(
+        description="Tool angular acceleration limit [rad/s^2]."
+    )
+
+
 class PlanDiagnostics(ApiModel):
     """What the plan cost and how close it sits to the limits."""
 
@@ -183,6 +237,14 @@ class PlanDiagnostics(ApiModel):
     duration_ratio: NonNegative
     path_samples: int
     warnings: list[str]
+    segment_speeds: list[SegmentSpeedOut] = Field(
+        description="Per segment, the tool speed requested and reached [m/s], and what "
+        "limited it."
+    )
+    blends: list[BlendOut] = Field(description="Per blended corner, radius and deviation [m].")
+    tool_limits: ToolLimitsOut = Field(
+        description="The tool limits obeyed [m/s, rad/s, m/s^2, rad/s^2]."
+    )
 
 
 class Versions(ApiModel):
@@ -205,6 +267,18 @@ class PlanResult(ApiModel):
         description="The IK branch slot chosen at each waypoint (see /v1/ik)."
     )
     start: Vec6 = Field(description="The configuration the trajectory starts from [rad].")
+    tool_speed: list[NonNegative] = Field(
+        description="The tool point's linear speed at each output sample [m/s] (one per "
+        "sample; empty when not measured)."
+    )
+    waypoint_rotations: list[float] = Field(
+        description="The rotation about the tool's z axis chosen at each waypoint, relative to "
+        "the requested orientation [rad] (0 where fixed; empty when not given)."
+    )
+    blend_deviations: list[NonNegative] = Field(
+        description="Distance of the planned path from each waypoint [m] (0 where passed "
+        "exactly; empty when not given)."
+    )
     diagnostics: PlanDiagnostics
     versions: Versions
 

@@ -130,12 +130,13 @@ def _dump(adapter: TypeAdapter[Any], payload: dict[str, Any]) -> tuple[bytes, st
         return b"", f"the response failed its own schema: {err}"
 
 
-def _check_samples(t: np.ndarray, rows: tuple[np.ndarray, ...]) -> str:
+def _check_samples(t: np.ndarray, rows: tuple[np.ndarray, ...], speed: np.ndarray) -> str:
     """What the response model asks of the samples, on the arrays; the reason if it fails.
 
     Times: one dimension, at least one, finite, >= 0 (``NonNegative``); positions,
-    velocities, accelerations: (n, 6) (``Vec6`` rows), finite. Finite is checked already by
-    :func:`planner.request.trajectory_document`; it is checked again here because orjson
+    velocities, accelerations: (n, 6) (``Vec6`` rows), finite; the tool speed: (n,) or
+    empty (not measured), finite, >= 0. Finite is checked already by
+    :func:`planner.trajectory_document`; it is checked again here because orjson
     would write NaN as null.
     """
     if t.ndim != 1 or t.shape[0] < 1:
@@ -147,14 +148,19 @@ def _check_samples(t: np.ndarray, rows: tuple[np.ndarray, ...]) -> str:
             return f"{name} has shape {x.shape} ({x.dtype}) for {t.shape[0]} samples"
         if not np.isfinite(x).all():
             return f"{name} has a non-finite value"
+    if speed.shape not in ((t.shape[0],), (0,)) or speed.dtype != np.float64:
+        return f"tool_speed has shape {speed.shape} ({speed.dtype}) for {t.shape[0]} samples"
+    if not (np.isfinite(speed).all() and (speed >= 0.0).all()):
+        return "tool_speed has a negative or non-finite value"
     return ""
 
 
 def _dump_plan(doc: dict[str, Any], layout: str) -> tuple[bytes, str]:
     """Check a plan document against the response model and serialise it.
 
-    ``doc`` is :func:`planner.request.trajectory_document` plus ``versions``: the samples are
-    checked as arrays (:func:`_check_samples`), the rest by the pydantic model of the head.
+    ``doc`` is :func:`planner.trajectory_document` plus ``versions``: the samples are
+    checked as arrays (:func:`_check_samples`), the tool speed too, the rest by the pydantic
+    model of the head.
     """
     if layout == "columns":
         t = doc["time_from_start"]
@@ -167,11 +173,12 @@ def _dump_plan(doc: dict[str, Any], layout: str) -> tuple[bytes, str]:
         t = np.array([p["time_from_start"] for p in points], dtype=np.float64)
         rows = tuple(np.stack([p[k] for p in points]) for k in _SAMPLE_KEYS[1:])
         head = {k: v for k, v in doc.items() if k != "points"}
-    why = _check_samples(t, rows)
+    speed = np.asarray(doc["tool_speed"])
+    why = _check_samples(t, rows, speed)
     if why:
         return b"", f"the response failed its own schema: {why}"
     try:
-        _PLAN_HEAD.validate_python(head)
+        _PLAN_HEAD.validate_python({**head, "tool_speed": []})  # checked as an array above
     except ValidationError as err:
         return b"", f"the response failed its own schema: {err}"
     body = orjson.dumps({"layout": layout, **doc}, option=orjson.OPT_SERIALIZE_NUMPY)
@@ -293,8 +300,9 @@ def _plan(request: dict[str, Any], remaining: float, max_samples: int) -> JobRes
         req = PlanRequest.model_validate(request)
         args = plan_arguments(req)
         opts = dataclasses.replace(args.options, deadline=time.monotonic() + remaining)
-        traj = plan(args.robot, args.waypoints, start=args.start, options=opts,
-                    limits=args.limits)  # fmt: skip
+        traj = plan(args.robot, args.waypoints, options=opts, limits=args.limits,
+                    start=args.start,  # type: ignore[arg-type]  # plan() takes a Start
+                    process=args.process)  # fmt: skip
     except (PlanningError, HiikaError) as err:
         p = from_domain(err, poses_field="waypoints")
         if p is None:
@@ -313,6 +321,10 @@ def _plan(request: dict[str, Any], remaining: float, max_samples: int) -> JobRes
     m = len(req.waypoints)
     if traj.waypoint_times.shape != (m,) or traj.branches.shape != (m,):
         return _internal(f"planner returned {traj.waypoint_times.shape} waypoint times for {m}")
+    for name in ("waypoint_rolls", "blend_deviations"):  # given per waypoint, or not at all
+        shape = getattr(traj, name).shape
+        if shape not in ((m,), (0,)):
+            return _internal(f"planner returned {shape} {name} for {m} waypoints")
     doc = trajectory_document(traj, req.layout)
     doc["versions"] = versions()
     body, why = _dump_plan(doc, req.layout)

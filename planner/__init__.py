@@ -17,8 +17,12 @@ pipeline order:
   ``ruckig_move`` (Ruckig's state-to-state move).
 - ``diagnostics``: utilisation, deviation, duration ratio, singularity warnings.
 - ``plan``: the pipeline itself; ``request``: the request document's one schema (pydantic) and
-  its conversion to plan() arguments; ``document``: the trajectory out as JSON; ``types``:
-  values and errors.
+  its conversion to plan() arguments, built from ``poses`` (the strict base model, poses as
+  named fields), ``robot_model`` (a preset name or an inline arm) and ``process_request`` (the
+  waypoints' blends, speeds and roll tolerances, tool limits, the start state);
+  ``document``: the trajectory out as JSON; ``process``: the process values every stage reads
+  (:class:`Process`, :class:`Start`, :class:`ToolLimits`, and the reports
+  :class:`SegmentSpeed`, :class:`BlendReport`); ``types``: values and errors.
 
 It imports only hiika's public names, numpy, scipy and pydantic (the request schema); toppra
 only in ``topp`` and ruckig only in ``ruckig_move``, whose types and errors never leave them.
@@ -28,7 +32,8 @@ Public names: :func:`plan` (sample -> IK -> branch selection -> precision check 
 jerk limiting -> verification), the JSON edge (:class:`PlanRequest`, the one schema of the
 request document; :func:`parse_request` from a document to :class:`PlanArguments`;
 :func:`trajectory_to_dict`), the value types (:class:`PlanOptions`, :class:`Limits`,
-:class:`Trajectory`, :class:`Diagnostics`) and the errors (:class:`PlanningError` and its
+:class:`Process`, :class:`Start`, :class:`ToolLimits`, :class:`Trajectory`,
+:class:`Diagnostics`) and the errors (:class:`PlanningError` and its
 subclasses, whose indices are request waypoint indices and whose locations are tuples into the
 request; :class:`DeadlineExceeded` names the stage of :data:`DEADLINE_STAGES` a deadline passed
 in).
@@ -36,6 +41,7 @@ in).
 
 from .document import LAYOUTS, Layout, trajectory_document, trajectory_to_dict
 from .plan import plan
+from .process import BlendReport, Process, SegmentSpeed, Start, ToolLimits
 from .request import (
     QUATERNION_NORM_TOLERANCE,
     BranchOptions,
@@ -46,6 +52,7 @@ from .request import (
     Interpolation,
     Matrix4,
     Orientation,
+    OrientationTolerance,
     PlanArguments,
     PlanLimits,
     PlanRequest,
@@ -55,7 +62,9 @@ from .request import (
     RobotModel,
     RobotRef,
     StartState,
+    ToolLimitsModel,
     Vec6,
+    Waypoint,
     parse_request,
     plan_arguments,
     pose_matrices,
@@ -80,6 +89,7 @@ from .types import (
 )
 
 __all__ = [
+    "BlendReport",
     "BranchOptions",
     "DEADLINE_STAGES",
     "DHTable",
@@ -98,6 +108,7 @@ __all__ = [
     "Matrix4",
     "NonFiniteOutput",
     "Orientation",
+    "OrientationTolerance",
     "PlanArguments",
     "PlanLimits",
     "PlanOptions",
@@ -105,15 +116,21 @@ __all__ = [
     "PlanningError",
     "Pose",
     "Position",
+    "Process",
     "QUATERNION_NORM_TOLERANCE",
     "RobotLimits",
     "RobotModel",
     "RobotRef",
+    "SegmentSpeed",
+    "Start",
     "StartState",
     "TimingError",
+    "ToolLimits",
+    "ToolLimitsModel",
     "Trajectory",
     "UnreachableWaypoint",
     "Vec6",
+    "Waypoint",
     "parse_request",
     "plan",
     "plan_arguments",

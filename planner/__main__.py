@@ -39,6 +39,16 @@ def summary(traj: Trajectory, name: str) -> str:
         lines.append(f"peak {key:<12} / limit: " + " ".join(f"{x:5.3f}" for x in u))
     lines.append("branches at the waypoints: " + " ".join(str(int(b)) for b in
                                                           np.unique(traj.branches)))  # fmt: skip
+    if traj.tool_speeds.size:
+        lines.append(f"tool speed: peak {1e3 * float(np.max(traj.tool_speeds)):.1f} mm/s")
+    for s in d.segment_speeds:
+        if s.limited_by is not None:
+            by = s.limited_by if s.joint is None else f"joint {s.joint + 1} {s.limited_by}"
+            lines.append(f"segment {s.segment}: reached {1e3 * s.reached:.1f} mm/s of "
+                         f"{1e3 * (s.requested or 0.0):.1f} mm/s (limited by {by})")  # fmt: skip
+    for b in d.blends:
+        lines.append(f"blend at waypoint {b.waypoint}: radius {1e3 * b.radius:.2f} mm "
+                     f"(asked {1e3 * b.requested:.2f}), deviation {1e3 * b.deviation:.3f} mm")
     lines += [f"warning: {w}" for w in d.warnings]
     return "\n".join(lines)
 
@@ -95,8 +105,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         req = parse_request(data)
-        traj = plan(req.robot, req.waypoints, start=req.start, options=req.options,
-                    limits=req.limits)  # fmt: skip
+        traj = plan(req.robot, req.waypoints, options=req.options, limits=req.limits,
+                    start=req.start,  # type: ignore[arg-type]  # plan() takes a Start
+                    process=req.process)  # fmt: skip
     except PlanningError as err:
         # One line per fault, located as the HTTP service locates it (without "body").
         what = "is not a valid plan request" if isinstance(err, InvalidRequest) else (

@@ -2,6 +2,9 @@
 
 Two layouts: "columns" (``time_from_start`` (n,), ``positions``/``velocities``/
 ``accelerations`` as n rows of 6) and "points" (trajectory_msgs/JointTrajectory-shaped points).
+Both hold, at the top level, the process results: ``tool_speed`` (n,) [m/s],
+``waypoint_rotations`` (m,) [rad], ``blend_deviations`` (m,) [m] (each empty when the plan did
+not give it), and the diagnostics' ``segment_speeds``, ``blends`` and ``tool_limits``.
 Every number is checked finite on the way out: a non-finite value is a bug, never serialised.
 """
 
@@ -12,6 +15,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from .process import BlendReport, SegmentSpeed
 from .types import FloatArray, Loc, NonFiniteOutput, Trajectory
 
 Layout = Literal["columns", "points"]
@@ -46,7 +50,35 @@ def diagnostics_to_dict(traj: Trajectory) -> dict[str, Any]:
         out[key] = _finite(getattr(d, key), ("diagnostics", key))
     out["path_samples"] = int(d.path_samples)
     out["warnings"] = list(d.warnings)
+    out["segment_speeds"] = [_segment_speed(s, ("diagnostics", "segment_speeds", i))
+                             for i, s in enumerate(d.segment_speeds)]  # fmt: skip
+    out["blends"] = [_blend(b, ("diagnostics", "blends", i)) for i, b in enumerate(d.blends)]
+    out["tool_limits"] = {k: _optional(v, ("diagnostics", "tool_limits", k))
+                          for k, v in d.tool_limits.as_dict().items()}  # fmt: skip
     return out
+
+
+def _optional(x: float | None, loc: Loc) -> float | None:
+    return None if x is None else _finite(x, loc)
+
+
+def _segment_speed(s: SegmentSpeed, loc: Loc) -> dict[str, Any]:
+    return {
+        "segment": int(s.segment),
+        "requested": _optional(s.requested, (*loc, "requested")),
+        "reached": _finite(s.reached, (*loc, "reached")),
+        "limited_by": None if s.limited_by is None else str(s.limited_by),
+        "joint": None if s.joint is None else int(s.joint),
+    }
+
+
+def _blend(b: BlendReport, loc: Loc) -> dict[str, Any]:
+    return {
+        "waypoint": int(b.waypoint),
+        "requested": _finite(b.requested, (*loc, "requested")),
+        "radius": _finite(b.radius, (*loc, "radius")),
+        "deviation": _finite(b.deviation, (*loc, "deviation")),
+    }
 
 
 def _finite_array(a: Any, loc: Loc) -> FloatArray:
@@ -62,7 +94,7 @@ def trajectory_document(traj: Trajectory, layout: str = "columns") -> dict[str, 
 
     The same document as :func:`trajectory_to_dict`, except that ``time_from_start`` (n,),
     ``positions``, ``velocities``, ``accelerations`` (n, 6) (in the points layout, each
-    point's three vectors) are C-contiguous float64 arrays
+    point's three vectors) and ``tool_speed`` (n,) are C-contiguous float64 arrays
     instead of lists of floats, for a serialiser that writes numpy arrays directly (orjson's
     ``OPT_SERIALIZE_NUMPY``): building ~20,000 Python floats costs more than the JSON itself.
 
@@ -88,6 +120,9 @@ def trajectory_document(traj: Trajectory, layout: str = "columns") -> dict[str, 
     out["waypoint_positions"] = _finite_list(traj.waypoint_positions, ("waypoint_positions",))
     out["branches"] = [int(b) for b in traj.branches]
     out["start"] = q[0].tolist() if q.shape[0] else None
+    out["tool_speed"] = _finite_array(traj.tool_speeds, ("tool_speed",))
+    out["waypoint_rotations"] = _finite_list(traj.waypoint_rolls, ("waypoint_rotations",))
+    out["blend_deviations"] = _finite_list(traj.blend_deviations, ("blend_deviations",))
     out["diagnostics"] = diagnostics_to_dict(traj)
     return out
 
@@ -104,14 +139,17 @@ def trajectory_to_dict(traj: Trajectory, layout: str = "columns") -> dict[str, A
 
     Returns:
         A dict with ``joint_names``, the samples, ``waypoint_times``, ``waypoint_positions``,
-        ``branches``, ``start`` (the configuration it starts from) and ``diagnostics``: the
-        document of :func:`trajectory_document` with every array as (nested) lists.
+        ``branches``, ``start`` (the configuration it starts from), ``tool_speed`` (n,)
+        [m/s], ``waypoint_rotations`` (m,) [rad], ``blend_deviations`` (m,) [m] and
+        ``diagnostics`` (with ``segment_speeds``, ``blends``, ``tool_limits``): the document
+        of :func:`trajectory_document` with every array as (nested) lists.
 
     Raises:
         ValueError: unknown layout.
         NonFiniteOutput: a non-finite number in the output (a bug: it is never serialised).
     """
     out = trajectory_document(traj, layout)
+    out["tool_speed"] = out["tool_speed"].tolist()
     if layout == "columns":
         for key in ("time_from_start", "positions", "velocities", "accelerations"):
             out[key] = out[key].tolist()

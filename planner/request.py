@@ -3,24 +3,31 @@
 The trajectory going back out is :mod:`planner.document`.
 
 The request document (the files of ``examples/``, the body of ``POST /v1/plan``) is defined
-once, by the pydantic models of this module: the command line (``python -m planner plan FILE``)
-and the HTTP service (``api.schemas`` re-uses these models) validate with the same models, so
-they accept and reject the same documents, with the same error locations. A location is a
-tuple from the top of the document, ``("waypoints", 3, "orientation")``, as in pydantic's
-``loc``; it stays a tuple up to the HTTP problem (``["body", "waypoints", 3, "orientation"]``).
+once, by the pydantic models of this module and of the modules it is built from
+(:mod:`planner.poses`: the base model, poses; :mod:`planner.robot_model`: the robot;
+:mod:`planner.process_request`: the waypoints' process fields, tool limits, the start state).
+The command line (``python -m planner plan FILE``) and the HTTP service (``api.schemas``
+re-uses these models) validate with the same models, so they accept and reject the same
+documents, with the same error locations. A location is a tuple from the top of the
+document, ``("waypoints", 3, "orientation")``, as in pydantic's ``loc``; it stays a tuple up
+to the HTTP problem (``["body", "waypoints", 3, "orientation"]``).
 
 Every model is strict (no coercion: ``false`` is not a number, ``"1"`` is not a float),
 closed (unknown keys are errors) and finite (no NaN or infinity). The bounds are the constants
-below; the defaults of the options are those of :class:`planner.PlanOptions`.
-:func:`planner.plan` checks its own options (for callers who pass arrays, not documents) with
-these same models (:func:`check_options`). Quaternions exist only here, as named fields
-``{"w", "x", "y", "z"}``.
+below and in the modules above; the defaults of the options are those of
+:class:`planner.PlanOptions`. :func:`planner.plan` checks its own options (for callers who pass
+arrays, not documents) with these same models (:func:`check_options`).
 
 Request layout (SI units; see the models for every field)::
 
     {"robot": "paper-arm" | {inline model},
-     ["start": {"positions": [6 numbers]}],
-     "waypoints": [{"position": {"x", "y", "z"}, "orientation": {"w", "x", "y", "z"}}, ...],
+     ["start": {"positions": [6], ["velocities": [6]], ["accelerations": [6]]}],
+     "waypoints": [{"position": {"x", "y", "z"}, "orientation": {"w", "x", "y", "z"},
+                    ["blend_radius"], ["speed"], ["orientation_tolerance": {"about_tool_z"}]},
+                   ...],
+     ["blend_radius": 0.0], ["orientation_tolerance": {"about_tool_z"}],
+     ["tool_limits": {"linear_speed", "angular_speed", "linear_acceleration",
+                      "angular_acceleration"}],
      ["interpolation": {"densify", "max_step_translation", "max_step_rotation",
                         "precision", "precision_rotation"}],
      ["branch": {"jump_threshold", "cost", "weights": [6]}],
@@ -33,62 +40,65 @@ Request layout (SI units; see the models for every field)::
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import lru_cache
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import (
-    BaseModel,
-    ConfigDict,
-    Field,
-    GetCoreSchemaHandler,
-    GetPydanticSchema,
-    ValidationError,
-    ValidatorFunctionWrapHandler,
-    model_validator,
-)
-from pydantic_core import CoreSchema, PydanticCustomError, core_schema
+from pydantic import Field, ValidationError
 
-from hiika import (
-    HiikaError,
-    InvalidRobot,
-    Robot,
-    UnknownRobot,
-    load_robot,
-    matrices_to_quaternions,
-    quaternions_to_matrices,
-    robot_from_dict,
-    robot_names,
-)
+from hiika import Robot
 
 from .document import Layout
-from .step_costs import Cost, cost_descriptions
-from .types import (
-    ErrorItem,
-    FloatArray,
-    InvalidRequest,
-    Limits,
-    Loc,
-    PlanOptions,
-    format_loc,
+from .poses import (
+    QUATERNION_NORM_TOLERANCE,
+    DocumentModel,
+    Matrix4,
+    Orientation,
+    Pose,
+    Position,
+    PositiveVec6,
+    Vec6,
+    matrix_to_quaternion,
+    pose_matrices,
+    pose_to_dict,
 )
+from .process import Process, Start
+from .process_request import (
+    BlendRadius,
+    OrientationTolerance,
+    StartState,
+    ToolLimitsModel,
+    Waypoint,
+    process_of,
+    start_of,
+)
+from .robot_model import (
+    DHTable,
+    Flange,
+    RobotLimits,
+    RobotModel,
+    RobotRef,
+    resolve_robot,
+    robot_error_loc,
+)
+from .step_costs import Cost, cost_descriptions
+from .types import ErrorItem, FloatArray, InvalidRequest, Limits, PlanOptions, format_loc
+
+__all__ = [  # this module's names, and those of the modules it is built from that callers use
+    "IK_METHODS", "QUATERNION_NORM_TOLERANCE", "SAMPLE_PERIOD_RANGE", "BranchOptions", "DHTable",
+    "DocumentModel", "Flange", "IKMethod", "Interpolation", "Matrix4", "Orientation",
+    "OrientationTolerance", "PlanArguments", "PlanLimits", "PlanRequest", "Pose", "Position",
+    "RobotLimits", "RobotModel", "RobotRef", "StartState", "ToolLimitsModel", "Vec6",
+    "Waypoint", "check_options", "invalid_request", "matrix_to_quaternion", "parse_request",
+    "plan_arguments", "pose_matrices", "pose_to_dict", "resolve_robot", "robot_error_loc",
+    "validate_request",
+]  # fmt: skip
 
 # ---------------------------------------------------------------------------------------- bounds
-#: A quaternion whose norm differs from 1 by more than this is rejected, not normalised: CAM
-#: tools emit unnormalised quaternions that would silently move the robot to a different pose.
-#: Within it, the quaternion is divided by its norm.
-QUATERNION_NORM_TOLERANCE = 1e-3
-
 #: Bounds of the output sample period [s]: controllers want at least 1 ms between points
 #: (see the service notes), and a coarser grid than 1 s checks nothing.
 SAMPLE_PERIOD_RANGE = (1e-3, 1.0)
 
-#: Largest magnitude of a length in a request [m] (positions, DH lengths; as hiika's bound).
-MAX_LENGTH = 1000.0
-#: Largest magnitude of an angle in a request [rad] (DH angles, joint limits).
-MAX_ANGLE = 100.0
 #: Upper bounds of the sampling steps and of the precision check: a step or a tolerance [m]
 #: larger than the arm, or a rotation [rad] beyond a half turn, means nothing.
 MAX_STEP_TRANSLATION = 1.0
@@ -110,170 +120,6 @@ _DEFAULTS = PlanOptions()
 
 
 # ---------------------------------------------------------------------------------------- models
-class DocumentModel(BaseModel):
-    """Base of every model of a document: strict, closed, finite, immutable."""
-
-    model_config = ConfigDict(strict=True, extra="forbid", allow_inf_nan=False, frozen=True)
-
-
-Vec6 = Annotated[list[float], Field(min_length=6, max_length=6)]
-"""Exactly six finite numbers, one per joint."""
-PositiveVec6 = Annotated[list[Annotated[float, Field(gt=0)]], Field(min_length=6, max_length=6)]
-Matrix4 = Annotated[
-    list[Annotated[list[float], Field(min_length=4, max_length=4)]],
-    Field(min_length=4, max_length=4),
-]
-Length = Annotated[float, Field(ge=-MAX_LENGTH, le=MAX_LENGTH)]
-Angle = Annotated[float, Field(ge=-MAX_ANGLE, le=MAX_ANGLE)]
-class Position(DocumentModel):
-    """A point in the world frame [m]."""
-
-    x: Length = Field(description="x coordinate [m].")
-    y: Length = Field(description="y coordinate [m].")
-    z: Length = Field(description="z coordinate [m].")
-
-
-class Orientation(DocumentModel):
-    """A unit quaternion, scalar first by name; |norm - 1| must not exceed 1e-3 (within it the
-    quaternion is divided by its norm; beyond it, it is refused, not normalised)."""
-
-    w: float = Field(description="Scalar part, cos(angle / 2) [1].")
-    x: float = Field(description="x of the vector part, sin(angle / 2) axis_x [1].")
-    y: float = Field(description="y of the vector part, sin(angle / 2) axis_y [1].")
-    z: float = Field(description="z of the vector part, sin(angle / 2) axis_z [1].")
-
-    @model_validator(mode="after")
-    def _unit(self) -> Orientation:
-        # Products, not **: a huge component overflows to inf (refused), not an error.
-        norm = math.sqrt(self.w * self.w + self.x * self.x + self.y * self.y + self.z * self.z)
-        if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
-            # Formatted here: pydantic's templates take {name} only, not format specs.
-            raise PydanticCustomError(
-                "quaternion_norm",
-                f"quaternion norm is {norm:.6g}; it must be within "
-                f"{QUATERNION_NORM_TOLERANCE:g} of 1 (it is not normalised for you)",
-                {"norm": norm, "tol": QUATERNION_NORM_TOLERANCE},
-            )
-        return self
-
-
-class Pose(DocumentModel):
-    """A tool pose: position [m] and orientation of the tool frame in the world frame."""
-
-    position: Position = Field(description="Tool centre point in the world frame [m].")
-    orientation: Orientation = Field(description="Tool frame in the world frame (unit quaternion).")
-
-
-class DHTable(DocumentModel):
-    """Modified (Craig) DH columns of eq. (1), six values each."""
-
-    a: Annotated[list[Length], Field(min_length=6, max_length=6)] = Field(
-        description="Link lengths a_{i-1} [m]."
-    )
-    alpha: Annotated[list[Angle], Field(min_length=6, max_length=6)] = Field(
-        description="Link twists alpha_{i-1} [rad]."
-    )
-    d: Annotated[list[Length], Field(min_length=6, max_length=6)] = Field(
-        description="Link offsets d_i [m]."
-    )
-    theta_offset: Annotated[list[Angle], Field(min_length=6, max_length=6)] = Field(
-        default=[0.0] * 6, description="theta_i = q_i + theta_offset_i [rad]."
-    )
-
-
-class Flange(DocumentModel):
-    """The fixed DH row from frame 6 to the flange (the paper's T67)."""
-
-    a: Length = Field(default=0.0, description="a [m].")
-    alpha: Angle = Field(default=0.0, description="alpha [rad].")
-    d: Length = Field(default=0.0, description="d [m].")
-    theta: Angle = Field(default=0.0, description="theta [rad].")
-
-
-JointRange = Annotated[list[Angle], Field(min_length=2, max_length=2)]
-
-
-class RobotLimits(DocumentModel):
-    """Joint limits of an inline arm (SI)."""
-
-    position: Annotated[list[JointRange], Field(min_length=6, max_length=6)] = Field(
-        description="Position range [lo, hi] of each joint [rad]; a range may exceed 2*pi."
-    )
-    velocity: PositiveVec6 = Field(description="Velocity limit of each joint [rad/s].")
-    acceleration: PositiveVec6 = Field(description="Acceleration limit of each joint [rad/s^2].")
-    jerk: PositiveVec6 = Field(description="Jerk limit of each joint [rad/s^3].")
-
-
-class RobotModel(DocumentModel):
-    """An inline arm model of the HIIKA family (radians and metres)."""
-
-    name: Annotated[str, Field(min_length=1, max_length=64)] = Field(
-        default="custom", description="The arm's name, echoed in responses."
-    )
-    description: Annotated[str, Field(max_length=1000)] = Field(
-        default="", description="Free text about the arm."
-    )
-    joint_names: Annotated[
-        list[Annotated[str, Field(min_length=1, max_length=64)]], Field(min_length=6, max_length=6)
-    ] | None = Field(
-        default=None,
-        description="Six joint names for the trajectory (default joint_1 ... joint_6).",
-    )
-    dh: DHTable = Field(description="The DH table (modified convention) [m, rad].")
-    flange: Flange = Field(description="Frame 6 to the flange [m, rad].")
-    limits: RobotLimits = Field(description="Joint limits [rad, rad/s, rad/s^2, rad/s^3].")
-    T_world_base: Matrix4 | None = Field(
-        default=None, description="The arm's base in the world frame, 4x4 rows [m] (identity)."
-    )
-    T_flange_tool: Matrix4 | None = Field(
-        default=None, description="The tool centre point on the flange, 4x4 rows [m] (identity)."
-    )
-
-
-@lru_cache(maxsize=1)
-def _preset_names() -> tuple[str, ...]:
-    return tuple(robot_names())
-
-
-def _preset_or_model(value: Any, handler: ValidatorFunctionWrapHandler) -> str | RobotModel:
-    # A string is a preset name, anything else an inline model: validating the two as a union
-    # would report both members' errors under their type names ("robot.RobotModel.dh.a").
-    if isinstance(value, str):
-        if value not in _preset_names():
-            known = ", ".join(_preset_names())
-            raise PydanticCustomError(
-                "unknown_robot", "no robot preset {name!r}; known: {known}",
-                {"name": value, "known": known},
-            )  # fmt: skip
-        return value
-    return handler(value)  # type: ignore[no-any-return]
-
-
-def _robot_ref_schema(source: Any, handler: GetCoreSchemaHandler) -> CoreSchema:
-    model = handler.generate_schema(RobotModel)
-    either = core_schema.union_schema([
-        core_schema.literal_schema(list(_preset_names())), handler.generate_schema(RobotModel)
-    ])  # fmt: skip
-    return core_schema.no_info_wrap_validator_function(
-        _preset_or_model, model, json_schema_input_schema=either,
-        serialization=core_schema.plain_serializer_function_ser_schema(
-            lambda v: v, return_schema=either),
-    )  # fmt: skip
-
-
-RobotRef = Annotated[
-    str | RobotModel,
-    GetPydanticSchema(_robot_ref_schema),
-    Field(description="A preset name (see GET /v1/robots) or an inline model."),
-]
-
-
-class StartState(DocumentModel):
-    """The configuration the trajectory starts from; the first output sample equals it."""
-
-    positions: Vec6 = Field(description="Joint positions [rad], within the joint limits.")
-
-
 class Interpolation(DocumentModel):
     """Cartesian sampling between waypoints, and the precision check of the joint path."""
 
@@ -362,10 +208,26 @@ class PlanRequest(DocumentModel):
 
     robot: RobotRef = "paper-arm"
     start: StartState | None = Field(
-        default=None, description="Start configuration [rad]; when absent, the path's first."
+        default=None,
+        description="Start state [rad, rad/s, rad/s^2]; when absent, the path's first "
+        "configuration, at rest.",
     )
-    waypoints: Annotated[list[Pose], Field(min_length=1)] = Field(
-        description="Tool poses in the world frame [m], passed exactly and in order."
+    waypoints: Annotated[list[Waypoint], Field(min_length=1)] = Field(
+        description="Tool poses in the world frame [m], passed in order: exactly, or within "
+        "their blend radius."
+    )
+    blend_radius: BlendRadius = Field(
+        default=0.0,
+        description="Blend radius of every waypoint without its own, in [0, 1] [m]; 0: exact.",
+    )
+    orientation_tolerance: OrientationTolerance | None = Field(
+        default=None,
+        description="Tolerance about tool z of every waypoint without its own [rad]; absent: "
+        "the orientation is fixed.",
+    )
+    tool_limits: ToolLimitsModel = Field(
+        default=ToolLimitsModel(),
+        description="Limits on the tool's motion [m/s, rad/s, m/s^2, rad/s^2] (none).",
     )
     interpolation: Interpolation = Field(
         default=Interpolation(), description="Sampling and precision [m, rad]."
@@ -447,22 +309,6 @@ def check_options(o: PlanOptions) -> None:
         raise invalid_request(err) from None
 
 
-#: Request locations (under ``robot``) of the fields hiika's InvalidRobot names.
-_ROBOT_FIELDS: dict[str, Loc] = {
-    "dh_a": ("dh", "a"), "dh_alpha": ("dh", "alpha"), "dh_d": ("dh", "d"),
-    "dh_theta_offset": ("dh", "theta_offset"), "dh": ("dh",), "T_6_flange": ("flange",),
-    "T_world_base": ("T_world_base",), "T_flange_tool": ("T_flange_tool",),
-    "q_min": ("limits", "position"), "q_max": ("limits", "position"),
-    "v_max": ("limits", "velocity"), "a_max": ("limits", "acceleration"),
-    "j_max": ("limits", "jerk"), "joint_names": ("joint_names",),
-}  # fmt: skip
-
-
-def robot_error_loc(err: InvalidRobot) -> Loc:
-    """Where in a request an InvalidRobot of an inline model lies: ``("robot", "dh", "a")``."""
-    return ("robot", *_ROBOT_FIELDS.get(err.field, ()))
-
-
 # ---------------------------------------------------------------------------------------- values
 @dataclass(frozen=True)
 class PlanArguments:
@@ -471,64 +317,21 @@ class PlanArguments:
     Attributes:
         robot: The arm (a preset or the inline model).
         waypoints: Tool poses in the world frame, shape (m, 4, 4) [m].
-        start: Start configuration, shape (6,) [rad], or None.
+        start: The start state (positions [rad], velocities [rad/s], accelerations
+            [rad/s^2], each (6,)), or None.
         options: Sampling, branch and timing options (the scale factors included).
         limits: The robot's limits with the request's overrides, unscaled, or None when the
             request overrides none.
+        process: Per waypoint blend radius [m], segment speed [m/s] (inf where none), roll
+            tolerance [rad], each shape (m,), and the tool limits.
     """
 
     robot: Robot
     waypoints: FloatArray
-    start: FloatArray | None
+    start: Start | None
     options: PlanOptions
     limits: Limits | None
-
-
-@lru_cache(maxsize=32)
-def _preset(name: str) -> Robot:
-    """A preset, loaded once per process (a Robot is immutable: frozen, read-only arrays)."""
-    return load_robot(name)
-
-
-def resolve_robot(ref: str | RobotModel) -> Robot:
-    """The arm of a request's ``robot``: a preset (cached per process) or the inline model.
-
-    Raises:
-        InvalidRequest: an inline model outside the HIIKA family (or a preset that vanished),
-            located in the model (``("robot", "dh")``).
-    """
-    if isinstance(ref, str):
-        try:
-            return _preset(ref)
-        except UnknownRobot as err:
-            raise InvalidRequest(("robot",), str(err)) from err
-    try:
-        return robot_from_dict(ref.model_dump(exclude_none=True))
-    except InvalidRobot as err:
-        raise InvalidRequest(robot_error_loc(err), str(err)) from err
-    except HiikaError as err:
-        raise InvalidRequest(("robot",), str(err)) from err
-
-
-def pose_matrices(poses: Sequence[Pose]) -> FloatArray:
-    """Poses of validated waypoints as ``T_world_tool`` matrices, shape (m, 4, 4) [m].
-
-    One vectorised pass. The quaternion is within 1e-3 of unit norm (the schema checks it);
-    it is divided by its norm so that the rotation block is orthonormal to machine precision.
-    """
-    a = np.array(
-        [(p.position.x, p.position.y, p.position.z,
-          p.orientation.w, p.orientation.x, p.orientation.y, p.orientation.z) for p in poses],
-        dtype=np.float64,
-    ).reshape(-1, 7)  # fmt: skip
-    px, py, pz, w, x, y, z = a.T
-    # Summed in component order, as the scalar parser of before did: the same bits.
-    norm = np.sqrt(w * w + x * x + y * y + z * z)
-    T = np.zeros((a.shape[0], 4, 4))
-    T[:, :3, :3] = quaternions_to_matrices(w / norm, x / norm, y / norm, z / norm)
-    T[:, 0, 3], T[:, 1, 3], T[:, 2, 3] = px, py, pz
-    T[:, 3, 3] = 1.0
-    return T
+    process: Process
 
 
 def plan_arguments(req: PlanRequest) -> PlanArguments:
@@ -538,7 +341,6 @@ def plan_arguments(req: PlanRequest) -> PlanArguments:
         InvalidRequest: an inline robot outside the HIIKA family (see :func:`resolve_robot`).
     """
     robot = resolve_robot(req.robot)
-    start = None if req.start is None else np.array(req.start.positions, dtype=np.float64)
     i, b, lim = req.interpolation, req.branch, req.limits
     options = PlanOptions(
         max_step_translation=i.max_step_translation, max_step_rotation=i.max_step_rotation,
@@ -558,7 +360,11 @@ def plan_arguments(req: PlanRequest) -> PlanArguments:
             v_max=given(lim.velocity, robot.v_max), a_max=given(lim.acceleration, robot.a_max),
             j_max=given(lim.jerk, robot.j_max),
         )  # fmt: skip
-    return PlanArguments(robot, pose_matrices(req.waypoints), start, options, limits)
+    process = process_of(req.waypoints, blend_radius=req.blend_radius,
+                         orientation_tolerance=req.orientation_tolerance,
+                         tool_limits=req.tool_limits)  # fmt: skip
+    return PlanArguments(robot, pose_matrices(req.waypoints), start_of(req.start), options,
+                         limits, process)  # fmt: skip
 
 
 def parse_request(data: Any) -> PlanArguments:
@@ -571,18 +377,3 @@ def parse_request(data: Any) -> PlanArguments:
             quaternions, an inline robot outside the HIIKA family.
     """
     return plan_arguments(validate_request(data))
-
-
-def matrix_to_quaternion(R: FloatArray) -> dict[str, float]:
-    """Named unit quaternion ``{"w", "x", "y", "z"}`` (w >= 0) of a rotation matrix (3, 3)."""
-    w, x, y, z = matrices_to_quaternions(np.asarray(R, dtype=np.float64)[None])
-    return {"w": float(w[0]), "x": float(x[0]), "y": float(y[0]), "z": float(z[0])}
-
-
-def pose_to_dict(T: FloatArray) -> dict[str, dict[str, float]]:
-    """A waypoint in the request layout from a pose (4, 4) [m]."""
-    p = np.asarray(T, dtype=np.float64)[:3, 3]
-    return {
-        "position": {"x": float(p[0]), "y": float(p[1]), "z": float(p[2])},
-        "orientation": matrix_to_quaternion(np.asarray(T)[:3, :3]),
-    }

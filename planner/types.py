@@ -10,9 +10,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-if TYPE_CHECKING:  # step_costs imports this module; the annotation only needs the name
+if TYPE_CHECKING:  # step_costs and process import this module; the annotations need names
     from hiika import HiikaError
 
+    from .process import BlendReport, SegmentSpeed, ToolLimits
     from .step_costs import Cost
 
 FloatArray = NDArray[np.float64]
@@ -248,6 +249,13 @@ class PlanOptions:
     deadline: float | None = None
 
 
+def _no_tool_limits() -> ToolLimits:
+    # Imported here: planner.process imports this module.
+    from .process import ToolLimits
+
+    return ToolLimits()
+
+
 @dataclass(frozen=True)
 class Diagnostics:
     """What a plan cost and how close it sits to the limits.
@@ -267,6 +275,13 @@ class Diagnostics:
         duration_ratio: duration / time_optimal_duration (approach move excluded).
         path_samples: Number of Cartesian samples the IK solved.
         warnings: Human-readable warnings (near-singular samples, ...).
+        segment_speeds: Per segment (request waypoint i to i + 1), the tool speed requested
+            and reached [m/s], and what held it below the request (see
+            :class:`planner.process.SegmentSpeed`); empty when nothing was measured.
+        blends: Per blended corner, the radius requested and used and the path's deviation
+            from the waypoint [m] (see :class:`planner.process.BlendReport`); empty when no
+            corner is blended.
+        tool_limits: The limits on the tool's motion the plan obeyed (none by default).
     """
 
     stage_times: dict[str, float]
@@ -278,6 +293,9 @@ class Diagnostics:
     duration_ratio: float
     path_samples: int
     warnings: tuple[str, ...] = ()
+    segment_speeds: tuple[SegmentSpeed, ...] = ()
+    blends: tuple[BlendReport, ...] = ()
+    tool_limits: ToolLimits = field(default_factory=_no_tool_limits)
 
 
 @dataclass(frozen=True)
@@ -301,6 +319,13 @@ class Trajectory:
             [s]; 0 when the start is on the path or not given.
         limits: The limits the trajectory obeys: the robot's or the request's, intersected
             (positions) and scaled by the options (see :func:`planner.plan.effective_limits`).
+        tool_speeds: The tool point's linear speed at each output sample, shape (n,) [m/s];
+            empty when not measured.
+        waypoint_rolls: The rotation about the tool's z axis chosen at each request waypoint,
+            relative to the request's orientation, shape (m,) [rad] (0 where fixed); empty
+            when not given.
+        blend_deviations: Distance of the planned path from each request waypoint, shape
+            (m,) [m] (0 where passed exactly); empty when not given.
     """
 
     times: FloatArray
@@ -318,3 +343,6 @@ class Trajectory:
     )
     approach_duration: float
     limits: Limits
+    tool_speeds: FloatArray = field(default_factory=lambda: np.zeros(0))
+    waypoint_rolls: FloatArray = field(default_factory=lambda: np.zeros(0))
+    blend_deviations: FloatArray = field(default_factory=lambda: np.zeros(0))

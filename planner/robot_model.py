@@ -1,0 +1,167 @@
+"""The robot of a document: a preset's name or an inline arm model, and the arm it names.
+
+The inline model is the HIIKA family's data (modified DH table, flange row, joint limits,
+base and tool frames; SI units), validated by the same strict, closed, finite models as the
+rest of the request (:class:`planner.poses.DocumentModel`); hiika then checks that the arm
+belongs to the family (:func:`resolve_robot`), and its complaint is located in the document.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from typing import Annotated, Any
+
+from pydantic import Field, GetCoreSchemaHandler, GetPydanticSchema, ValidatorFunctionWrapHandler
+from pydantic_core import CoreSchema, PydanticCustomError, core_schema
+
+from hiika import HiikaError, InvalidRobot, Robot, UnknownRobot, load_robot, robot_from_dict
+from hiika import robot_names as _robot_names
+
+from .poses import Angle, DocumentModel, Length, Matrix4, PositiveVec6
+from .types import InvalidRequest, Loc
+
+
+class DHTable(DocumentModel):
+    """Modified (Craig) DH columns of eq. (1), six values each."""
+
+    a: Annotated[list[Length], Field(min_length=6, max_length=6)] = Field(
+        description="Link lengths a_{i-1} [m]."
+    )
+    alpha: Annotated[list[Angle], Field(min_length=6, max_length=6)] = Field(
+        description="Link twists alpha_{i-1} [rad]."
+    )
+    d: Annotated[list[Length], Field(min_length=6, max_length=6)] = Field(
+        description="Link offsets d_i [m]."
+    )
+    theta_offset: Annotated[list[Angle], Field(min_length=6, max_length=6)] = Field(
+        default=[0.0] * 6, description="theta_i = q_i + theta_offset_i [rad]."
+    )
+
+
+class Flange(DocumentModel):
+    """The fixed DH row from frame 6 to the flange (the paper's T67)."""
+
+    a: Length = Field(default=0.0, description="a [m].")
+    alpha: Angle = Field(default=0.0, description="alpha [rad].")
+    d: Length = Field(default=0.0, description="d [m].")
+    theta: Angle = Field(default=0.0, description="theta [rad].")
+
+
+JointRange = Annotated[list[Angle], Field(min_length=2, max_length=2)]
+
+
+class RobotLimits(DocumentModel):
+    """Joint limits of an inline arm (SI)."""
+
+    position: Annotated[list[JointRange], Field(min_length=6, max_length=6)] = Field(
+        description="Position range [lo, hi] of each joint [rad]; a range may exceed 2*pi."
+    )
+    velocity: PositiveVec6 = Field(description="Velocity limit of each joint [rad/s].")
+    acceleration: PositiveVec6 = Field(description="Acceleration limit of each joint [rad/s^2].")
+    jerk: PositiveVec6 = Field(description="Jerk limit of each joint [rad/s^3].")
+
+
+class RobotModel(DocumentModel):
+    """An inline arm model of the HIIKA family (radians and metres)."""
+
+    name: Annotated[str, Field(min_length=1, max_length=64)] = Field(
+        default="custom", description="The arm's name, echoed in responses."
+    )
+    description: Annotated[str, Field(max_length=1000)] = Field(
+        default="", description="Free text about the arm."
+    )
+    joint_names: Annotated[
+        list[Annotated[str, Field(min_length=1, max_length=64)]], Field(min_length=6, max_length=6)
+    ] | None = Field(
+        default=None,
+        description="Six joint names for the trajectory (default joint_1 ... joint_6).",
+    )
+    dh: DHTable = Field(description="The DH table (modified convention) [m, rad].")
+    flange: Flange = Field(description="Frame 6 to the flange [m, rad].")
+    limits: RobotLimits = Field(description="Joint limits [rad, rad/s, rad/s^2, rad/s^3].")
+    T_world_base: Matrix4 | None = Field(
+        default=None, description="The arm's base in the world frame, 4x4 rows [m] (identity)."
+    )
+    T_flange_tool: Matrix4 | None = Field(
+        default=None, description="The tool centre point on the flange, 4x4 rows [m] (identity)."
+    )
+
+
+@lru_cache(maxsize=1)
+def _preset_names() -> tuple[str, ...]:
+    return tuple(_robot_names())
+
+
+def _preset_or_model(value: Any, handler: ValidatorFunctionWrapHandler) -> str | RobotModel:
+    # A string is a preset name, anything else an inline model: validating the two as a union
+    # would report both members' errors under their type names ("robot.RobotModel.dh.a").
+    if isinstance(value, str):
+        if value not in _preset_names():
+            known = ", ".join(_preset_names())
+            raise PydanticCustomError(
+                "unknown_robot", "no robot preset {name!r}; known: {known}",
+                {"name": value, "known": known},
+            )  # fmt: skip
+        return value
+    return handler(value)  # type: ignore[no-any-return]
+
+
+def _robot_ref_schema(source: Any, handler: GetCoreSchemaHandler) -> CoreSchema:
+    model = handler.generate_schema(RobotModel)
+    either = core_schema.union_schema([
+        core_schema.literal_schema(list(_preset_names())), handler.generate_schema(RobotModel)
+    ])  # fmt: skip
+    return core_schema.no_info_wrap_validator_function(
+        _preset_or_model, model, json_schema_input_schema=either,
+        serialization=core_schema.plain_serializer_function_ser_schema(
+            lambda v: v, return_schema=either),
+    )  # fmt: skip
+
+
+RobotRef = Annotated[
+    str | RobotModel,
+    GetPydanticSchema(_robot_ref_schema),
+    Field(description="A preset name (see GET /v1/robots) or an inline model."),
+]
+
+
+#: Request locations (under ``robot``) of the fields hiika's InvalidRobot names.
+_ROBOT_FIELDS: dict[str, Loc] = {
+    "dh_a": ("dh", "a"), "dh_alpha": ("dh", "alpha"), "dh_d": ("dh", "d"),
+    "dh_theta_offset": ("dh", "theta_offset"), "dh": ("dh",), "T_6_flange": ("flange",),
+    "T_world_base": ("T_world_base",), "T_flange_tool": ("T_flange_tool",),
+    "q_min": ("limits", "position"), "q_max": ("limits", "position"),
+    "v_max": ("limits", "velocity"), "a_max": ("limits", "acceleration"),
+    "j_max": ("limits", "jerk"), "joint_names": ("joint_names",),
+}  # fmt: skip
+
+
+def robot_error_loc(err: InvalidRobot) -> Loc:
+    """Where in a request an InvalidRobot of an inline model lies: ``("robot", "dh", "a")``."""
+    return ("robot", *_ROBOT_FIELDS.get(err.field, ()))
+
+
+@lru_cache(maxsize=32)
+def _preset(name: str) -> Robot:
+    """A preset, loaded once per process (a Robot is immutable: frozen, read-only arrays)."""
+    return load_robot(name)
+
+
+def resolve_robot(ref: str | RobotModel) -> Robot:
+    """The arm of a request's ``robot``: a preset (cached per process) or the inline model.
+
+    Raises:
+        InvalidRequest: an inline model outside the HIIKA family (or a preset that vanished),
+            located in the model (``("robot", "dh")``).
+    """
+    if isinstance(ref, str):
+        try:
+            return _preset(ref)
+        except UnknownRobot as err:
+            raise InvalidRequest(("robot",), str(err)) from err
+    try:
+        return robot_from_dict(ref.model_dump(exclude_none=True))
+    except InvalidRobot as err:
+        raise InvalidRequest(robot_error_loc(err), str(err)) from err
+    except HiikaError as err:
+        raise InvalidRequest(("robot",), str(err)) from err
