@@ -1,6 +1,6 @@
 """Conversions at the API edge: 4x4 matrices -> named-field poses, quaternions (w, x, y, z).
 
-The other way, request poses -> matrices, is the planner's (:func:`planner.request.pose_matrices`).
+The other way, request poses -> matrices, is the planner's (:func:`planner.pose_matrices`).
 """
 
 from __future__ import annotations

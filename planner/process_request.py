@@ -56,21 +56,21 @@ class ToolLimitsModel(DocumentModel):
     each optional (absent: no limit)."""
 
     linear_speed: ToolSpeed | None = Field(
-        default=None, description="Tool point speed limit [m/s], in [1e-3, 10]."
+        default=None, description="Tool point speed limit, in [1e-3, 10] [m/s]."
     )
     angular_speed: Annotated[
         float, Field(ge=TOOL_ANGULAR_SPEED_RANGE[0], le=TOOL_ANGULAR_SPEED_RANGE[1])
-    ] | None = Field(default=None, description="Tool angular speed limit [rad/s], in [1e-3, 100].")
+    ] | None = Field(default=None, description="Tool angular speed limit, in [1e-3, 100] [rad/s].")
     linear_acceleration: Annotated[
         float, Field(ge=TOOL_ACCELERATION_RANGE[0], le=TOOL_ACCELERATION_RANGE[1])
     ] | None = Field(
-        default=None, description="Tool point acceleration limit [m/s^2], in [1e-3, 1000]."
+        default=None, description="Tool point acceleration limit, in [1e-3, 1000] [m/s^2]."
     )
     angular_acceleration: Annotated[
         float,
         Field(ge=TOOL_ANGULAR_ACCELERATION_RANGE[0], le=TOOL_ANGULAR_ACCELERATION_RANGE[1]),
     ] | None = Field(
-        default=None, description="Tool angular acceleration limit [rad/s^2], in [1e-3, 1e4]."
+        default=None, description="Tool angular acceleration limit, in [1e-3, 1e4] [rad/s^2]."
     )
 
 

@@ -7,7 +7,8 @@ locations and types. The set holds the places where the three old validators dis
 sample period floor (1 ms over HTTP, 0.1 ms in the CLI), the quaternion norm just outside its
 tolerance (and beyond the HTTP schema's old per-component bound), ``joint_names`` in an
 inline robot, plus an unknown key at each level, a NaN, a string for a number, and
-waypoint 3's orientation.
+waypoint 3's orientation; and the process fields (blend radii, speeds, the tolerance about
+tool z, tool limits, the start's velocities and accelerations), valid and out of bounds.
 """
 
 from __future__ import annotations
@@ -80,6 +81,16 @@ def _scaled_quaternion(doc: dict[str, Any], i: int, norm: float) -> dict[str, An
     return out
 
 
+def _process_fields() -> dict[str, Any]:
+    """Two points with every process field set, each within its bounds."""
+    doc = _with(_two_points(), "blend_radius", 0.002)
+    doc = _with(doc, "orientation_tolerance", {"about_tool_z": 0.0})
+    doc = _with(doc, "tool_limits", {"linear_speed": 0.5, "angular_acceleration": 100.0})
+    doc = _with(doc, "waypoints.0.speed", 0.5)
+    doc = _with(doc, "waypoints.0.blend_radius", 0.0)
+    return _with(doc, "waypoints.1.orientation_tolerance", {"about_tool_z": 0.0})
+
+
 TWO = _two_points()
 ROBOT = _inline_robot()
 
@@ -123,14 +134,42 @@ DOCUMENTS: dict[str, tuple[dict[str, Any], list[tuple[str | int, ...]]]] = {
                                  [("start", "positions", 0)]),
     "two faults at once": (_with(_with(TWO, "sample_period", 0.0), "layout", "rows"),
                            [("sample_period",), ("layout",)]),
+    # The process fields (issue 11): blends, speeds, the tolerance about tool z, tool limits,
+    # the start state.
+    "process fields at their defaults' places": (_process_fields(), []),
+    "start with zero velocities and accelerations": (
+        _with(_with(TWO, "start.velocities", [0.0] * 6), "start.accelerations", [0.0] * 6), []),
+    "waypoint 3 orientation_tolerance beyond pi": (
+        _with(_five_points(), "waypoints.3.orientation_tolerance", {"about_tool_z": 3.5}),
+        [("waypoints", 3, "orientation_tolerance", "about_tool_z")]),
+    "waypoint 3 orientation_tolerance without about_tool_z": (
+        _with(_five_points(), "waypoints.3.orientation_tolerance", {}),
+        [("waypoints", 3, "orientation_tolerance", "about_tool_z")]),
+    "negative blend_radius on waypoint 1": (_with(TWO, "waypoints.1.blend_radius", -0.001),
+                                            [("waypoints", 1, "blend_radius")]),
+    "blend_radius beyond 1 m": (_with(TWO, "blend_radius", 1.5), [("blend_radius",)]),
+    "boolean blend_radius": (_with(TWO, "blend_radius", True), [("blend_radius",)]),
+    "zero speed on waypoint 0": (_with(TWO, "waypoints.0.speed", 0.0),
+                                 [("waypoints", 0, "speed")]),
+    "string tool_limits.linear_speed": (_with(TWO, "tool_limits.linear_speed", "0.05"),
+                                        [("tool_limits", "linear_speed")]),
+    "tool_limits.jerk (no such limit)": (_with(TWO, "tool_limits.jerk", 1.0),
+                                         [("tool_limits", "jerk")]),
+    "start with 5 velocities": (_with(TWO, "start.velocities", [0.0] * 5),
+                                [("start", "velocities")]),
+    "start acceleration NaN": (_with(TWO, "start.accelerations", [0, 0, float("nan"), 0, 0, 0]),
+                               [("start", "accelerations", 2)]),
 }  # fmt: skip
 
 def _unknown_key_everywhere() -> tuple[dict[str, Any], list[tuple[str | int, ...]]]:
     """An unknown key at every level of the document, in one document: each is reported."""
     doc = _with(TWO, "robot", ROBOT)
+    doc = _with(doc, "orientation_tolerance", {"about_tool_z": 0.0})
+    doc = _with(doc, "waypoints.1.orientation_tolerance", {"about_tool_z": 0.0})
     locs: list[tuple[str | int, ...]] = []
     for where in ("", "robot", "robot.dh", "robot.flange", "robot.limits", "start",
                   "waypoints.0", "waypoints.1.position", "waypoints.1.orientation",
+                  "waypoints.1.orientation_tolerance", "orientation_tolerance", "tool_limits",
                   "interpolation", "branch", "limits"):  # fmt: skip
         path = f"{where}.colour" if where else "colour"
         doc = _with(doc, path, "red")
