@@ -130,12 +130,11 @@ def _dump(adapter: TypeAdapter[Any], payload: dict[str, Any]) -> tuple[bytes, st
         return b"", f"the response failed its own schema: {err}"
 
 
-def _check_samples(t: np.ndarray, rows: tuple[np.ndarray, ...], speed: np.ndarray) -> str:
+def _check_samples(t: np.ndarray, rows: tuple[np.ndarray, ...]) -> str:
     """What the response model asks of the samples, on the arrays; the reason if it fails.
 
     Times: one dimension, at least one, finite, >= 0 (``NonNegative``); positions,
-    velocities, accelerations: (n, 6) (``Vec6`` rows), finite; the tool speed: (n,) or
-    empty (not measured), finite, >= 0. Finite is checked already by
+    velocities, accelerations: (n, 6) (``Vec6`` rows), finite. Finite is checked already by
     :func:`planner.trajectory_document`; it is checked again here because orjson
     would write NaN as null.
     """
@@ -148,8 +147,14 @@ def _check_samples(t: np.ndarray, rows: tuple[np.ndarray, ...], speed: np.ndarra
             return f"{name} has shape {x.shape} ({x.dtype}) for {t.shape[0]} samples"
         if not np.isfinite(x).all():
             return f"{name} has a non-finite value"
-    if speed.shape not in ((t.shape[0],), (0,)) or speed.dtype != np.float64:
-        return f"tool_speed has shape {speed.shape} ({speed.dtype}) for {t.shape[0]} samples"
+    return ""
+
+
+def _check_tool_speed(speed: np.ndarray, n: int) -> str:
+    """What the response model asks of ``tool_speed`` (one per sample, n of them, or none
+    when not measured; finite, >= 0 [m/s]), on the array; the reason if it fails."""
+    if speed.shape not in ((n,), (0,)) or speed.dtype != np.float64:
+        return f"tool_speed has shape {speed.shape} ({speed.dtype}) for {n} samples"
     if not (np.isfinite(speed).all() and (speed >= 0.0).all()):
         return "tool_speed has a negative or non-finite value"
     return ""
@@ -159,8 +164,8 @@ def _dump_plan(doc: dict[str, Any], layout: str) -> tuple[bytes, str]:
     """Check a plan document against the response model and serialise it.
 
     ``doc`` is :func:`planner.trajectory_document` plus ``versions``: the samples are
-    checked as arrays (:func:`_check_samples`), the tool speed too, the rest by the pydantic
-    model of the head.
+    checked as arrays (:func:`_check_samples`, :func:`_check_tool_speed`), the rest by the
+    pydantic model of the head.
     """
     if layout == "columns":
         t = doc["time_from_start"]
@@ -173,8 +178,7 @@ def _dump_plan(doc: dict[str, Any], layout: str) -> tuple[bytes, str]:
         t = np.array([p["time_from_start"] for p in points], dtype=np.float64)
         rows = tuple(np.stack([p[k] for p in points]) for k in _SAMPLE_KEYS[1:])
         head = {k: v for k, v in doc.items() if k != "points"}
-    speed = np.asarray(doc["tool_speed"])
-    why = _check_samples(t, rows, speed)
+    why = _check_samples(t, rows) or _check_tool_speed(np.asarray(doc["tool_speed"]), len(t))
     if why:
         return b"", f"the response failed its own schema: {why}"
     try:
