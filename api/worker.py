@@ -305,7 +305,7 @@ def _plan(request: dict[str, Any], remaining: float, max_samples: int) -> JobRes
         args = plan_arguments(req)
         opts = dataclasses.replace(args.options, deadline=time.monotonic() + remaining)
         traj = plan(args.robot, args.waypoints, options=opts, limits=args.limits,
-                    start=args.start,  # type: ignore[arg-type]  # plan() takes a Start
+                    start=args.start,
                     process=args.process)  # fmt: skip
     except (PlanningError, HiikaError) as err:
         p = from_domain(err, poses_field="waypoints")

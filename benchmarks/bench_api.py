@@ -88,7 +88,7 @@ def in_process_ms(doc: dict, repeats: int) -> tuple[list[float], list[float]]:
         t0, c0 = time.perf_counter(), time.process_time()
         args = parse_request(body)
         traj = plan(args.robot, args.waypoints, start=args.start, options=args.options,
-                    limits=args.limits)  # fmt: skip
+                    limits=args.limits, process=args.process)  # fmt: skip
         trajectory_document(traj, doc.get("layout", "columns"))
         wall.append((time.perf_counter() - t0) * 1e3)
         cpu.append((time.process_time() - c0) * 1e3)

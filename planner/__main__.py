@@ -106,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         req = parse_request(data)
         traj = plan(req.robot, req.waypoints, options=req.options, limits=req.limits,
-                    start=req.start,  # type: ignore[arg-type]  # plan() takes a Start
+                    start=req.start,
                     process=req.process)  # fmt: skip
     except PlanningError as err:
         # One line per fault, located as the HTTP service locates it (without "body").

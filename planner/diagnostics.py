@@ -4,14 +4,27 @@ path, the duration against TOPP-RA's, and warnings of samples near a singularity
 from __future__ import annotations
 
 import logging
+from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 from numpy.typing import NDArray
 
-from hiika import COUPLED_JOINTS, ELBOW, SHOULDER, SINGULAR_NAMES, WRIST, Robot, link_frames
+from hiika import (
+    COUPLED_JOINTS,
+    ELBOW,
+    SHOULDER,
+    SINGULAR_NAMES,
+    WRIST,
+    Robot,
+    forward_kinematics,
+    link_frames,
+)
 
 from .motion import Motion
 from .precision import Deviation, SolvedPath
+from .process import Process, SegmentSpeed
+from .tool_limits import ToolConstraint, requested_speeds, segment_speeds, tool_terms
 from .types import Diagnostics, FloatArray, Limits
 
 logger = logging.getLogger(__name__)
@@ -50,6 +63,47 @@ def diagnostics(robot: Robot, solved: SolvedPath, motion: Motion, off: Deviation
         path_samples=len(solved.path),
         warnings=tuple(warnings),
     )
+
+
+@dataclass(frozen=True)
+class ProcessReport:
+    """What a plan reports of its process path.
+
+    Attributes:
+        tool_speeds: The tool point's linear speed at each output sample, (n,) [m/s].
+        waypoint_rolls: The rotation about the tool z axis at each request waypoint, relative
+            to the path's orientation there, (m,) [rad] in (-pi, pi].
+        blend_deviations: Distance of the path from each request waypoint, (m,) [m]; 0 where
+            the waypoint is passed exactly.
+        segment_speeds: Per request segment, the speed reached and what limited it (when the
+            request limits the tool's motion; else empty).
+    """
+
+    tool_speeds: FloatArray
+    waypoint_rolls: FloatArray
+    blend_deviations: FloatArray
+    segment_speeds: tuple[SegmentSpeed, ...]
+
+
+def process_report(robot: Robot, solved: SolvedPath, motion: Motion, process: Process,
+                   limits: Limits, tool: ToolConstraint | None) -> ProcessReport:  # fmt: skip
+    """The tool speeds at the samples (from the exact joint state, FK's Jacobian along the
+    velocities), the roll and blend deviation per waypoint, and the segment speeds."""
+    full, path = motion.full, solved.path
+    fk = partial(forward_kinematics, robot)
+    terms = tool_terms(fk, np.asarray(motion.positions), np.asarray(full.velocities),
+                       np.asarray(full.accelerations), second=False, rotation=False)  # fmt: skip
+    speeds = np.linalg.norm(terms.p1, axis=1)
+    roll = path.roll[path.waypoint_samples]
+    rolls = np.angle(np.exp(1j * roll)) if np.any(roll) else np.zeros(roll.shape[0])
+    blend = np.zeros(path.waypoint_samples.shape[0])
+    for b in path.blend_reports:
+        blend[b.waypoint] = b.deviation
+    segments: tuple[SegmentSpeed, ...] = ()
+    if tool is not None and motion.timed is not None:
+        segments = segment_speeds(motion.timed, fk, path.segment[:-1], requested_speeds(process),
+                                  limits, tool=tool)  # fmt: skip
+    return ProcessReport(speeds, rolls, blend, segments)
 
 
 def near_singular(robot: Robot, qs: FloatArray, partner_q: FloatArray | None = None

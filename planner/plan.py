@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike
 
 from hiika import Robot, forward_kinematics
 
-from .diagnostics import diagnostics
+from .diagnostics import diagnostics, process_report
 from .ik_along_path import select_branches, solve_along_path
 from .motion import Motion, approach_to, check_start_state, time_motion, verify
 from .path import SampledPath, check_waypoints, sample_path
@@ -239,6 +239,9 @@ def _output(robot: Robot, req: _Request, solved: SolvedPath, motion: Motion,
             path.waypoint_samples]  # fmt: skip
     else:
         waypoint_times = np.full(req.waypoints.shape[0], float(full.duration))
+    report = diagnostics(robot, solved, motion, off, req.limits, {})
+    tool = process_report(robot, solved, motion, req.process, req.limits,
+                          _tool_constraint(robot, solved, req))  # fmt: skip
     return Trajectory(
         times=np.asarray(full.times, dtype=np.float64),
         positions=motion.positions,
@@ -248,11 +251,16 @@ def _output(robot: Robot, req: _Request, solved: SolvedPath, motion: Motion,
         branches=sel.slot[path.waypoint_samples].astype(np.int64),
         waypoint_positions=sel.q[path.waypoint_samples],
         joint_names=tuple(robot.joint_names),
-        diagnostics=diagnostics(robot, solved, motion, off, req.limits, {}),
+        diagnostics=replace(report, segment_speeds=tool.segment_speeds, blends=path.blend_reports,
+                            tool_limits=req.process.tool_limits,
+                            warnings=report.warnings + path.blend_warnings),
         jerks=np.asarray(full.jerks, dtype=np.float64),
         evaluate=full.evaluate,
         approach_duration=float(motion.offset),
         limits=req.limits,
+        tool_speeds=tool.tool_speeds,
+        waypoint_rolls=tool.waypoint_rolls,
+        blend_deviations=tool.blend_deviations,
     )
 
 

@@ -60,7 +60,8 @@ def _plan_in_process(doc: dict[str, Any], deadline: float | None) -> str | None:
     args: PlanArguments = parse_request(doc)
     options = dataclasses.replace(args.options, deadline=deadline)
     try:
-        plan(args.robot, args.waypoints, start=args.start, options=options, limits=args.limits)
+        plan(args.robot, args.waypoints, start=args.start, options=options, limits=args.limits,
+             process=args.process)
     except DeadlineExceeded as err:
         return err.stage
     return None

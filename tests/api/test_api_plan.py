@@ -298,7 +298,7 @@ def test_plan_body_is_the_response_model_of_the_trajectory(
     adapter.validate_json(result.body)  # the whole document, samples included
     args = parse_request({k: v for k, v in doc.items() if k not in ("layout", "deadline_s")})
     traj = plan(args.robot, args.waypoints, start=args.start, options=args.options,
-                limits=args.limits)  # fmt: skip
+                limits=args.limits, process=args.process)  # fmt: skip
     expected = {**trajectory_to_dict(traj, layout), "layout": layout,
                 "versions": worker.versions()}  # fmt: skip
     expected = json.loads(adapter.dump_json(adapter.validate_python(expected)))

@@ -41,7 +41,8 @@ def planned(request):
     """(name, the request document, the plan, the independent findings)."""
     doc = json.loads(request.param.read_text())
     req = parse_request(doc)
-    traj = plan(req.robot, req.waypoints, start=req.start, options=req.options, limits=req.limits)
+    traj = plan(req.robot, req.waypoints, start=req.start, options=req.options, limits=req.limits,
+                process=req.process)
     # The checker's inputs come from the document, not from the parsed request.
     robot = hiika.load_robot(doc["robot"])
     interp = doc.get("interpolation", {})
