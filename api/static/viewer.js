@@ -6,6 +6,15 @@
 // trace per joint -> POST /v1/fk on at most FK_POINTS samples -> the traced tool path in 3-D beside
 // the requested waypoints. Errors (problem+json) are shown in words; a loc of
 // ["body", "waypoints", i, ...] marks waypoint i in the 3-D plot.
+//
+// Process paths (issue 11), each optional so that an older response still draws: the tool point's
+// linear speed against time (response `tool_speed`) with the requested limits dashed (each
+// segment's requested speed as a step over its time span, `diagnostics.tool_limits.linear_speed`
+// as a line), the blended corners circled in the 3-D plot (`diagnostics.blends`), the rotation
+// about tool z chosen per waypoint (`waypoint_rotations`, in degrees) and, in words, the segments
+// that did not reach their requested speed and the joint that limited them
+// (`diagnostics.segment_speeds`). Without `tool_speed` the speed is estimated by finite
+// differences of the traced path (FK of a subsample) and said so.
 "use strict";
 
 (() => {
@@ -15,6 +24,11 @@
   const MAX_DRAWN = 5000; // samples drawn per trace; longer trajectories are drawn with a stride
   const FK_POINTS = 400; // samples sent to /v1/fk for the traced path
   const TIME_PLOTS = ["plot-positions", "plot-velocities", "plot-accelerations", "plot-jerks"];
+  const PROCESS_PLOTS = ["plot-tool-speed", "plot-rotation"];
+  const DEG = 180 / Math.PI;
+  // A segment "did not reach" its requested speed when it stays below it by more than this share
+  // (the tolerance the issue's tool-speed check allows above a limit).
+  const SPEED_SHORT = 1e-3;
   const PLOT_CONFIG = { responsive: true, displaylogo: false };
 
   const state = { request: null, response: null, responseText: "", robots: new Map() };
@@ -216,10 +230,11 @@
   }
 
   function clearTimePlots() {
-    for (const id of TIME_PLOTS) {
+    for (const id of [...TIME_PLOTS, ...PROCESS_PLOTS]) {
       Plotly.purge($(id));
       $(id).hidden = true;
     }
+    $("process").hidden = true;
   }
 
   function waypointXYZ(req) {
@@ -238,7 +253,7 @@
     const res = await api("POST", "/v1/fk", { robot, positions: idx.map((i) => traj.q[i]) });
     if (!res.ok) return null;
     const p = res.data.poses.map((pose) => pose.position);
-    return { x: p.map((c) => c.x), y: p.map((c) => c.y), z: p.map((c) => c.z) };
+    return { idx, x: p.map((c) => c.x), y: p.map((c) => c.y), z: p.map((c) => c.z) };
   }
 
   // Axis ranges [[lo, hi] x 3] of equal length holding every point of the traces.
@@ -251,7 +266,7 @@
     return ranges.map(([lo, hi]) => [0.5 * (lo + hi) - half, 0.5 * (lo + hi) + half]);
   }
 
-  function drawPath(req, traced, failing) {
+  function drawPath(req, traced, failing, proc) {
     const wp = waypointXYZ(req);
     if (wp.idx.length === 0 && !traced) {
       Plotly.purge($("plot-path"));
@@ -267,6 +282,29 @@
       traces.push({
         type: "scatter3d", mode: "lines", name: "traced path (FK of the samples)",
         x: traced.x, y: traced.y, z: traced.z, line: { color: "#1f77b4", width: 5 },
+      });
+    }
+    const corners = proc ? blendedCorners(proc).filter((b) => wp.idx.includes(b.waypoint)) : [];
+    if (corners.length > 0) {
+      const at = (b) => wp.idx.indexOf(b.waypoint);
+      traces.push({
+        type: "scatter3d", mode: "markers", name: "blended waypoints",
+        x: corners.map((b) => wp.x[at(b)]), y: corners.map((b) => wp.y[at(b)]),
+        z: corners.map((b) => wp.z[at(b)]),
+        text: corners.map((b) => `waypoint ${b.waypoint} blended, radius ${mm(b.radius)} mm, ` +
+                                 `deviation ${mm(b.deviation)} mm`),
+        hovertemplate: "%{text}<extra></extra>",
+        marker: { size: 6, color: "#ff7f0e", symbol: "circle-open", line: { width: 2 } },
+      });
+      const wps = requestWaypoints(req);
+      const ring = { x: [], y: [], z: [] };
+      for (const b of corners) {
+        const c = cornerCircle(wps, b.waypoint, b.radius);
+        for (const key of ["x", "y", "z"]) ring[key].push(...c[key], null);
+      }
+      traces.push({
+        type: "scatter3d", mode: "lines", name: "blend radii", hoverinfo: "skip",
+        x: ring.x, y: ring.y, z: ring.z, line: { color: "#ff7f0e", width: 2 },
       });
     }
     const k = failing === null ? -1 : wp.idx.indexOf(failing);
@@ -288,6 +326,308 @@
                zaxis: axis("z", r[2]) },
     };
     return Plotly.react($("plot-path"), traces, layout, PLOT_CONFIG);
+  }
+
+  // ------------------------------------------------------------------------------ process paths
+  const isNum = (x) => typeof x === "number" && Number.isFinite(x);
+  // An array of numbers, or [] for anything else (absent, null, mistyped: an older response).
+  const numbers = (x) => (Array.isArray(x) && x.every(isNum) ? x : []);
+  const objects = (x) => (Array.isArray(x) ? x.filter((v) => v && typeof v === "object") : []);
+  const asObject = (x) => (x && typeof x === "object" && !Array.isArray(x) ? x : {});
+
+  // The process fields of a plan response, normalised; every one may be absent.
+  function processOf(data, req) {
+    const d = asObject(data.diagnostics);
+    const n = columns(data).t.length;
+    const speed = numbers(data.tool_speed);
+    const reported = asObject(d.tool_limits);
+    const requested = asObject(asObject(req).tool_limits);
+    const linear = isNum(reported.linear_speed) ? reported.linear_speed
+      : (isNum(requested.linear_speed) ? requested.linear_speed : null);
+    return {
+      toolSpeed: speed.length === n ? speed : [],
+      rotations: numbers(data.waypoint_rotations),
+      deviations: numbers(data.blend_deviations),
+      segments: objects(d.segment_speeds).filter((s) => Number.isInteger(s.segment)),
+      blends: objects(d.blends).filter((b) => Number.isInteger(b.waypoint)),
+      times: numbers(data.waypoint_times),
+      linearLimit: linear,
+    };
+  }
+
+  function requestWaypoints(req) {
+    return req && Array.isArray(req.waypoints) ? req.waypoints : [];
+  }
+
+  // The requested speed of each segment [m/s] (null: none): the diagnostics' when reported,
+  // else the request's waypoint `speed` (segment i starts at waypoint i).
+  function requestedSpeeds(proc, req, m) {
+    const out = new Array(Math.max(0, m - 1)).fill(null);
+    if (proc.segments.length > 0) {
+      for (const s of proc.segments) {
+        if (s.segment >= 0 && s.segment < out.length && isNum(s.requested)) {
+          out[s.segment] = s.requested;
+        }
+      }
+      return out;
+    }
+    requestWaypoints(req).forEach((w, i) => {
+      if (i < out.length && w && isNum(w.speed)) out[i] = w.speed;
+    });
+    return out;
+  }
+
+  // A step over the segments' time spans: {x, y} with null between segments, or null if empty.
+  function segmentStep(values, times) {
+    const x = [];
+    const y = [];
+    values.forEach((v, i) => {
+      if (v === null || !isNum(times[i]) || !isNum(times[i + 1])) return;
+      x.push(times[i], times[i + 1], null);
+      y.push(v, v, null);
+    });
+    return x.length > 0 ? { x, y } : null;
+  }
+
+  // Tool speed by finite differences of the traced path, at the midpoints of its intervals.
+  function fkSpeed(traced, t) {
+    const out = { t: [], v: [] };
+    if (!traced) return out;
+    for (let k = 0; k + 1 < traced.idx.length; k++) {
+      const dt = t[traced.idx[k + 1]] - t[traced.idx[k]];
+      if (!(dt > 0)) continue;
+      const d = Math.hypot(traced.x[k + 1] - traced.x[k], traced.y[k + 1] - traced.y[k],
+                           traced.z[k + 1] - traced.z[k]);
+      out.t.push(0.5 * (t[traced.idx[k]] + t[traced.idx[k + 1]]));
+      out.v.push(d / dt);
+    }
+    return out;
+  }
+
+  // The tool speed plot; returns a note for the summary, or "" when nothing needs saying.
+  async function drawToolSpeed(proc, req, t, traced) {
+    const el = $("plot-tool-speed");
+    const traces = [];
+    let note = "";
+    if (proc.toolSpeed.length > 0) {
+      const idx = stride(t.length, MAX_DRAWN);
+      traces.push({ type: "scatter", mode: "lines", name: "tool speed",
+                    x: idx.map((i) => t[i]), y: idx.map((i) => proc.toolSpeed[i]),
+                    line: { color: "#1f77b4", width: 1.5 } });
+    } else {
+      const est = fkSpeed(traced, t);
+      if (est.t.length === 0) {
+        Plotly.purge(el);
+        el.hidden = true;
+        return "No tool speed in the response and no traced path: no tool speed plot.";
+      }
+      traces.push({ type: "scatter", mode: "lines", name: "tool speed (finite differences of FK)",
+                    x: est.t, y: est.v, line: { color: "#1f77b4", width: 1.5 } });
+      note = "The response has no tool speed: the plot shows finite differences of the traced path.";
+    }
+    const m = proc.times.length;
+    const step = segmentStep(requestedSpeeds(proc, req, m), proc.times);
+    if (step) {
+      traces.push({ type: "scatter", mode: "lines", name: "requested segment speed",
+                    x: step.x, y: step.y, hoverinfo: "name+y",
+                    line: { color: "#d62728", width: 1.5, dash: "dash" } });
+    }
+    const reached = new Array(Math.max(0, m - 1)).fill(null);
+    for (const s of proc.segments) {
+      if (s.segment >= 0 && s.segment < reached.length && isNum(s.reached)) {
+        reached[s.segment] = s.reached;
+      }
+    }
+    const rstep = segmentStep(reached, proc.times);
+    if (rstep) {
+      traces.push({ type: "scatter", mode: "lines", name: "reached segment speed",
+                    x: rstep.x, y: rstep.y, hoverinfo: "name+y", visible: "legendonly",
+                    line: { color: "#2ca02c", width: 1, dash: "dot" } });
+    }
+    if (proc.linearLimit !== null && t.length > 0) {
+      traces.push({ type: "scatter", mode: "lines", name: "tool speed limit",
+                    x: [t[0], t[t.length - 1]], y: [proc.linearLimit, proc.linearLimit],
+                    hoverinfo: "name+y", line: { color: "#9467bd", width: 1.5, dash: "dash" } });
+    }
+    const layout = {
+      title: { text: "Tool point linear speed", font: { size: 14 } },
+      margin: { l: 60, r: 10, t: 90, b: 40 }, // room for a legend of two rows
+      xaxis: { title: { text: "time [s]" } }, yaxis: { title: { text: "m/s" }, rangemode: "tozero" },
+      legend: { orientation: "h", x: 0, y: 1.0, yanchor: "bottom" },
+    };
+    el.hidden = false;
+    await Plotly.react(el, traces, layout, PLOT_CONFIG);
+    return note;
+  }
+
+  async function drawRotation(proc) {
+    const el = $("plot-rotation");
+    const m = Math.min(proc.rotations.length, proc.times.length);
+    if (m === 0) {
+      Plotly.purge(el);
+      el.hidden = true;
+      return;
+    }
+    const traces = [{
+      type: "scatter", mode: "lines+markers", name: "rotation about tool z",
+      x: proc.times.slice(0, m), y: proc.rotations.slice(0, m).map((r) => r * DEG),
+      text: proc.rotations.slice(0, m).map((_, i) => `waypoint ${i}`),
+      hovertemplate: "%{text}<br>t %{x:.3f} s<br>%{y:.2f}°<extra></extra>",
+      marker: { size: 4, color: "#ff7f0e" }, line: { color: "#ff7f0e", width: 1.5 },
+    }];
+    const layout = {
+      title: { text: "Rotation about the tool z axis at each waypoint", font: { size: 14 } },
+      margin: { l: 60, r: 10, t: 60, b: 40 },
+      xaxis: { title: { text: "time [s]" } }, yaxis: { title: { text: "°" } },
+      showlegend: false,
+    };
+    el.hidden = false;
+    await Plotly.react(el, traces, layout, PLOT_CONFIG);
+  }
+
+  // The blended waypoints: [{waypoint, radius, requested, deviation}] with radius > 0.
+  function blendedCorners(proc) {
+    return proc.blends.filter((b) => isNum(b.radius) && b.radius > 0);
+  }
+
+  const sub = (a, b) => [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+  const cross = (a, b) => [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                           a[0] * b[1] - a[1] * b[0]];
+  const unit = (a) => {
+    const n = Math.hypot(...a);
+    return n > 1e-12 ? a.map((c) => c / n) : null;
+  };
+
+  // A circle of radius r about waypoint k, in the plane of its two segments (any plane holding
+  // the incoming segment when they are parallel): {x, y, z} arrays.
+  function cornerCircle(wps, k, r) {
+    const p = (w) => (w && w.position ? [w.position.x, w.position.y, w.position.z] : null);
+    const c = p(wps[k]);
+    const a = p(wps[k - 1]);
+    const b = p(wps[k + 1]);
+    let u = a ? unit(sub(a, c)) : null;
+    const w = b ? unit(sub(b, c)) : null;
+    if (!u) u = w || [1, 0, 0];
+    let normal = w ? unit(cross(u, w)) : null;
+    if (!normal) {
+      const axes = [[1, 0, 0], [0, 1, 0], [0, 0, 1]];
+      const e = axes.reduce((best, ax) => (Math.abs(ax[0] * u[0] + ax[1] * u[1] + ax[2] * u[2]) <
+        Math.abs(best[0] * u[0] + best[1] * u[1] + best[2] * u[2]) ? ax : best));
+      normal = unit(cross(u, e));
+    }
+    const v = cross(normal, u);
+    const out = { x: [], y: [], z: [] };
+    for (let j = 0; j <= 48; j++) {
+      const th = (2 * Math.PI * j) / 48;
+      const cs = Math.cos(th);
+      const sn = Math.sin(th);
+      out.x.push(c[0] + r * (cs * u[0] + sn * v[0]));
+      out.y.push(c[1] + r * (cs * u[1] + sn * v[1]));
+      out.z.push(c[2] + r * (cs * u[2] + sn * v[2]));
+    }
+    return out;
+  }
+
+  function toleranceOf(req, i) {
+    const w = requestWaypoints(req)[i];
+    const own = w && w.orientation_tolerance ? w.orientation_tolerance.about_tool_z : undefined;
+    if (isNum(own)) return own;
+    const top = asObject(asObject(req).orientation_tolerance).about_tool_z;
+    return isNum(top) ? top : 0;
+  }
+
+  function mm(x) {
+    return isNum(x) ? (1e3 * x).toFixed(3) : "–";
+  }
+
+  // A list item per segment that did not reach its requested speed, in words.
+  function showSegmentSpeeds(proc, names) {
+    const box = $("segment-speeds");
+    box.replaceChildren();
+    const h = document.createElement("h2");
+    h.textContent = "Segment speeds";
+    box.append(h);
+    const withSpeed = proc.segments.filter((s) => isNum(s.requested));
+    const short = withSpeed.filter((s) => isNum(s.reached) &&
+                                          s.reached < s.requested * (1 - SPEED_SHORT));
+    const p = document.createElement("p");
+    p.id = "segment-speeds-summary";
+    if (proc.segments.length === 0) {
+      p.textContent = "The response reports no segment speeds.";
+    } else if (withSpeed.length === 0) {
+      p.textContent = "No segment has a requested speed.";
+    } else if (short.length === 0) {
+      p.textContent = `Every segment with a requested speed reached it (${withSpeed.length}).`;
+    } else {
+      p.textContent = `${short.length} of ${withSpeed.length} segments with a requested speed ` +
+                      "did not reach it:";
+    }
+    box.append(p);
+    if (short.length === 0) return;
+    const ul = document.createElement("ul");
+    for (const s of short) {
+      const li = document.createElement("li");
+      li.className = "short";
+      li.dataset.segment = String(s.segment);
+      const j = Number.isInteger(s.joint) ? s.joint : null;
+      // joint is an index into joint_names (0-based): say the name a person reads elsewhere.
+      const joint = j === null ? "" : ` ${names[j] ? names[j] : `joint index ${j}`}`;
+      const by = s.limited_by ? `limited by ${s.limited_by}${joint ? ` of${joint}` : ""}`
+        : (joint ? `limited by${joint}` : "the limiting joint is not reported");
+      li.textContent = `Segment ${s.segment} (waypoint ${s.segment} → ${s.segment + 1}): ` +
+                       `requested ${(1e3 * s.requested).toFixed(1)} mm/s, reached ` +
+                       `${(1e3 * s.reached).toFixed(1)} mm/s; ${by}.`;
+      ul.append(li);
+    }
+    box.append(ul);
+  }
+
+  function showRollTable(proc, req, m) {
+    const body = $("roll-table").tBodies[0];
+    body.replaceChildren();
+    const blends = new Map(proc.blends.map((b) => [b.waypoint, b]));
+    for (let i = 0; i < m; i++) {
+      const tr = document.createElement("tr");
+      const b = blends.get(i);
+      const w = requestWaypoints(req)[i];
+      const asked = b && isNum(b.requested) ? b.requested
+        : (w && isNum(w.blend_radius) ? w.blend_radius : asObject(req).blend_radius);
+      let radius = b && isNum(b.radius) ? mm(b.radius) : "–";
+      if (b && isNum(b.radius) && isNum(asked) && Math.abs(asked - b.radius) > 1e-12) {
+        radius += ` (requested ${mm(asked)})`;
+      }
+      const deviation = isNum(proc.deviations[i]) ? proc.deviations[i]
+        : (b ? b.deviation : undefined);
+      const tol = toleranceOf(req, i);
+      const cells = [
+        String(i), fmt(proc.times[i]),
+        isNum(proc.rotations[i]) ? (proc.rotations[i] * DEG).toFixed(2) : "–",
+        tol >= Math.PI - 1e-9 ? "free" : (tol * DEG).toFixed(1), radius, mm(deviation),
+      ];
+      cells.forEach((text, k) => {
+        const cell = document.createElement(k === 0 ? "th" : "td");
+        cell.textContent = text;
+        tr.append(cell);
+      });
+      body.append(tr);
+    }
+  }
+
+  // The process section; hidden (with a note) when the response has none of its fields.
+  function showProcess(data, req, proc) {
+    const any = proc.toolSpeed.length + proc.rotations.length + proc.deviations.length +
+                proc.segments.length + proc.blends.length > 0;
+    if (!any) {
+      $("process").hidden = true;
+      return "The response has no tool speed, blend or rotation fields (an older service).";
+    }
+    showSegmentSpeeds(proc, Array.isArray(data.joint_names) ? data.joint_names : []);
+    showRollTable(proc, req, proc.times.length);
+    const n = blendedCorners(proc).length;
+    $("process-note").textContent = `${n} blended waypoint${n === 1 ? "" : "s"} ` +
+      "(circled in orange in the 3-D plot, with the radius used).";
+    $("process").hidden = false;
+    return "";
   }
 
   // ------------------------------------------------------------------------------ summary
@@ -380,9 +720,14 @@
     for (const kind of ["position", "velocity", "acceleration"]) {
       for (const n of c.names) head.push(`${n}_${kind}`);
     }
+    const speed = numbers(data.tool_speed);
+    const withSpeed = speed.length === c.t.length && c.t.length > 0;
+    if (withSpeed) head.push("tool_speed");
     const lines = [head.join(",")];
     for (let i = 0; i < c.t.length; i++) {
-      lines.push([c.t[i], ...c.q[i], ...c.v[i], ...c.a[i]].map(String).join(","));
+      const row = [c.t[i], ...c.q[i], ...c.v[i], ...c.a[i]];
+      if (withSpeed) row.push(speed[i]);
+      lines.push(row.map(String).join(","));
     }
     return `${lines.join("\n")}\n`;
   }
@@ -428,6 +773,7 @@
   async function plan() {
     hideError();
     $("summary").hidden = true;
+    $("process").hidden = true;
     $("download-json").disabled = true;
     $("download-csv").disabled = true;
     state.response = null;
@@ -451,7 +797,7 @@
       if (!res.ok) {
         clearTimePlots();
         const failing = showError(res.problem);
-        await drawPath(req, null, failing);
+        await drawPath(req, null, failing, null);
         setStatus("error", `The service refused the plan (${res.status || "no answer"}): ` +
                            `${res.problem.detail}`);
         return;
@@ -467,8 +813,12 @@
       if (strided) notes.push(`Plots draw at most ${MAX_DRAWN} samples per trace (evenly strided).`);
       const traced = await tracedPath(req, traj);
       if (!traced) notes.push("The traced path could not be computed (POST /v1/fk failed).");
-      await drawPath(req, traced, null);
-      showSummary(res.data, notes);
+      const proc = processOf(res.data, req);
+      await drawPath(req, traced, null, proc);
+      notes.push(await drawToolSpeed(proc, req, traj.t, traced));
+      await drawRotation(proc);
+      notes.push(showProcess(res.data, req, proc));
+      showSummary(res.data, notes.filter((x) => x));
       $("download-json").disabled = false;
       $("download-csv").disabled = false;
       setStatus("done", `Planned ${traj.t.length} samples over ` +
