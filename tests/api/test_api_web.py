@@ -77,3 +77,15 @@ def test_an_unknown_example_is_a_404_problem(bare_client: TestClient) -> None:
     body = assert_problem(bare_client.get("/v1/examples/nope"), 404, ["path", "name"],
                           "unknown_example")  # fmt: skip
     assert "square" in body["detail"]
+
+
+def test_every_element_the_script_looks_up_is_on_the_page() -> None:
+    # viewer.js finds its elements by id ($("...")); a missing one is a TypeError in the browser
+    # only when that branch runs (an error response, a response with blends, ...).
+    script = (STATIC / "viewer.js").read_text()
+    page = (STATIC / "index.html").read_text()
+    wanted = set(re.findall(r'\$\("([\w-]+)"\)', script))
+    wanted |= set(re.findall(r'"(plot-[\w-]+)"', script))
+    ids = set(re.findall(r'\bid="([\w-]+)"', page))
+    assert {"plot-tool-speed", "plot-rotation", "roll-table", "segment-speeds"} <= wanted
+    assert wanted - ids == set()
