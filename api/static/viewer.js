@@ -26,9 +26,10 @@
   const TIME_PLOTS = ["plot-positions", "plot-velocities", "plot-accelerations", "plot-jerks"];
   const PROCESS_PLOTS = ["plot-tool-speed", "plot-rotation"];
   const DEG = 180 / Math.PI;
-  // A segment "did not reach" its requested speed when it stays below it by more than this share
-  // (the tolerance the issue's tool-speed check allows above a limit).
-  const SPEED_SHORT = 1e-3;
+  // A segment "did not reach" its requested speed when the planner says what limited it, or when
+  // its top speed stays below the request by more than this share (the planner's own threshold:
+  // planner.process.SegmentSpeed sets limited_by below 99 % of the request).
+  const SPEED_SHORT = 0.01;
   const PLOT_CONFIG = { responsive: true, displaylogo: false };
 
   const state = { request: null, response: null, responseText: "", robots: new Map() };
@@ -548,8 +549,8 @@
     h.textContent = "Segment speeds";
     box.append(h);
     const withSpeed = proc.segments.filter((s) => isNum(s.requested));
-    const short = withSpeed.filter((s) => isNum(s.reached) &&
-                                          s.reached < s.requested * (1 - SPEED_SHORT));
+    const short = withSpeed.filter((s) => s.limited_by ||
+      (isNum(s.reached) && s.reached < s.requested * (1 - SPEED_SHORT)));
     const p = document.createElement("p");
     p.id = "segment-speeds-summary";
     if (proc.segments.length === 0) {
@@ -571,12 +572,16 @@
       li.dataset.segment = String(s.segment);
       const j = Number.isInteger(s.joint) ? s.joint : null;
       // joint is an index into joint_names (0-based): say the name a person reads elsewhere.
-      const joint = j === null ? "" : ` ${names[j] ? names[j] : `joint index ${j}`}`;
-      const by = s.limited_by ? `limited by ${s.limited_by}${joint ? ` of${joint}` : ""}`
-        : (joint ? `limited by${joint}` : "the limiting joint is not reported");
+      const joint = j === null ? null : (names[j] ? names[j] : `joint index ${j}`);
+      const what = typeof s.limited_by === "string" ? s.limited_by.replace(/_/g, " ") : null;
+      let by;
+      if (joint !== null) by = `limited by the ${what || ""}${what ? " " : ""}limit of ${joint}`;
+      else if (s.limited_by === "blend") by = "the segment is all blend zone";
+      else if (what) by = `limited by the tool's ${what} limit`;
+      else by = "what limited it is not reported";
       li.textContent = `Segment ${s.segment} (waypoint ${s.segment} → ${s.segment + 1}): ` +
                        `requested ${(1e3 * s.requested).toFixed(1)} mm/s, reached ` +
-                       `${(1e3 * s.reached).toFixed(1)} mm/s; ${by}.`;
+                       `${isNum(s.reached) ? (1e3 * s.reached).toFixed(1) : "–"} mm/s; ${by}.`;
       ul.append(li);
     }
     box.append(ul);

@@ -318,11 +318,11 @@ def test_the_process_fields_of_a_response_are_drawn_as_documented(
     body["waypoint_rotations"] = rotations
     body["blend_deviations"] = [0.0, 0.001, 0.002, 0.0, 0.0]
     body["diagnostics"]["segment_speeds"] = [
-        {"segment": 0, "requested": 0.05, "reached": 0.05, "limited_by": None, "joint": None},
-        {"segment": 1, "requested": 0.08, "reached": 0.031, "limited_by": "joint velocity",
-         "joint": 4},
+        {"segment": 0, "requested": 0.05, "reached": 0.0496, "limited_by": None, "joint": None},
+        {"segment": 1, "requested": 0.08, "reached": 0.031, "limited_by": "velocity", "joint": 4},
         {"segment": 2, "requested": None, "reached": 0.2, "limited_by": None, "joint": None},
-        {"segment": 3, "requested": 0.05, "reached": 0.04996, "limited_by": None, "joint": None},
+        {"segment": 3, "requested": 0.05, "reached": 0.045, "limited_by": "linear_acceleration",
+         "joint": None},
     ]  # fmt: skip
     body["diagnostics"]["blends"] = [
         {"waypoint": 1, "requested": 0.01, "radius": 0.01, "deviation": 0.001},
@@ -380,14 +380,17 @@ def test_the_process_fields_of_a_response_are_drawn_as_documented(
     assert [r[4] for r in rows] == ["–", "10.000", "15.000 (requested 20.000)", "0.000 "
                                     "(requested 10.000)", "–"]  # fmt: skip
     assert [r[5] for r in rows] == ["0.000", "1.000", "2.000", "0.000", "0.000"]
-    # Only segment 1 fell short (segment 3's 0.08 % is within the 0.1 % tolerance).
-    short = page.page.locator("#segment-speeds li.short")
-    assert short.count() == 1
-    text = short.inner_text()
+    # Segments 1 and 3 fell short (segment 0's 0.8 % is within the planner's 1 %), one held by
+    # joint 4's velocity, one by the tool's acceleration limit.
+    short = page.page.locator("#segment-speeds li.short").all_inner_texts()
     joint = plain_corners["joint_names"][4]
-    assert text.startswith("Segment 1 (waypoint 1 → 2): requested 80.0 mm/s, reached 31.0 mm/s")
-    assert text.endswith(f"limited by joint velocity of {joint}.")
-    assert "1 of 3 segments" in page.page.inner_text("#segment-speeds-summary")
+    assert short == [
+        "Segment 1 (waypoint 1 → 2): requested 80.0 mm/s, reached 31.0 mm/s; limited by the "
+        f"velocity limit of {joint}.",
+        "Segment 3 (waypoint 3 → 4): requested 50.0 mm/s, reached 45.0 mm/s; limited by the "
+        "tool's linear acceleration limit.",
+    ]
+    assert "2 of 3 segments" in page.page.inner_text("#segment-speeds-summary")
 
 
 @pytest.mark.parametrize("absent", ["missing", "empty", "null"])
@@ -443,7 +446,9 @@ def test_a_plan_with_blends_speeds_and_free_rotation_is_drawn(
     assert by_name["requested segment speed"]["dash"] == "dash"
     step = page.trace_data("plot-tool-speed", "requested segment speed")
     wt = reference["waypoint_times"]
-    asked = [w.get("speed") for w in doc["waypoints"][:-1]]
+    # A segment's requested speed: its own speed or the tool's linear speed limit, the smaller.
+    cap = doc["tool_limits"]["linear_speed"]
+    asked = [min(w.get("speed", cap), cap) for w in doc["waypoints"][:-1]]
     spans = [[wt[i], wt[i + 1]] for i, v in enumerate(asked) if v is not None]
     assert split(step["x"]) == spans
     assert split(step["y"]) == [[v, v] for v in asked if v is not None]
