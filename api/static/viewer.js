@@ -361,7 +361,8 @@
   }
 
   // The requested speed of each segment [m/s] (null: none): the diagnostics' when reported,
-  // else the request's waypoint `speed` (segment i starts at waypoint i).
+  // else as the planner defines it from the request: the waypoint's `speed` (segment i starts
+  // at waypoint i) or the tool's linear speed limit, the smaller.
   function requestedSpeeds(proc, req, m) {
     const out = new Array(Math.max(0, m - 1)).fill(null);
     if (proc.segments.length > 0) {
@@ -372,8 +373,11 @@
       }
       return out;
     }
+    const cap = proc.linearLimit;
     requestWaypoints(req).forEach((w, i) => {
-      if (i < out.length && w && isNum(w.speed)) out[i] = w.speed;
+      if (i >= out.length) return;
+      const own = w && isNum(w.speed) ? w.speed : null;
+      out[i] = own === null ? cap : (cap === null ? own : Math.min(own, cap));
     });
     return out;
   }
