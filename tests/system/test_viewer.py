@@ -427,11 +427,6 @@ def test_a_plan_with_blends_speeds_and_free_rotation_is_drawn(
 ) -> None:
     doc = process_request()
     resp = httpx.post(f"{server.base}/v1/plan", json=doc, timeout=120)
-    if resp.status_code == 422 and all(
-        e["type"] == "extra_forbidden" for e in resp.json().get("errors", [])
-    ):
-        # TODO(issue 11): remove once the planner takes the process fields.
-        pytest.skip("the service does not take issue 11's request fields yet")
     assert resp.status_code == 200, resp.text
     reference = resp.json()
     t = np.array(reference["time_from_start"])
@@ -452,9 +447,7 @@ def test_a_plan_with_blends_speeds_and_free_rotation_is_drawn(
     assert by_name["tool speed limit"]["dash"] == "dash"
     limit = page.trace_data("plot-tool-speed", "tool speed limit")
     assert limit["y"] == [doc["tool_limits"]["linear_speed"]] * 2
-    if not reference.get("tool_speed"):
-        # TODO(issue 11): remove once the planner fills the process fields of the response.
-        pytest.xfail("the response has no tool_speed yet (the planner does not report it)")
+    assert len(reference["tool_speed"]) == len(reference["time_from_start"])
     assert by_name["tool speed"]["dash"] == "solid"
     drawn = page.trace_data("plot-tool-speed", "tool speed")
     assert drawn == {"x": reference["time_from_start"], "y": reference["tool_speed"]}
