@@ -3,7 +3,10 @@
 Architecture. The package holds the path planner: ``plan`` and its stages, one module each, in
 pipeline order:
 
-- ``path``: Cartesian path sampling (lines, slerps) and the path's geometry (deviation).
+- ``path``: Cartesian path sampling (lines, slerps, and ``blend``'s curves at blended
+  corners) and the path's geometry (deviation, with the roll about the tool axis).
+- ``redundancy``: a free roll about the tool axis (a scalar redundancy per sample, the
+  protocol a seventh joint reuses), chosen with the branch by the ladder DP and refined.
 - ``ik_along_path``: hiika's IK of every sample, singular samples reseeded; branch selection
   with its failures placed on the request's waypoints: ``ladder`` (the candidates: in-limit
   solutions and their 2*pi copies), ``step_costs`` (the costs, defined once: names, functions,
@@ -13,9 +16,11 @@ pipeline order:
 - ``motion``: the timed motion (an approach move, then the timed path) and its verification.
 - ``timing``: ``time_parameterize`` (joint path -> TOPP-RA -> time-law stage), the approach
   move, joining; ``joint_path`` (the quintic path p(s) within the position limits), ``topp``
-  (TOPP-RA), ``time_law`` (the jerk-limited time law, from ``smoothed_law`` and ``time_warp``),
+  (TOPP-RA, with ``tool_limits``' Cartesian speed and acceleration constraints),
+  ``time_law`` (the jerk-limited time law, from ``smoothed_law`` and ``time_warp``),
   ``ruckig_move`` (Ruckig's state-to-state move).
-- ``diagnostics``: utilisation, deviation, duration ratio, singularity warnings.
+- ``diagnostics``: utilisation, deviation, duration ratio, singularity warnings; the tool speed
+  per sample, the roll and blend deviation per waypoint, the segment speeds.
 - ``plan``: the pipeline itself; ``request``: the request document's one schema (pydantic) and
   its conversion to plan() arguments, built from ``poses`` (the strict base model, poses as
   named fields), ``robot_model`` (a preset name or an inline arm) and ``process_request`` (the
