@@ -20,7 +20,7 @@ from .result import N_SLOTS, IKResult
 from .robot import Robot
 from .slots import assemble, generic_result
 from .subproblems import dot3, norm3, shoulder_batch, sp2_about
-from .targets import Targets, pose_frame, reach_reasons
+from .targets import REACHED, Targets, elbow_line, pose_frame, reach_reasons
 from .verify import ORIENTATION_TOL, POSITION_TOL, fill_slots
 
 
@@ -31,6 +31,7 @@ def solve_analytic(
     g = robot.geometry
     h = g.axis_dirs
     n = tg.w.shape[0]
+    # The line-sphere step is targets.elbow_line, as in the compiled generic pass.
     reasons, P0, t2 = reach_reasons(robot, tg)
     good = np.array([r == "" for r in reasons], dtype=bool)
     t = np.sqrt(np.maximum(t2, 0.0))
@@ -122,32 +123,19 @@ def solve_analytic_generic(
 
 @helper
 def _elbow_line(arm, w, z):
-    """The line of elbow points against the sphere |E - O| = d3 (see targets.reach_reasons).
+    """The line of elbow points against the sphere (:func:`hiika.targets.elbow_line`), generic.
 
     ``w`` = W - O and ``z`` axis 6, (3,). Returns ``(P0, P1, P2, t)``: the line point nearest O
     [m] and the half chord t [m], or t = -1 for the closed form's special cases: out of reach,
     at full stretch or fully folded, or near the tangent (the general path polishes (q1, q2)).
     """
-    d3, d5, c56 = arm.d3, arm.d5, arm.c56
+    d3, d5 = arm.d3, arm.d5
     scale = d3 + d5
-    tol = 1e-9 * scale
-    z0, z1, z2 = z[0], z[1], z[2]
-    ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
-    nw = math.sqrt(ww)
-    kw = 0.5 * (d3 * d3 + nw * nw - d5 * d5)
-    wz = w[0] * z0 + w[1] * z1 + w[2] * z2
-    kz = wz + c56
-    zz = z0 * z0 + z1 * z1 + z2 * z2
-    det = ww * zz - wz * wz
-    if (nw > d3 + d5 + tol or nw < abs(d3 - d5) - tol or not det > 1e-24 * max(ww, 1e-300)
-            or abs(nw - (d3 + d5)) <= 1e-12 * scale or abs(nw - abs(d3 - d5)) <= 1e-12 * scale):
+    P0, P1, P2, t2, code = elbow_line(arm, w, z)
+    nw = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+    if (code != REACHED or abs(nw - (d3 + d5)) <= 1e-12 * scale
+            or abs(nw - abs(d3 - d5)) <= 1e-12 * scale):
         return 0.0, 0.0, 0.0, -1.0  # out of reach, or at full stretch / fully folded
-    al = (kw * zz - kz * wz) / det
-    be = (kz * ww - kw * wz) / det
-    P0 = al * w[0] + be * z0
-    P1 = al * w[1] + be * z1
-    P2 = al * w[2] + be * z2
-    t2 = d3 * d3 - (P0 * P0 + P1 * P1 + P2 * P2)
     t = math.sqrt(t2) if t2 > 0.0 else 0.0
     if t < 1e-4 * d3:  # near the tangent
         return P0, P1, P2, -1.0

@@ -1,8 +1,9 @@
 """The requested poses as the solvers' targets in the DH base frame (frame 0).
 
 Given a tool pose, the wrist point W and the axis z6 of joint 6 are fixed; the elbow point E lies
-on the line of intersection of two planes (see :func:`reach_reasons`). :func:`pose_frame` does
-this for one pose, :func:`targets` for a batch.
+on the line of intersection of two planes, and where it meets a sphere (:func:`elbow_line`, once
+for every solver; :func:`reach_reasons` says why a pose has none). :func:`pose_frame` does this
+for one pose, :func:`targets` for a batch.
 """
 
 from __future__ import annotations
@@ -15,7 +16,6 @@ from numpy.typing import NDArray
 
 from .elementary import helper, kernel
 from .robot import Robot
-from .subproblems import dot3, norm3
 
 FloatArray = NDArray[np.float64]
 
@@ -68,42 +68,89 @@ def targets_batch(K, T):
     return R06, w, z, ld, Tp, TR
 
 
+#: Codes of :func:`elbow_line`: the line meets the sphere, or why there is no elbow point.
+REACHED, TOO_FAR, TOO_NEAR, NO_LINE = 0, 1, 2, 3
+
+
+@helper
+def elbow_line(arm, w, z):
+    """The line of elbow points against the sphere |E - O| = d3: ``(P0, P1, P2, t2, code)``.
+
+    E lies on the sphere |E - O| = d3, on the sphere |E - W| = d5 (whose intersection with the
+    first is the plane (E - O) . w = kw) and on the plane (E - W) . z = c56 (axis 5 keeps its
+    angle to axis 6). The two planes meet in the line P + s (w x z) / |w x z|; P = alpha w +
+    beta z is its point nearest O, and the line meets the sphere at s = +-t, t^2 = d3^2 - |P|^2.
+
+    ``arm`` is the arm's record (:mod:`hiika.constants`), ``w`` = W - O [m] and ``z`` axis 6,
+    (3,) each. Returns P [m], t^2 [m^2] (negative: the line misses the sphere) and ``code``:
+    :data:`REACHED`, or why there is no elbow point: the wrist point beyond the reach d3 + d5
+    (:data:`TOO_FAR`), nearer than |d3 - d5| (:data:`TOO_NEAR`), or no line, or one that misses
+    the sphere (:data:`NO_LINE`: the orientation is not reachable at this wrist point); P and
+    t^2 are 0 where the planes are parallel.
+    """
+    d3, d5, c56 = arm.d3, arm.d5, arm.c56
+    tol = 1e-9 * (d3 + d5)
+    z0, z1, z2 = z[0], z[1], z[2]
+    ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    nw = math.sqrt(ww)
+    if nw > d3 + d5 + tol:
+        return 0.0, 0.0, 0.0, 0.0, TOO_FAR
+    if nw < abs(d3 - d5) - tol:
+        return 0.0, 0.0, 0.0, 0.0, TOO_NEAR
+    kw = 0.5 * (d3 * d3 + nw * nw - d5 * d5)
+    wz = w[0] * z0 + w[1] * z1 + w[2] * z2
+    kz = wz + c56
+    zz = z0 * z0 + z1 * z1 + z2 * z2
+    det = ww * zz - wz * wz
+    if not det > 1e-24 * max(ww, 1e-300):
+        return 0.0, 0.0, 0.0, 0.0, NO_LINE
+    al = (kw * zz - kz * wz) / det
+    be = (kz * ww - kw * wz) / det
+    P0 = al * w[0] + be * z0
+    P1 = al * w[1] + be * z1
+    P2 = al * w[2] + be * z2
+    t2 = d3 * d3 - (P0 * P0 + P1 * P1 + P2 * P2)
+    return P0, P1, P2, t2, (NO_LINE if t2 < -2.0 * d3 * tol else REACHED)
+
+
+@kernel
+def elbow_lines(K, w, z):
+    """:func:`elbow_line` for each pose: ``(P (n, 3) [m], t2 (n,) [m^2], code (n,))``."""
+    arm = K[0]
+    n = w.shape[0]
+    P = np.empty((n, 3))
+    t2 = np.empty(n)
+    code = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        P[i, 0], P[i, 1], P[i, 2], t2[i], code[i] = elbow_line(arm, w[i], z[i])
+    return P, t2, code
+
+
 def reach_reasons(robot: Robot, tg: Targets) -> tuple[list[str], FloatArray, FloatArray]:
-    """Why a pose has no elbow point, and the line-sphere data (shared by the solvers' reports).
+    """Why a pose has no elbow point, and the line-sphere data (:func:`elbow_line` per pose).
 
     Returns:
         ``(reasons, P0, t2)``: per pose "" or the reason; the line point closest to O (n, 3) [m];
         the squared half chord t^2 (n,) [m^2] (negative: the line misses the sphere).
     """
     g = robot.geometry
-    w, z = tg.w, tg.z
-    nw = norm3(w)
-    kw = 0.5 * (g.d3**2 + nw**2 - g.d5**2)
-    kz = dot3(w, z) + g.c56
-    ww, wz, zz = nw**2, dot3(w, z), dot3(z, z)
-    det = ww * zz - wz**2
-    safe = np.where(det > 0, det, 1.0)
-    alpha = (kw * zz - kz * wz) / safe
-    beta = (kz * ww - kw * wz) / safe
-    P0 = alpha[:, None] * w + beta[:, None] * z
-    t2 = g.d3**2 - dot3(P0, P0)
-    tol = 1e-9 * (g.d3 + g.d5)
-    far = nw > g.d3 + g.d5 + tol
-    close = ~far & (nw < abs(g.d3 - g.d5) - tol)
-    plane = ~far & ~close & ((det <= 1e-24 * np.maximum(ww, 1e-300)) | (t2 < -2.0 * g.d3 * tol))
-    reasons = [""] * w.shape[0]
+    P0, t2, code = elbow_lines(robot.constants, np.ascontiguousarray(tg.w),
+                               np.ascontiguousarray(tg.z))
+    reasons = [""] * code.shape[0]
     # Strings only for the (few) poses out of reach.
-    for i in np.nonzero(far)[0]:
-        reasons[i] = (
-            f"wrist point too far: {nw[i]:.6g} m from the shoulder, reach {g.d3 + g.d5:.6g} m"
-        )
-    for i in np.nonzero(close)[0]:
-        reasons[i] = (
-            f"wrist point too near: {nw[i]:.6g} m from the shoulder, "
-            f"minimum {abs(g.d3 - g.d5):.6g} m"
-        )
-    for i in np.nonzero(plane)[0]:
-        reasons[i] = "orientation not reachable at this wrist position"
+    for i in np.nonzero(code != REACHED)[0]:
+        nw = float(np.linalg.norm(tg.w[i]))
+        if code[i] == TOO_FAR:
+            reasons[i] = (
+                f"wrist point too far: {nw:.6g} m from the shoulder, reach {g.d3 + g.d5:.6g} m"
+            )
+        elif code[i] == TOO_NEAR:
+            reasons[i] = (
+                f"wrist point too near: {nw:.6g} m from the shoulder, "
+                f"minimum {abs(g.d3 - g.d5):.6g} m"
+            )
+        else:
+            reasons[i] = "orientation not reachable at this wrist position"
     return reasons, P0, t2
 
 
