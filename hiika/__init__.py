@@ -19,7 +19,8 @@ Modules, in pipeline order (all private but through this file):
   (every root over the joint-1 circle): the paper's level 2.
 - ``completion``: joints 3-6 from (q1, q2), both elbow-axis branches, singularity flags.
 - ``verify``: the limits' 2*pi-equivalents and the FK check against the accuracy bounds.
-- ``slots`` the 8 branch slots and the result; ``result`` the IKResult type.
+- ``slots`` the 8 branch slots (which slot a candidate goes to); ``assembly`` the result (the
+  FK check of every slot, the repair of failed slots, the reasons); ``result`` the IKResult type.
 - ``special_poses``: an elbow point on axis 1, full stretch, partners lost to rounding.
 - ``hierarchical`` (HIIKA, both paths), ``closed_form``, ``algorithm1``: the three methods;
   ``solve`` the entry point that batches and routes to them.

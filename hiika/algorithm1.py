@@ -16,13 +16,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from .assembly import assemble
 from .completion import Candidates, complete
 from .kinematics import forward_kinematics, pose_errors
 from .level1 import estimate_q1
 from .level2 import branches, coefficients
 from .result import IKResult
 from .robot import Robot
-from .slots import assemble, slot_signs
+from .slots import slot_signs
 from .targets import Targets, reach_reasons
 
 
@@ -94,6 +95,16 @@ def solve_paper(
                 pending = pending[~done]
             if pending.size == 0:
                 break
+    return _result(robot, tg, seed, est, found_i, found_q, found_q2, found_c)
+
+
+def _result(
+    robot: Robot, tg: Targets, seed: np.ndarray | None, est: np.ndarray,
+    found_i: list[np.ndarray], found_q: list[np.ndarray], found_q2: list[np.ndarray],
+    found_c: list[np.ndarray],
+) -> IKResult:
+    """The batch result of the accepted solutions: poses ``found_i``, joint vectors ``found_q``
+    (k, 6) [rad], their q2 before the limits, their elbow-axis columns; ``est`` the estimates."""
     fi = np.concatenate(found_i) if found_i else np.empty(0, dtype=np.int64)
     fq = np.concatenate(found_q) if found_q else np.empty((0, 6))
     fq2 = np.concatenate(found_q2) if found_q2 else np.empty(0)

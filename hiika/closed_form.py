@@ -13,12 +13,12 @@ import math
 
 import numpy as np
 
+from .assembly import assemble, generic_result
 from .completion import complete, complete_one
 from .elementary import helper, kernel
 from .level2 import polish_q12
 from .result import N_SLOTS, IKResult
 from .robot import Robot
-from .slots import assemble, generic_result
 from .subproblems import dot3, norm3, shoulder_batch, sp2_about
 from .targets import REACHED, Targets, elbow_line, pose_frame, reach_reasons
 from .verify import ORIENTATION_TOL, POSITION_TOL, fill_slots

@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from .assembly import assemble, generic_result
 from .completion import complete, complete_one
 from .elementary import helper, kernel
 from .level1 import estimate_one, estimate_q1
@@ -21,7 +22,7 @@ from .level2 import coefficients, coefficients_one, polish_one, polish_q12
 from .level2_search import find_roots_fast, pose_roots, scratch
 from .result import N_SLOTS, IKResult
 from .robot import Robot
-from .slots import assemble, generic_result, slot_signs, slot_signs_one
+from .slots import slot_signs, slot_signs_one
 from .special_poses import partners, shoulder_singular, stretched
 from .targets import Targets, pose_frame
 from .verify import ORIENTATION_TOL, POSITION_TOL, fill_slots

@@ -102,21 +102,9 @@ def newton_refine(
             break
         J, e = _jacobian_residual(robot, cur, T0[act])
         if project:
-            ka = keep_in[act]
-            held = np.zeros(cur.shape, dtype=bool)
-            for _pass in range(3):  # a joint at a limit whose step points out is held there
-                Jf = np.where(held[:, :, None], 0.0, J)
-                dq = np.einsum("kij,kj->ki",
-                               np.linalg.pinv(np.swapaxes(Jf, 1, 2), rcond=1e-12), e)
-                out = ka & ~held & (((cur <= lo) & (dq < 0)) | ((cur >= hi) & (dq > 0)))
-                if not out.any():
-                    break
-                held |= out
-            new = cur + np.where(held, 0.0, dq)
-            new = mapped = np.where(ka, np.clip(new, lo, hi), new)
+            new = mapped = _projected_step(J, e, cur, keep_in[act], lo, hi)
         else:
-            new = cur + np.einsum("kij,kj->ki",
-                                  np.linalg.pinv(np.swapaxes(J, 1, 2), rcond=1e-12), e)
+            new = cur + _gauss_newton(J, e)
             # Measured as returned: mapped into the limits (a clip there may cost digits).
             mapped = into_limits(robot, new, None if ref is None else ref[act])[0]
         err = errors(mapped, act)
@@ -127,6 +115,32 @@ def newton_refine(
         go = (best_err[act] > 1e-4) & (stall < 12) & np.all(np.isfinite(new), axis=1)
         act, cur, stall = act[go], new[go], stall[go]
     return into_limits(robot, best, ref)
+
+
+def _gauss_newton(J: FloatArray, e: FloatArray) -> FloatArray:
+    """The least-squares joint step of each row, (k, 6) [rad], from J (k, 6, 6) and e (k, 6)."""
+    return np.einsum("kij,kj->ki", np.linalg.pinv(np.swapaxes(J, 1, 2), rcond=1e-12), e)
+
+
+def _projected_step(
+    J: FloatArray, e: FloatArray, cur: FloatArray, keep_in: NDArray[np.bool_],
+    lo: FloatArray, hi: FloatArray,
+) -> FloatArray:
+    """The next iterate (k, 6) [rad] of :func:`newton_refine`'s projected steps.
+
+    A joint of ``keep_in`` (k, 6) at a limit whose step points out of it is held there (its
+    column dropped from the step, up to three passes), and those joints are clipped into the
+    limits ``lo``, ``hi`` (6,) [rad].
+    """
+    held = np.zeros(cur.shape, dtype=bool)
+    for _pass in range(3):
+        dq = _gauss_newton(np.where(held[:, :, None], 0.0, J), e)
+        out = keep_in & ~held & (((cur <= lo) & (dq < 0)) | ((cur >= hi) & (dq > 0)))
+        if not out.any():
+            break
+        held |= out
+    new = cur + np.where(held, 0.0, dq)
+    return np.where(keep_in, np.clip(new, lo, hi), new)
 
 
 def _jacobian_residual(
