@@ -1,7 +1,8 @@
 """Write the example requests of examples/ deterministically: ``python examples/make_examples.py``.
 
 ``--out DIR`` writes them elsewhere (the tests regenerate them into a temporary directory and
-compare bytes); names (``square circle helix near_singular``) restrict it to those files.
+compare bytes); names (``square circle helix near_singular square_tool_up sealant_bead``)
+restrict it to those files.
 
 Each path is placed where the paper arm (preset "paper-arm") follows it within its joint limits.
 The placement is found numerically with the IK and the planner's own branch selection: a grid over
@@ -14,6 +15,16 @@ which is the orientation nearest to +Z that works.
 Outputs: square.json (the paper's experiment: a 0.2 m square of 100 points, constant
 orientation, ``densify: false``), circle.json, helix.json and near_singular.json (a path reaching
 within 0.05 rad of the stretched arm, q4 = 0).
+
+Two examples of process paths leave the rotation about the tool's z axis free
+(``orientation_tolerance: {"about_tool_z": pi}``); their placements are searched with that
+freedom (:func:`roll_chain`: every sample has an in-limit solution at one of 72 rolls, and the
+roll and the joints change continuously from sample to sample):
+
+- square_tool_up.json: the paper's square with the tool pointing straight up (+Z), which no
+  placement reaches with a fixed orientation;
+- sealant_bead.json: a bead of sealant around a 0.2 m x 0.12 m rectangle on a horizontal part,
+  the nozzle pointing down, 50 mm/s on every segment, corners blended within 5 mm.
 """
 
 from __future__ import annotations
@@ -248,7 +259,7 @@ def near_singular(robot: Robot, offset: float = 0.05) -> tuple[np.ndarray, float
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Write the request files (all four, or those named) into ``--out`` (default: examples/)."""
+    """Write the request files (all, or those named) into ``--out`` (default: examples/)."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", type=Path, default=HERE, help="directory to write into")
     ap.add_argument("names", nargs="*", metavar="NAME",
@@ -289,9 +300,184 @@ def make_near_singular(robot: Robot) -> tuple[dict, float, dict]:
     return request(T, densify=True), m, info
 
 
+#: Rolls about the tool's z axis tried per sample by the free-roll search (every 5 degrees).
+ROLLS = 72
+#: Largest change of the roll [roll steps] and of any joint [rad] between consecutive samples
+#: of a free-roll chain: 10 degrees of roll and 0.5 rad per joint every 8 mm or less.
+ROLL_WINDOW = 2
+MAX_JOINT_STEP = 0.5
+#: Joint-limit margins tried, largest first, by :func:`free_roll_margin` (share of each range).
+MARGINS = (0.1, 0.08, 0.06, 0.05, 0.04, 0.03, 0.02, 0.01, 0.005, 0.0)
+
+
+def roll_ladder(robot: Robot, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every IK solution of poses T (n, 4, 4) turned by each of :data:`ROLLS` rolls about tool z.
+
+    Returns:
+        The joint vectors (n, ROLLS, 8, 6) [rad] and each one's smallest normalised distance to
+        a joint limit (n, ROLLS, 8), -1 where there is no in-limit solution.
+    """
+    n = T.shape[0]
+    Tr = np.repeat(T[:, None], ROLLS, axis=1)
+    turn = np.stack([rot_z(a) for a in np.arange(ROLLS) * (2 * np.pi / ROLLS)])
+    Tr[:, :, :3, :3] = T[:, None, :3, :3] @ turn[None]
+    r = hiika.solve_ik(robot, Tr.reshape(-1, 4, 4))
+    q = r.q.reshape(n, ROLLS, 8, 6)
+    span = robot.q_max - robot.q_min
+    margin = np.min(np.minimum(q - robot.q_min, robot.q_max - q) / span, axis=3)
+    return q, np.where(r.within_limits.reshape(n, ROLLS, 8), margin, -1.0)
+
+
+def roll_chain(q: np.ndarray, margin: np.ndarray, v_max: np.ndarray,
+               min_margin: float) -> tuple[float, np.ndarray] | None:  # fmt: skip
+    """The least time-like chain of (roll, branch slot) through a roll ladder, or None.
+
+    A dynamic programme over the samples: from sample i-1 to i the roll changes by at most
+    :data:`ROLL_WINDOW` steps (cyclically) and every joint by at most :data:`MAX_JOINT_STEP`;
+    only solutions with ``margin >= min_margin`` are used; the step cost is
+    ``max_j |dq_j| / v_max_j`` (the planner's time-like cost).
+
+    Args:
+        q: Joint vectors (n, ROLLS, 8, 6) [rad] (:func:`roll_ladder`).
+        margin: Their joint-limit margins (n, ROLLS, 8).
+        v_max: Joint velocity limits (6,) [rad/s].
+        min_margin: Smallest margin allowed.
+
+    Returns:
+        The chain's cost [s] and its roll index per sample (n,), or None when there is none.
+    """
+    n, k, s, _ = q.shape
+    prev = (np.arange(k)[:, None] + np.arange(-ROLL_WINDOW, ROLL_WINDOW + 1)[None, :]) % k
+    cost = np.where(margin[0] >= min_margin, 0.0, np.inf)
+    back = []
+    for i in range(1, n):
+        dq = np.abs(q[i][:, None, None] - q[i - 1][prev][:, :, :, None])  # (k, d, s', s, 6)
+        step = np.max(dq / v_max, axis=4)
+        ok = (np.max(dq, axis=4) <= MAX_JOINT_STEP) & (margin[i] >= min_margin)[:, None, None]
+        total = np.where(ok, cost[prev][:, :, :, None] + step, np.inf).reshape(k, -1, s)
+        best = np.argmin(total, axis=1)
+        cost = np.take_along_axis(total, best[:, None], axis=1)[:, 0]
+        back.append(best)
+        if not np.isfinite(cost).any():
+            return None
+    rk, slot = np.unravel_index(int(np.argmin(cost)), cost.shape)
+    total_cost = float(cost[rk, slot])
+    rolls = [int(rk)]
+    for best in back[::-1]:
+        d, slot = divmod(int(best[rk, slot]), s)
+        rk = int(prev[rk, d])
+        rolls.append(rk)
+    return total_cost, np.array(rolls[::-1])
+
+
+def free_roll_margin(robot: Robot, T: np.ndarray, densify: bool) -> tuple[float, np.ndarray]:
+    """Largest margin of :data:`MARGINS` at which the path has a free-roll chain, -1 if none.
+
+    Returns:
+        The margin and the chain's roll per path sample [rad] (empty without a chain).
+    """
+    q, margin = roll_ladder(robot, sample_path(T, densify=densify).poses)
+    for m in MARGINS:
+        chain = roll_chain(q, margin, robot.v_max, m)
+        if chain is not None:
+            return m, chain[1] * (2 * np.pi / ROLLS)
+    return -1.0, np.zeros(0)
+
+
+def free_roll_search(robot: Robot, shape: np.ndarray, tool_z: np.ndarray, *, densify: bool,
+                     yaws: tuple[float, ...] = (0.0,), candidates: int = 6,
+                     samples: int = 20000,
+                     seed: int = 0) -> tuple[np.ndarray, float, dict]:  # fmt: skip
+    """Placement of a horizontal shape (k, 3) [m], the tool's z axis along ``tool_z``, free roll.
+
+    Seeded random configurations in the inner 90 % of the joint ranges are sorted by the angle
+    between their tool z axis and ``tool_z``; the shape (turned by each of ``yaws`` about the
+    vertical) is centred at each one's tool point. 16 probe poses x :data:`ROLLS` rolls are
+    solved in one batch per 64 configurations; a candidate whose every probe has an in-limit
+    solution at some roll gets the full check (:func:`free_roll_margin`). Of the first
+    ``candidates`` that have a chain, the one with the largest margin wins (the first on ties).
+
+    Returns:
+        The poses (k, 4, 4) with a constant orientation (the chain's roll at the first sample),
+        the margin, and the placement parameters.
+    """
+    rng = np.random.default_rng(seed)
+    span = robot.q_max - robot.q_min
+    q = rng.uniform(robot.q_min + 0.05 * span, robot.q_max - 0.05 * span, (samples, 6))
+    T = forward_kinematics(robot, q)
+    order = np.argsort(-(T[:, :3, 2] @ tool_z), kind="stable")
+    axis = np.cross([0.0, 0.0, 1.0], tool_z)
+    if np.linalg.norm(axis) < 1e-9:
+        R0 = np.eye(3) if tool_z[2] > 0 else rot_x(np.pi)
+    else:
+        R0 = _axis_rotation(axis / np.linalg.norm(axis), float(np.arccos(tool_z[2])))
+    shapes = [shape @ rot_z(y).T for y in yaws]
+    probe = np.linspace(0, shape.shape[0] - 1, 16).astype(int)
+    found: list[tuple[float, int, np.ndarray, int, np.ndarray]] = []
+    for lo in range(0, samples, 64):
+        idx = order[lo:lo + 64]
+        P = np.stack([T[i, :3, 3] + sh[probe] for i in idx for sh in shapes])
+        _, margin = roll_ladder(robot, poses(P.reshape(-1, 3), R0))
+        ok = (margin.max(axis=(1, 2)) >= 0.0).reshape(P.shape[0], probe.size).all(axis=1)
+        for c in np.flatnonzero(ok):
+            i, y = idx[c // len(yaws)], c % len(yaws)
+            Tc = poses(T[i, :3, 3] + shapes[y], R0)
+            m, rolls = free_roll_margin(robot, Tc, densify)
+            if m >= 0.0:
+                found.append((m, len(found), Tc, y, rolls))
+                if len(found) == candidates:
+                    break
+        if len(found) == candidates:
+            break
+    if not found:
+        raise RuntimeError("no free-roll placement found")
+    m, _, Tc, y, rolls = max(found, key=lambda f: (f[0], -f[1]))
+    Tc = poses(Tc[:, :3, 3], R0 @ rot_z(float(rolls[0])))
+    info = {"centre": (Tc[0, :3, 3] - shapes[y][0]).round(4).tolist(),
+            "yaw_deg": round(float(np.rad2deg(yaws[y])), 1),
+            "roll_deg_range": [round(float(np.rad2deg(v)), 1)
+                               for v in (rolls.min(), rolls.max())]}  # fmt: skip
+    return Tc, m, info
+
+
+def make_square_tool_up(robot: Robot) -> tuple[dict, float, dict]:
+    """The paper's square (0.2 m, 100 points) with the tool straight up, the roll free."""
+    T, m, info = free_roll_search(robot, square_points(), np.array([0.0, 0.0, 1.0]),
+                                  densify=False)  # fmt: skip
+    tol = {"about_tool_z": round(np.pi, DECIMALS)}
+    return request(T, densify=False, orientation_tolerance=tol), m, info
+
+
+def bead_points(length: float = 0.2, width: float = 0.12) -> np.ndarray:
+    """A closed rectangular bead (6, 3) [m], centred at 0, from and to the middle of a long side.
+
+    Starting mid-side leaves all four corners inner waypoints, so that each can be blended.
+    """
+    a, b = length / 2, width / 2
+    return np.array([[0.0, -b, 0.0], [a, -b, 0.0], [a, b, 0.0], [-a, b, 0.0], [-a, -b, 0.0],
+                     [0.0, -b, 0.0]])  # fmt: skip
+
+
+#: The sealant bead's process: tool speed on every segment [m/s], corner blend radius [m].
+BEAD_SPEED = 0.05
+BEAD_BLEND = 0.005
+
+
+def make_sealant_bead(robot: Robot) -> tuple[dict, float, dict]:
+    """A sealant bead around a rectangle at 50 mm/s, 5 mm blends, the nozzle down, roll free."""
+    T, m, info = free_roll_search(robot, bead_points(), np.array([0.0, 0.0, -1.0]),
+                                  densify=True, yaws=(0.0, np.pi / 2))  # fmt: skip
+    req = request(T, densify=True, blend_radius=BEAD_BLEND,
+                  orientation_tolerance={"about_tool_z": round(np.pi, DECIMALS)})  # fmt: skip
+    for w in req["waypoints"][:-1]:
+        w["speed"] = BEAD_SPEED
+    return req, m, info
+
+
 #: Each example file by name, and the function that makes its request.
 MAKERS = {"square": make_square, "circle": make_circle, "helix": make_helix,
-          "near_singular": make_near_singular}  # fmt: skip
+          "near_singular": make_near_singular, "square_tool_up": make_square_tool_up,
+          "sealant_bead": make_sealant_bead}  # fmt: skip
 
 
 if __name__ == "__main__":
