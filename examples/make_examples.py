@@ -18,7 +18,7 @@ within 0.05 rad of the stretched arm, q4 = 0).
 
 Two examples of process paths leave the rotation about the tool's z axis free
 (``orientation_tolerance: {"about_tool_z": pi}``); their placements are searched with that
-freedom (:func:`roll_chain`: every sample has an in-limit solution at one of 72 rolls, and the
+freedom (:func:`roll_chain`: every sample has an in-limit solution at one of 36 rolls, and the
 roll and the joints change continuously from sample to sample):
 
 - square_tool_up.json: the paper's square with the tool pointing straight up (+Z), which no
@@ -40,6 +40,7 @@ from hiika import Robot, forward_kinematics, load_robot
 from planner import pose_to_dict
 from planner.ladder import expand_candidates
 from planner.path import sample_path
+from planner.redundancy import RollGrid
 from planner.selection import SelectionError, select_dp
 
 HERE = Path(__file__).resolve().parent
@@ -300,11 +301,13 @@ def make_near_singular(robot: Robot) -> tuple[dict, float, dict]:
     return request(T, densify=True), m, info
 
 
-#: Rolls about the tool's z axis tried per sample by the free-roll search (every 5 degrees).
-ROLLS = 72
-#: Largest change of the roll [roll steps] and of any joint [rad] between consecutive samples
-#: of a free-roll chain: 10 degrees of roll and 0.5 rad per joint every 8 mm or less.
-ROLL_WINDOW = 2
+#: Rolls about the tool's z axis tried per sample by the free-roll search, and the largest
+#: change of the roll between consecutive samples [roll steps]: the planner's own grid
+#: (planner.redundancy.RollGrid: every 10 degrees, one step), so that a placement found here
+#: has its chain on the grid the planner searches.
+ROLLS = round(2 * np.pi / RollGrid().resolution)
+ROLL_WINDOW = RollGrid().window
+#: Largest change of any joint between consecutive samples of a free-roll chain [rad].
 MAX_JOINT_STEP = 0.5
 #: Joint-limit margins tried, largest first, by :func:`free_roll_margin` (share of each range).
 MARGINS = (0.1, 0.08, 0.06, 0.05, 0.04, 0.03, 0.02, 0.01, 0.005, 0.0)
@@ -370,18 +373,69 @@ def roll_chain(q: np.ndarray, margin: np.ndarray, v_max: np.ndarray,
     return total_cost, np.array(rolls[::-1])
 
 
-def free_roll_margin(robot: Robot, T: np.ndarray, densify: bool) -> tuple[float, np.ndarray]:
+def free_roll_margin(robot: Robot, T: np.ndarray, densify: bool) -> tuple[float, float, np.ndarray]:
     """Largest margin of :data:`MARGINS` at which the path has a free-roll chain, -1 if none.
 
     Returns:
-        The margin and the chain's roll per path sample [rad] (empty without a chain).
+        The margin, the chain's cost [s] and its roll per path sample [rad] (inf and empty
+        without a chain).
     """
     q, margin = roll_ladder(robot, sample_path(T, densify=densify).poses)
     for m in MARGINS:
         chain = roll_chain(q, margin, robot.v_max, m)
         if chain is not None:
-            return m, chain[1] * (2 * np.pi / ROLLS)
-    return -1.0, np.zeros(0)
+            return m, chain[0], chain[1] * (2 * np.pi / ROLLS)
+    return -1.0, np.inf, np.zeros(0)
+
+
+def square_tool_up_search(robot: Robot, side: float = 0.2, step: float = 0.02,
+                          candidates: int = 8) -> tuple[np.ndarray, float, dict]:  # fmt: skip
+    """Placement of the paper's square, horizontal, the tool straight up, the roll free.
+
+    Layer by layer from below (z from -0.6 m in ``step``), a map of the tool points of a
+    ``step`` grid over [-0.6, 0.6]^2 that some roll reaches within the limits; the squares
+    (sides along x and y) whose perimeter grid points are all in the map get the full check
+    (:func:`free_roll_margin`, the 100 waypoints of :func:`square_points`) in grid order; in the
+    first layer with any chain, of its first ``candidates`` chains the one with the largest
+    margin and then the least cost wins.
+
+    Returns:
+        The poses (100, 4, 4), with the constant orientation RotZ of the chain's first roll,
+        the margin, and the placement parameters.
+    """
+    g = np.arange(-0.6, 0.6 + step / 2, step)
+    n, k = g.size, int(round(side / step))
+    X, Y = np.meshgrid(g, g, indexing="ij")
+    edge = np.arange(k)
+    ring = np.concatenate([np.column_stack([edge, 0 * edge]), np.column_stack([k + 0 * edge, edge]),
+                           np.column_stack([k - edge, k + 0 * edge]),
+                           np.column_stack([0 * edge, k - edge])])  # fmt: skip
+    for z in g:
+        P = np.column_stack([X.ravel(), Y.ravel(), np.full(X.size, z)])
+        _, margin = roll_ladder(robot, poses(P, np.eye(3)))
+        reach = (margin.max(axis=(1, 2)) >= 0.0).reshape(n, n)
+        found = []
+        for a in range(n - k):
+            for b in range(n - k):
+                if not reach[a + ring[:, 0], b + ring[:, 1]].all():
+                    continue
+                centre = np.array([g[a] + side / 2, g[b] + side / 2, z])
+                T = poses(centre + square_points(side), np.eye(3))
+                m, cost, rolls = free_roll_margin(robot, T, False)
+                if m >= 0.0:
+                    found.append((m, -cost, -len(found), centre, rolls))
+                    if len(found) == candidates:
+                        break
+            if len(found) == candidates:
+                break
+        if found:
+            m, _, _, centre, rolls = max(found, key=lambda f: f[:3])
+            T = poses(centre + square_points(side), rot_z(float(rolls[0])))
+            info = {"centre": centre.round(4).tolist(), "chains_in_layer": len(found),
+                    "roll_deg_range": [round(float(np.rad2deg(v)), 1)
+                                       for v in (rolls.min(), rolls.max())]}  # fmt: skip
+            return T, m, info
+    raise RuntimeError("no placement of the square with the tool up")
 
 
 def free_roll_search(robot: Robot, shape: np.ndarray, tool_z: np.ndarray, *, densify: bool,
@@ -422,7 +476,7 @@ def free_roll_search(robot: Robot, shape: np.ndarray, tool_z: np.ndarray, *, den
         for c in np.flatnonzero(ok):
             i, y = idx[c // len(yaws)], c % len(yaws)
             Tc = poses(T[i, :3, 3] + shapes[y], R0)
-            m, rolls = free_roll_margin(robot, Tc, densify)
+            m, _, rolls = free_roll_margin(robot, Tc, densify)
             if m >= 0.0:
                 found.append((m, len(found), Tc, y, rolls))
                 if len(found) == candidates:
@@ -442,9 +496,8 @@ def free_roll_search(robot: Robot, shape: np.ndarray, tool_z: np.ndarray, *, den
 
 def make_square_tool_up(robot: Robot) -> tuple[dict, float, dict]:
     """The paper's square (0.2 m, 100 points) with the tool straight up, the roll free."""
-    T, m, info = free_roll_search(robot, square_points(), np.array([0.0, 0.0, 1.0]),
-                                  densify=False)  # fmt: skip
-    tol = {"about_tool_z": round(np.pi, DECIMALS)}
+    T, m, info = square_tool_up_search(robot)
+    tol = {"about_tool_z": np.pi}
     return request(T, densify=False, orientation_tolerance=tol), m, info
 
 
@@ -468,7 +521,7 @@ def make_sealant_bead(robot: Robot) -> tuple[dict, float, dict]:
     T, m, info = free_roll_search(robot, bead_points(), np.array([0.0, 0.0, -1.0]),
                                   densify=True, yaws=(0.0, np.pi / 2))  # fmt: skip
     req = request(T, densify=True, blend_radius=BEAD_BLEND,
-                  orientation_tolerance={"about_tool_z": round(np.pi, DECIMALS)})  # fmt: skip
+                  orientation_tolerance={"about_tool_z": np.pi})  # fmt: skip
     for w in req["waypoints"][:-1]:
         w["speed"] = BEAD_SPEED
     return req, m, info
