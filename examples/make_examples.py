@@ -433,7 +433,8 @@ def square_tool_up_search(robot: Robot, side: float = 0.2, step: float = 0.02,
             T = poses(centre + square_points(side), rot_z(float(rolls[0])))
             info = {"centre": centre.round(4).tolist(), "chains_in_layer": len(found),
                     "roll_deg_range": [round(float(np.rad2deg(v)), 1)
-                                       for v in (rolls.min(), rolls.max())]}  # fmt: skip
+                                       for v in (np.unwrap(rolls).min(),
+                                         np.unwrap(rolls).max())]}  # fmt: skip
             return T, m, info
     raise RuntimeError("no placement of the square with the tool up")
 
@@ -490,7 +491,8 @@ def free_roll_search(robot: Robot, shape: np.ndarray, tool_z: np.ndarray, *, den
     info = {"centre": (Tc[0, :3, 3] - shapes[y][0]).round(4).tolist(),
             "yaw_deg": round(float(np.rad2deg(yaws[y])), 1),
             "roll_deg_range": [round(float(np.rad2deg(v)), 1)
-                               for v in (rolls.min(), rolls.max())]}  # fmt: skip
+                               for v in (np.unwrap(rolls).min(),
+                                         np.unwrap(rolls).max())]}  # fmt: skip
     return Tc, m, info
 
 
