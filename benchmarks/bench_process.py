@@ -1,7 +1,8 @@
 """Benchmark of the free rotation about the tool axis on random straight lines (issue 11).
 
-Run: ``.venv/bin/python benchmarks/bench_process.py [--lines 60] [--seed 0]``. Prints the
-tables with the CPU, Python and library versions. Asserts nothing about time.
+Run: ``.venv/bin/python benchmarks/bench_process.py [--lines 60] [--seed 0] [--fixed-lines 20]
+[--repeats 3]``. Prints the tables with the CPU, Python and library versions. Asserts nothing
+about time.
 
 A seeded set of straight lines of the paper arm: a random configuration in the inner 90 % of
 the joint ranges gives a reachable tool point; the line runs through it (its midpoint) in a
@@ -15,6 +16,11 @@ Each line is planned twice: with the orientation fixed (``process=None``, today'
 with the rotation about the tool's z axis free (``Process.roll_tolerance = pi``). The table
 gives the fraction planned, the median and p95 planning time (wall) of the plans that
 succeeded, and the median ratio free/fixed of the planning times on the lines both plan.
+
+Few lines plan with the orientation fixed, so a second table compares the two on lines that
+do: reachable-set lines drawn (seed + 1) until ``--fixed-lines`` of them plan with the
+orientation fixed, each then planned both ways ``--repeats`` times (median per line); the ratio
+free/fixed per line, its median and p95, and the share the free rotation plans too.
 """
 
 from __future__ import annotations
@@ -80,11 +86,15 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--lines", type=int, default=60)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--fixed-lines", type=int, default=20)
+    ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
     robot = hiika.load_robot(ROBOT)
     free = Process(np.zeros(2), np.full(2, np.inf), np.full(2, np.pi))
     todo = lines(robot, args.lines, args.seed)
-    plan(robot, todo[0]["reachable"])  # warm up (compiled code, caches)
+    for ln in todo:  # warm up (compiled code, caches) on the first line that plans both ways
+        if attempt(robot, ln["reachable"], None)[0] and attempt(robot, ln["reachable"], free)[0]:
+            break
     rows = [
         f"CPU: {cpu_name()} ({len(__import__('os').sched_getaffinity(0))} cores available)",
         f"Python {sys.version.split()[0]}, {versions(('numpy', 'scipy', 'toppra', 'ruckig'))}",
@@ -110,7 +120,33 @@ def main() -> None:
             fails = ", ".join(f"{k} {v}" for k, v in sorted(kinds.items())) or "-"
             share = f"{len(ok):3d}/{len(r):<3d} {100 * len(ok) / len(r):5.1f} %"
             rows.append(f"  {name:<11} {label:<6} {share}  {ms(ok)}  {rat:>24}  {fails}")
+    rows += ["", *bench_same_lines(robot, free, args)]
     print("\n".join(rows))
+
+
+def bench_same_lines(robot: hiika.Robot, free: Process, args: argparse.Namespace) -> list[str]:
+    """Free vs fixed on lines that plan with the orientation fixed (see the module)."""
+    picked, drawn = [], 0
+    for ln in lines(robot, 20000, args.seed + 1):
+        drawn += 1
+        if attempt(robot, ln["reachable"], None)[0]:
+            picked.append(ln["reachable"])
+            if len(picked) == args.fixed_lines:
+                break
+    fixed_t, free_t, ratio = [], [], []
+    for W in picked:
+        f = [attempt(robot, W, None) for _ in range(args.repeats)]
+        r = [attempt(robot, W, free) for _ in range(args.repeats)]
+        fixed_t.append(float(np.median([t for _, t, _ in f])))
+        if all(ok for ok, _, _ in r):
+            free_t.append(float(np.median([t for _, t, _ in r])))
+            ratio.append(free_t[-1] / fixed_t[-1])
+    rat = (f"{np.median(ratio):.2f} (p95 {np.percentile(ratio, 95):.2f}, max {max(ratio):.2f})"
+           if ratio else "-")  # fmt: skip
+    return [f"lines that plan with the orientation fixed ({len(picked)} of {drawn} drawn, seed "
+            f"{args.seed + 1}; median of {args.repeats} plans per line) [ms]:",
+            f"  fixed {ms(fixed_t)}   free {ms(free_t)}   free plans {len(free_t)}/{len(picked)}"
+            f"   free/fixed per line {rat}"]  # fmt: skip
 
 
 if __name__ == "__main__":
