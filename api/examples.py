@@ -33,6 +33,10 @@ SUMMARIES = {
     "circle": "A closed circle of radius 0.1 m",
     "helix": "A helix: two turns of radius 0.06 m over 0.08 m",
     "near_singular": "A line passing 0.03 rad from the wrist singularity q5 = -pi/2",
+    "sealant_bead": "A sealant bead round a 0.2 x 0.12 m part at 50 mm/s, 5 mm blended "
+                    "corners, free rotation about the nozzle axis",
+    "square_tool_up": "The paper's square with the tool pointing straight up, made plannable "
+                      "by the free rotation about the tool axis",
 }
 
 Q_A = [1.047198, 2.094395, 1.570796, 0.523599, -1.047198, -1.570796]

@@ -122,7 +122,7 @@ def test_the_installed_hiika_planner_script_plans_and_reports_bad_input(tmp_path
 def test_make_examples_regenerates_the_example_files_byte_for_byte(tmp_path: Path) -> None:
     # Two processes (the square alone takes about half of the time) on the two cores.
     script = ROOT / "examples" / "make_examples.py"
-    groups = [["square"], ["circle", "helix", "near_singular"]]
+    groups = [["square", "sealant_bead"], ["circle", "helix", "near_singular", "square_tool_up"]]
     procs = [subprocess.Popen([sys.executable, str(script), "--out", str(tmp_path), *names],
                               cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                               text=True)  # fmt: skip
