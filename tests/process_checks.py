@@ -117,6 +117,40 @@ class _Polyline:
         return best, best_u
 
 
+class _MovingBefore:
+    """A trajectory from a moving start, seen as the robot moves: before t = 0 it follows the
+    start state (q0, v0, a0) of the request at zero jerk, q0 + v0 t + a0 t^2 / 2; from t = 0
+    on, the trajectory's own evaluator.
+
+    Where the trajectory's state at 0 is the start state (checked separately to 1e-12), the
+    positions are twice continuously differentiable across 0 and their third derivative is 0
+    before it and the trajectory's jerk after it, so every difference stencil that crosses 0
+    is still a weighted mean of derivatives within the limits: the bounds of the general
+    checker hold unchanged. A state at 0 that is not the start state shows as a kink there.
+    (The extension is judged too, up to 3 ms before 0: a start at its velocity limit whose
+    acceleration points inwards would be flagged there; the starts of the tests keep clear.)
+    """
+
+    def __init__(self, traj: Any, start: tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
+        self._traj = traj
+        self._q0, self._v0, self._a0 = (np.asarray(x, dtype=np.float64) for x in start)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._traj, name)
+
+    def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, ...]:
+        t = np.asarray(t, dtype=np.float64)
+        q, qd, qdd, qddd = (np.array(x, dtype=np.float64) for x in self._traj.evaluate(t))
+        before = t < 0.0
+        if before.any():
+            tb = t[before][:, None]
+            q[before] = self._q0 + self._v0 * tb + self._a0 * tb**2 / 2
+            qd[before] = self._v0 + self._a0 * tb
+            qdd[before] = self._a0
+            qddd[before] = 0.0
+        return q, qd, qdd, qddd
+
+
 def check_process_plan(
     robot: hiika.Robot,
     W: np.ndarray,
@@ -159,10 +193,14 @@ def check_process_plan(
     # Joint-space promises of the general checker; its path and waypoint promises assume an
     # exact, fixed-orientation path and are replaced below.
     q_start = None if start is None else np.asarray(start[0], float)
-    F = check_trajectory(robot, W, traj, limits,
+    moving = start is not None and (np.any(start[1]) or np.any(start[2]))
+    # The general checker differences positions on a grid padded before t = 0, where the
+    # evaluator holds the robot at rest; from a moving start the robot was moving, so it sees
+    # the start state's motion there instead (see _MovingBefore).
+    judged = _MovingBefore(traj, start) if moving and start is not None else traj
+    F = check_trajectory(robot, W, judged, limits,
                          sample_period=sample_period, start=q_start, precision=precision,
                          precision_rotation=precision_rotation)  # fmt: skip
-    moving = start is not None and (np.any(start[1]) or np.any(start[2]))
     kept = ("samples", "limits", "derivatives") + (() if moving else ("rest",))
     P.failures.extend(F.broken(*kept))
 
@@ -285,8 +323,11 @@ def check_process_plan(
     Tw = fk(wt)
     rolls = _rotz_angle(W[:, :3, :3], Tw[:, :3, :3])
     P.rolls = rolls
-    reported = np.asarray(getattr(traj, "waypoint_rolls", np.zeros(m)), dtype=float)
+    reported = np.asarray(getattr(traj, "waypoint_rolls", np.zeros(0)), dtype=float)
     if reported.shape != (m,):
+        # Empty means "not given", which is 0 at every waypoint only where the roll is fixed.
+        P.expect(not np.any(tol > 0), f"waypoint_rolls has shape {reported.shape} with a roll "
+                                      f"tolerance given, expected ({m},)")  # fmt: skip
         reported = np.zeros(m)
     for i in range(m):
         if blended[i]:
