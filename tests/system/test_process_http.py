@@ -59,6 +59,7 @@ TOOL = {"linear_speed": 0.1, "angular_speed": 1.0}
 SPEEDS = [0.08, None, 0.05, 0.12, None]  # per waypoint: the segment that starts there
 RADII = [None, None, 0.01, None, None]  # a waypoint's own radius; the default is 5 mm
 DEFAULT_RADIUS = 0.005
+TURN = 0.7  # rad about tool z, see _process_document
 
 
 @pytest.fixture(scope="module")
@@ -74,6 +75,9 @@ def _process_document() -> dict[str, Any]:
     robot = hiika.load_robot("paper-arm")
     W = _square_corners()
     q0 = plan(robot, W).waypoint_positions[0]
+    # The request's orientation turned about tool z, away from the one the square can hold:
+    # the free roll has to turn it back (the rolls in the response are not all 0).
+    W = W @ _rot_z(TURN)
     v = 0.3 * robot.v_max * np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
     a = 0.2 * robot.a_max * np.array([-1.0, -1.0, 1.0, 1.0, -1.0, 1.0])
     waypoints = []
@@ -178,6 +182,7 @@ def test_the_response_keeps_the_process_promises(
     measured = _rotz_angle(W[:, :3, :3], Tw[:, :3, :3])
     gap = np.abs(np.angle(np.exp(1j * (measured - rolls))))
     assert np.all(gap[exact] <= WAYPOINT_ROTATION_TOL), (measured, rolls)
+    assert np.abs(measured[exact]).min() > 0.1  # the turned request needs a roll
     assert np.all(np.linalg.norm(Tw[exact, :3, 3] - W[exact, :3, 3], axis=1)
                   <= WAYPOINT_POSITION_TOL)  # fmt: skip
 
