@@ -12,7 +12,7 @@ from .algorithm1 import solve_paper
 from .closed_form import solve_analytic, solve_analytic_generic
 from .errors import InvalidJoints
 from .hierarchical import solve_hiika, solve_hiika_generic
-from .kinematics import check_joints, check_poses
+from .kinematics import check_poses
 from .result import IKResult
 from .robot import Robot
 from .targets import targets
@@ -24,6 +24,11 @@ SINGULAR_TOL = 1e-7
 
 #: Poses per block of a batch (see :func:`solve_ik`).
 _BLOCK = 1024
+
+#: Largest seed magnitude accepted per joint [rad]: the bound a robot model's joint limits
+#: themselves must meet (``hiika.robot``), so that a seed anywhere within any arm's limits
+#: passes, and a value no joint reading could be (1e308, an overflowed counter) is refused.
+SEED_BOUND = 1e3
 
 
 def solve_ik(
@@ -42,8 +47,11 @@ def solve_ik(
         T: Tool pose(s) ``T_world_tool``, shape (4, 4) or (n, 4, 4) [m].
         method: ``"hiika"`` (exact and complete, the default), ``"paper"`` (Algorithm 1 as
             printed, approximate) or ``"analytic"`` (closed form, the cross-check).
-        seed: A joint vector (6,) or one per pose (n, 6) [rad]: the first level-1 estimate, the
-            choice of 2*pi-equivalents and of the free joint at a singularity.
+        seed: A joint vector (6,) or one per pose (n, 6) [rad], each joint finite and within
+            +-:data:`SEED_BOUND`: the first level-1 estimate, the choice among a solution's
+            2*pi-equivalents within the limits (the nearest to the seed) and of the free joint
+            at a singularity. It never decides whether a solution is within the limits (see
+            :func:`_seeds`).
         singular_tol: Distance to a singular set, relative to the link length, that is flagged.
         **params: Method parameters: ``delta``, ``tau``, ``grid`` (hiika); ``delta``, ``tau``,
             ``sigma``, ``epsilon``, ``gamma``, ``alpha`` (paper, SI units, Table 4 defaults).
@@ -53,7 +61,8 @@ def solve_ik(
 
     Raises:
         InvalidPose: a pose that is not a finite rigid transform (naming its index).
-        InvalidJoints: a malformed seed.
+        InvalidJoints: a malformed seed, or one with a joint not finite or beyond
+            :data:`SEED_BOUND` (naming the pose index of a per-pose seed, and the joint).
         ValueError: an unknown method.
     """
     if method not in METHODS:
@@ -64,14 +73,7 @@ def solve_ik(
     # layout, and a read-only or strided input would compile a second version.
     stack = np.require(arr.reshape(-1, 4, 4), np.float64, ["C", "W"])
     n = stack.shape[0]
-    seeds = None
-    if seed is not None:
-        s = check_joints(seed)
-        if s.ndim == 1:
-            s = np.broadcast_to(s, (n, 6))
-        elif s.shape[0] != n:
-            raise InvalidJoints(None, f"seed has {s.shape[0]} rows for {n} poses")
-        seeds = np.require(s, np.float64, ["C", "W"])
+    seeds = None if seed is None else _seeds(robot, seed, n)
     solvers: dict[str, Callable[..., IKResult]] = {
         "hiika": solve_hiika, "paper": solve_paper, "analytic": solve_analytic,
     }
@@ -98,6 +100,39 @@ def solve_ik(
     else:
         res = blocks(stack, seeds)
     return res[0] if single else res
+
+
+def _seeds(robot: Robot, seed: ArrayLike, n: int) -> np.ndarray:
+    """The seed checked and reduced into the joint limits, (n, 6) [rad], C-contiguous.
+
+    Each joint is clipped into its limits. The seed is a joint position (not an angle modulo
+    2*pi), and outside [lo, hi] every 2*pi-equivalent within the limits lies on one side of
+    it, so the one nearest the seed is the one nearest the clipped value: the choice the seed
+    makes is unchanged, and the arithmetic that makes it (``seed + wrap(q - seed)``) stays at
+    the limits' magnitude, exact to rounding, instead of losing ``|seed| * 1e-16`` rad (8e-11
+    m at 1e6 rad, whole slots from 1e7). Whether a solution is within the limits is whether
+    any 2*pi-equivalent is, which no seed changes. The free joint at a singularity follows
+    the clipped seed: the value within the limits nearest the seed.
+
+    Raises:
+        InvalidJoints: wrong shape or row count, or a joint not finite or beyond
+            :data:`SEED_BOUND` (the pose index of a per-pose seed, and the joint, 1-based).
+    """
+    arr = np.asarray(seed, dtype=np.float64)
+    if arr.ndim not in (1, 2) or arr.shape[-1] != 6:
+        raise InvalidJoints(None, f"seed: expected shape (6,) or (n, 6), got {arr.shape}")
+    if arr.ndim == 2 and arr.shape[0] != n:
+        raise InvalidJoints(None, f"seed has {arr.shape[0]} rows for {n} poses")
+    with np.errstate(invalid="ignore"):
+        bad = ~(np.abs(arr) <= SEED_BOUND)  # NaN included
+    if bad.any():
+        at = tuple(int(i) for i in np.argwhere(bad)[0])
+        value = float(arr[at])
+        what = ("not finite" if not np.isfinite(value)
+                else f"{value:.6g} rad, beyond +-{SEED_BOUND:g} rad")
+        raise InvalidJoints(at[0] if arr.ndim == 2 else None, f"seed joint {at[-1] + 1} is {what}")
+    s = np.clip(np.broadcast_to(arr, (n, 6)), robot.q_min, robot.q_max)
+    return np.require(s, np.float64, ["C", "W"])
 
 
 def _splice(res: IKResult, idx: np.ndarray, part: IKResult) -> IKResult:
