@@ -10,6 +10,7 @@ from numpy.typing import ArrayLike
 
 from .algorithm1 import solve_paper
 from .closed_form import solve_analytic, solve_analytic_generic
+from .elementary import TWO_PI
 from .errors import InvalidJoints
 from .hierarchical import solve_hiika, solve_hiika_generic
 from .kinematics import check_poses
@@ -50,8 +51,8 @@ def solve_ik(
         seed: A joint vector (6,) or one per pose (n, 6) [rad], each joint finite and within
             +-:data:`SEED_BOUND`: the first level-1 estimate, the choice among a solution's
             2*pi-equivalents within the limits (the nearest to the seed) and of the free joint
-            at a singularity. It never decides whether a solution is within the limits (see
-            :func:`_seeds`).
+            at a singularity (the seed's angle). It never decides whether a solution is within
+            the limits (see :func:`_seeds`).
         singular_tol: Distance to a singular set, relative to the link length, that is flagged.
         **params: Method parameters: ``delta``, ``tau``, ``grid`` (hiika); ``delta``, ``tau``,
             ``sigma``, ``epsilon``, ``gamma``, ``alpha`` (paper, SI units, Table 4 defaults).
@@ -103,16 +104,15 @@ def solve_ik(
 
 
 def _seeds(robot: Robot, seed: ArrayLike, n: int) -> np.ndarray:
-    """The seed checked and reduced into the joint limits, (n, 6) [rad], C-contiguous.
+    """The seed checked and reduced by whole turns towards the limits, (n, 6) [rad].
 
-    Each joint is clipped into its limits. The seed is a joint position (not an angle modulo
-    2*pi), and outside [lo, hi] every 2*pi-equivalent within the limits lies on one side of
-    it, so the one nearest the seed is the one nearest the clipped value: the choice the seed
-    makes is unchanged, and the arithmetic that makes it (``seed + wrap(q - seed)``) stays at
-    the limits' magnitude, exact to rounding, instead of losing ``|seed| * 1e-16`` rad (8e-11
-    m at 1e6 rad, whole slots from 1e7). Whether a solution is within the limits is whether
-    any 2*pi-equivalent is, which no seed changes. The free joint at a singularity follows
-    the clipped seed: the value within the limits nearest the seed.
+    A joint beyond a limit is moved by whole turns to within one turn of that limit, on the
+    same side of it (inside the limits it is left alone). It keeps its angle modulo 2*pi (the
+    level-1 estimate, the free joint at a singularity), and the 2*pi-equivalents within the
+    limits nearest it are those nearest the seed as given (beyond a limit they all lie on one
+    side of either); only the arithmetic that picks them (``seed + wrap(q - seed)``) stays at
+    the limits' magnitude instead of losing ``|seed| * 1e-16`` rad. Whether a solution is
+    within the limits is whether some 2*pi-equivalent is: no seed changes it.
 
     Raises:
         InvalidJoints: wrong shape or row count, or a joint not finite or beyond
@@ -131,7 +131,11 @@ def _seeds(robot: Robot, seed: ArrayLike, n: int) -> np.ndarray:
         what = ("not finite" if not np.isfinite(value)
                 else f"{value:.6g} rad, beyond +-{SEED_BOUND:g} rad")
         raise InvalidJoints(at[0] if arr.ndim == 2 else None, f"seed joint {at[-1] + 1} is {what}")
-    s = np.clip(np.broadcast_to(arr, (n, 6)), robot.q_min, robot.q_max)
+    s = np.broadcast_to(arr, (n, 6))
+    lo, hi = robot.q_min, robot.q_max
+    # fmod is exact: the only rounding is that of s - hi (or lo - s), |s| * 1e-16 <= 1e-13 rad.
+    s = np.where(s > hi, hi + np.fmod(s - hi, TWO_PI),
+                 np.where(s < lo, lo - np.fmod(lo - s, TWO_PI), s))
     return np.require(s, np.float64, ["C", "W"])
 
 
