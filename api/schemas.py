@@ -107,17 +107,28 @@ class FKResponse(ApiModel):
     poses: list[Pose]
 
 
+#: Largest seed magnitude per joint [rad]: hiika's own bound (``hiika.solve.SEED_BOUND``, the
+#: bound of a robot model's joint limits), so that the schema refuses what the solver would,
+#: naming the joint (``["body", "seed", j]``). tests/api/test_api_seed.py holds them equal.
+SEED_BOUND = 1e3
+SeedVec6 = Annotated[
+    list[Annotated[float, Field(ge=-SEED_BOUND, le=SEED_BOUND)]], Field(min_length=6, max_length=6)
+]
+
+
 class IKRequest(ApiModel):
     """Poses in; every IK solution of each pose out."""
 
     robot: RobotRef = "paper-arm"
     poses: Annotated[list[Pose], Field(min_length=1)]
     method: IKMethod = "hiika"
-    seed: Vec6 | None = Field(
+    seed: SeedVec6 | None = Field(
         default=None,
         description="A joint vector [rad] near the wanted solutions (for example the previous "
-        "point of a path): HIIKA's first estimate of joint 1, and the choice of the free joint "
-        "at a singularity.",
+        "point of a path), each joint within +-1000 rad: HIIKA's first estimate of joint 1, "
+        "the choice among a solution's 2*pi-equivalents within the limits (the nearest to the "
+        "seed) and of the free joint at a singularity (the value within the limits nearest "
+        "it). It never changes which solutions are within the limits.",
     )
 
 
