@@ -106,8 +106,8 @@ def solve_ik(
 def _seeds(robot: Robot, seed: ArrayLike, n: int) -> np.ndarray:
     """The seed checked and reduced by whole turns towards the limits, (n, 6) [rad].
 
-    A joint beyond a limit is moved by whole turns to within one turn of that limit, on the
-    same side of it (inside the limits it is left alone). It keeps its angle modulo 2*pi (the
+    A joint more than a turn beyond a limit is moved by whole turns to within one turn of that
+    limit, on the same side of it (others are left alone). It keeps its angle modulo 2*pi (the
     level-1 estimate, the free joint at a singularity), and the 2*pi-equivalents within the
     limits nearest it are those nearest the seed as given (beyond a limit they all lie on one
     side of either); only the arithmetic that picks them (``seed + wrap(q - seed)``) stays at
@@ -133,9 +133,11 @@ def _seeds(robot: Robot, seed: ArrayLike, n: int) -> np.ndarray:
         raise InvalidJoints(at[0] if arr.ndim == 2 else None, f"seed joint {at[-1] + 1} is {what}")
     s = np.broadcast_to(arr, (n, 6))
     lo, hi = robot.q_min, robot.q_max
-    # fmod is exact: the only rounding is that of s - hi (or lo - s), |s| * 1e-16 <= 1e-13 rad.
-    s = np.where(s > hi, hi + np.fmod(s - hi, TWO_PI),
-                 np.where(s < lo, lo - np.fmod(lo - s, TWO_PI), s))
+    # Only seeds more than a turn out move (those within one, a path's seeds among them, are
+    # used bit for bit as given). fmod is exact: the only rounding is that of s - hi (lo - s),
+    # |s| * 1e-16 <= 1e-13 rad.
+    s = np.where(s > hi + TWO_PI, hi + np.fmod(s - hi, TWO_PI),
+                 np.where(s < lo - TWO_PI, lo - np.fmod(lo - s, TWO_PI), s))
     return np.require(s, np.float64, ["C", "W"])
 
 
