@@ -14,6 +14,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field
 
+from hiika import SEED_BOUND
 from planner import (
     QUATERNION_NORM_TOLERANCE,
     BranchOptions,
@@ -107,10 +108,9 @@ class FKResponse(ApiModel):
     poses: list[Pose]
 
 
-#: Largest seed magnitude per joint [rad]: hiika's own bound (``hiika.solve.SEED_BOUND``, the
-#: bound of a robot model's joint limits), so that the schema refuses what the solver would,
-#: naming the joint (``["body", "seed", j]``). tests/api/test_api_seed.py holds them equal.
-SEED_BOUND = 1e3
+#: Largest seed magnitude per joint [rad] is hiika's own bound (``hiika.SEED_BOUND``, the bound of
+#: a robot model's joint limits), so that the schema refuses what the solver would, naming the
+#: joint (``["body", "seed", j]``).
 SeedVec6 = Annotated[
     list[Annotated[float, Field(ge=-SEED_BOUND, le=SEED_BOUND)]], Field(min_length=6, max_length=6)
 ]

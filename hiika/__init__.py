@@ -52,7 +52,7 @@ from .rotations import (
     rotation_exp,
     rotation_log,
 )
-from .solve import METHODS, solve_ik, warm_up
+from .solve import METHODS, SEED_BOUND, solve_ik, warm_up
 from .verify import ORIENTATION_TOL, POSITION_TOL
 
 solve = solve_ik
@@ -88,6 +88,7 @@ __all__ = [
     "rotation_log",
     "slot_name",
     "solve",
+    "SEED_BOUND",
     "solve_ik",
     "warm_up",
 ]
