@@ -33,6 +33,7 @@ from numpy.typing import ArrayLike
 
 from hiika import Robot, forward_kinematics
 
+from .budget import DURATION_LOC, BudgetExceeded, admit_path, budget_of, duration_loc, relocated
 from .diagnostics import diagnostics, process_report
 from .ik_along_path import select_branches, solve_along_path
 from .motion import Motion, approach_to, check_start_state, time_motion, verify
@@ -97,6 +98,7 @@ class _Request:
     waypoints: FloatArray
     process: Process
     start_state: Start | None
+    given_limits: Limits | None = None
 
 
 def _sample(robot: Robot, waypoints: ArrayLike, start: ArrayLike | Start | None,
@@ -118,12 +120,14 @@ def _sample(robot: Robot, waypoints: ArrayLike, start: ArrayLike | Start | None,
     if m < 1:
         raise InvalidRequest(("waypoints",), "at least 1 waypoint is needed with a start")
     proc = (process or Process.exact(m)).check(m)
+    # The request's cost, admitted before anything is sampled (planner.budget).
+    admit_path(W, o, proc.blend_radius if proc.blended else None, budget_of(o))
     path = sample_path(W, max_step_translation=o.max_step_translation,
                        max_step_rotation=o.max_step_rotation, densify=o.densify,
                        blend_radius=proc.blend_radius if proc.blended else None)  # fmt: skip
     if len(path) == 1 and m > 1 and q_start is None:
         raise InvalidRequest(("waypoints",), "all waypoints are the same pose: nothing to plan")
-    return _Request(lim, q_start, W, proc, state), path
+    return _Request(lim, q_start, W, proc, state, limits), path
 
 
 def _solve(robot: Robot, path: SampledPath, req: _Request, o: PlanOptions,
@@ -174,7 +178,10 @@ def plan(
 
     Raises:
         InvalidRequest: too few waypoints, malformed waypoints (naming the waypoint), limits
-            <= 0, scale factors outside (0, 1], a start outside the joint limits.
+            <= 0, scale factors outside (0, 1], a start outside the joint limits; a
+            :class:`planner.budget.BudgetExceeded` for a request whose path samples, check
+            grid or output samples would exceed the options' budget, refused before the
+            allocation, naming the field that drives it.
         UnreachableWaypoint: a waypoint (or the path just before it) without an IK solution
             within the limits, with the reason.
         Discontinuity: no continuous branch sequence, with the joint and the size of the jump,
@@ -208,6 +215,19 @@ def _time_and_verify(robot: Robot, solved: SolvedPath, req: _Request, o: PlanOpt
     (:attr:`SolvedPath.exact`); when its samples' FK leaves the precision, every sample is
     passed. Returns the motion and its samples' deviation, which the caller checks.
     """
+    try:
+        return _timed_and_verified(robot, solved, req, o, stages)
+    except BudgetExceeded as err:  # the timing knows the duration; the plan, which field
+        if err.loc != DURATION_LOC:
+            raise
+        own = Limits(robot.q_min, robot.q_max, robot.v_max, robot.a_max, robot.j_max)
+        raise relocated(err, duration_loc(o, own, req.given_limits, req.process.limits_tool,
+                                          err)) from None  # fmt: skip
+
+
+def _timed_and_verified(robot: Robot, solved: SolvedPath, req: _Request, o: PlanOptions,
+                        stages: _Stages) -> tuple[Motion, Deviation]:  # fmt: skip
+    """:func:`_time_and_verify`'s work."""
     approach = approach_to(solved, req.limits, req.start_state, o)
     exact = solved.exact
     tool = _tool_constraint(robot, solved, req)

@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 
 from hiika import Robot, forward_kinematics
 
+from .budget import admit_bisection, budget_of
 from .ik_along_path import PathIK, select_branches, where_on_path
 from .path import SampledPath, deviation_from_path, insert_midpoints, midpoint_deviation
 from .selection import Selection
@@ -97,7 +98,12 @@ def bisect(robot: Robot, solved: SolvedPath, steps: NDArray[np.int64], limits: L
     """Inserts the Cartesian midpoint of the given path steps, solves it, selects again.
 
     Each midpoint is solved seeded by the joint-space midpoint of its step's selection.
+
+    Raises:
+        BudgetExceeded: the path would hold more samples than the options' budget allows
+            (at ``("interpolation", "precision")``), before any is inserted.
     """
+    admit_bisection(len(solved.path), int(np.size(steps)), o, budget_of(o))
     path, old_to_new = insert_midpoints(solved.path, steps)
     inserted = np.setdiff1d(np.arange(len(path)), old_to_new)
     bisected = np.zeros(len(path), dtype=bool)

@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from planner import topp
+from planner.budget import DEFAULT_BUDGET, Budget, admit_output, admit_timing
 from planner.joint_path import (
     DUPLICATE_TOLERANCE,
     QuinticPath,
@@ -171,6 +172,7 @@ def time_parameterize(
     exact: ArrayLike | None = None,
     time_law: TimeLawStage = jerk_limited,
     tool: ToolConstraint | None = None,
+    budget: Budget = DEFAULT_BUDGET,
 ) -> TimedPath:
     """Returns a jerk-limited trajectory along the joint path through qs, at rest at both ends.
 
@@ -193,6 +195,9 @@ def time_parameterize(
         tool: Limits on the tool's speed and acceleration (its ``linear_speed`` per interval
             of qs, shape (m - 1,)), held by TOPP-RA and on the time law's check grid; None:
             none (the result is then the same as without the argument, bit for bit).
+        budget: The most check-grid points and output samples (see :mod:`planner.budget`):
+            checked after TOPP-RA, before the jerk stage's check grid is allocated, and
+            before the output samples are.
 
     Returns:
         The trajectory; ``waypoint_times[i]`` is when ``qs[i]`` is passed (for a waypoint
@@ -204,6 +209,9 @@ def time_parameterize(
             inside the position limits, or ``tool.linear_speed`` has the wrong shape),
             "toppra" (also: the tool limits make the path longer than
             :data:`MAX_TOOL_DURATION`) or "jerk" (the time-law stage).
+        BudgetExceeded: the time-optimal duration asks for more check-grid points or output
+            samples than ``budget`` allows, at :data:`planner.budget.DURATION_LOC` (the
+            caller knows which request field drives it).
         DeadlineExceeded: stage "toppra" or "jerk", when ``deadline`` has passed.
     """
     qs = np.asarray(qs, dtype=float)
@@ -229,7 +237,8 @@ def time_parameterize(
     grid = np.append(grid, path.s[-1])
     if tool is None:
         along = None
-        x = topp.max_path_speed_squared(grid, path, limits.v_max, limits.a_max)
+        x = topp.max_path_speed_squared(grid, path, limits.v_max, limits.a_max,
+                                        deadline=deadline)  # fmt: skip
     else:
         along = tool.along(path, _waypoint_path_parameters(qs, keep, index, path))
         grid = _with_points(grid, along.boundaries())
@@ -237,13 +246,15 @@ def time_parameterize(
         x = topp.max_path_speed_squared(
             grid, path, limits.v_max, limits.a_max,
             x_max=along.x_max(grid, terms, TOPP_FRACTION),
-            norm_bounds=tuple(along.norm_bounds(terms, TOPP_FRACTION)),
+            norm_bounds=tuple(along.norm_bounds(terms, TOPP_FRACTION)), deadline=deadline,
         )  # fmt: skip
     sd = np.sqrt(x)
     time_optimal = float(np.sum(2.0 * np.diff(grid) / (sd[:-1] + sd[1:])))
     if tool is not None and not time_optimal <= MAX_TOOL_DURATION:
         raise TimingError("toppra", f"the tool limits make the path last {time_optimal:.4g} s, "
                                     f"more than {MAX_TOOL_DURATION:g} s")  # fmt: skip
+    tau = float(np.max(np.asarray(limits.a_max) / np.asarray(limits.j_max)))
+    admit_timing(time_optimal, tau, 2 * grid.size + path.s.size, sample_period, budget)
     t1 = time.perf_counter()
     check_deadline(deadline, "toppra")
     if along is None:
@@ -256,6 +267,7 @@ def time_parameterize(
     def evaluator(t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         return joint_derivatives(path, *law(t))
 
+    admit_output(law.duration, sample_period, budget)
     waypoint_times = _waypoint_times(qs, keep, index, path, law)
     times, positions, velocities, accelerations, jerks = _sampled(
         evaluator, law.duration, sample_period
@@ -339,6 +351,7 @@ def approach_move(
     sample_period: float = 0.004,
     start_velocity: FloatArray | None = None,
     start_acceleration: FloatArray | None = None,
+    budget: Budget = DEFAULT_BUDGET,
 ) -> TimedPath:
     """Returns the time-optimal jerk-limited move from the start state to rest at q_target.
 
@@ -354,6 +367,7 @@ def approach_move(
         start_velocity, start_acceleration: The start's joint velocities and accelerations,
             shape (6,) [rad/s, rad/s^2], within their limits (see
             :func:`planner.motion.check_start_state`); None: zero.
+        budget: The most output samples (see :mod:`planner.budget`).
 
     Returns:
         The move; ``waypoint_times`` is [0, duration], the first sample is the start state.
@@ -365,6 +379,7 @@ def approach_move(
     Raises:
         TimingError: stage "ruckig" when Ruckig fails, or when a moving start is carried
             beyond a position limit (naming the joint).
+        BudgetExceeded: the move needs more output samples than ``budget`` allows.
     """
     q_start = np.asarray(q_start, dtype=float)
     q_target = np.asarray(q_target, dtype=float)
@@ -390,6 +405,7 @@ def approach_move(
         a_line = float(np.min(np.asarray(limits.a_max)[moving] / np.abs(delta[moving])))
         optimal = 1.0 / v_line + v_line / a_line if v_line**2 < a_line else 2.0 / np.sqrt(a_line)
     t1 = time.perf_counter()
+    admit_output(move.duration, sample_period, budget)
 
     def evaluator(t: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         return move.evaluate(t)

@@ -25,7 +25,7 @@ from toppra.constants import MAX_TRIES, SMALL, TINY
 from toppra.solverwrapper.cy_seidel_solverwrapper import seidelWrapper
 
 from planner.tool_limits import NormBound
-from planner.types import FloatArray, TimingError
+from planner.types import DeadlineExceeded, FloatArray, TimingError, check_deadline
 
 logger = logging.getLogger(__name__)
 
@@ -150,6 +150,7 @@ def max_path_speed_squared(
     *,
     x_max: FloatArray | None = None,
     norm_bounds: tuple[NormBound, ...] = (),
+    deadline: float | None = None,
 ) -> FloatArray:
     """Returns TOPP-RA's time-optimal squared path speed at each gridpoint.
 
@@ -167,12 +168,15 @@ def max_path_speed_squared(
         norm_bounds: Second-order bounds |a u + b x| <= limit, a and b (N + 1, 3) at the
             gridpoints (tool acceleration limits); replaced by inscribed polygons, see
             :class:`_NormConstraint`.
+        deadline: Absolute ``time.monotonic()``, or None: checked every
+            :data:`DEADLINE_EVERY` stages of each pass.
 
     Returns:
         x = (ds/dt)^2 at each gridpoint, shape (N + 1,) [1/s^2 in path units], x >= 0.
 
     Raises:
         TimingError: stage "toppra", when the problem is infeasible or toppra rejects it.
+        DeadlineExceeded: stage "toppra", once ``deadline`` has passed.
     """
     v_max = np.asarray(v_max, dtype=float)
     a_max = np.asarray(a_max, dtype=float)
@@ -191,7 +195,9 @@ def max_path_speed_squared(
         # What toppra.algorithm.TOPPRA(..., solver_wrapper="seidel") builds; the passes below
         # are its compute_parameterization(0, 0) (see _time_optimal_speed).
         solver = seidelWrapper(constraints, path, grid, solve_lp1d=True)
-        sd = _time_optimal_speed(solver, grid.shape[0] - 1)
+        sd = _time_optimal_speed(solver, grid.shape[0] - 1, deadline)
+    except DeadlineExceeded:  # a ValueError too (PlanningError), but not toppra's
+        raise
     except (ValueError, ArithmeticError, AssertionError, toppra.exceptions.ToppraError) as err:
         raise TimingError("toppra", f"toppra rejected the path: {err}") from err
     if sd is None or not np.all(np.isfinite(sd)):
@@ -204,7 +210,12 @@ def max_path_speed_squared(
     return np.maximum(sd, 0.0) ** 2
 
 
-def _time_optimal_speed(solver: seidelWrapper, N: int) -> FloatArray | None:
+DEADLINE_EVERY = 1000
+"""Stages of a TOPP-RA pass between two deadline checks (about 10 ms)."""
+
+
+def _time_optimal_speed(solver: seidelWrapper, N: int,
+                        deadline: float | None = None) -> FloatArray | None:  # fmt: skip
     """toppra's ``TOPPRA.compute_parameterization(0.0, 0.0)``, returning its path speeds sd.
 
     The same solver calls with the same arguments in the same order, and the same arithmetic
@@ -213,6 +224,9 @@ def _time_optimal_speed(solver: seidelWrapper, N: int) -> FloatArray | None:
     the result is bit for bit toppra's (``tests/planner/test_timing.py`` compares them); only
     toppra's per-stage Python overhead (array allocations, NaN checks, logging calls), about
     two thirds of its run time on 300 gridpoints, is left out.
+
+    The deadline is checked every :data:`DEADLINE_EVERY` stages of each pass (not at the
+    first: a path of fewer stages makes no check here).
 
     Returns:
         sd, shape (N + 1,), or None where toppra returns None (the path is not controllable
@@ -227,6 +241,8 @@ def _time_optimal_speed(solver: seidelWrapper, N: int) -> FloatArray | None:
     solver.setup_solver()
     lo, hi = 0.0, 0.0
     for i in range(N - 1, -1, -1):
+        if (N - i) % DEADLINE_EVERY == 0:
+            check_deadline(deadline, "toppra")
         x_upper = solve(i, None, g_upper, nan, nan, lo, hi)[1]
         x_lower = solve(i, None, g_lower, nan, nan, lo, hi)[1]
         if x_lower < 0:
@@ -247,6 +263,8 @@ def _time_optimal_speed(solver: seidelWrapper, N: int) -> FloatArray | None:
     g = np.array([0.0, -1.0])
     i = 0
     while i < N:
+        if i % DEADLINE_EVERY == DEADLINE_EVERY - 1:
+            check_deadline(deadline, "toppra")
         x = xs[i]
         if x != x:
             optim_u = nan
