@@ -105,8 +105,11 @@ class BudgetExceeded(InvalidRequest):
     def __init__(self, loc: Loc, quantity: str, needed: int, allowed: int, advice: str) -> None:
         self.quantity, self.needed, self.allowed, self.advice = quantity, needed, allowed, advice
         what = quantity.replace("_", " ")
-        super().__init__(loc, f"the request needs {needed:,} {what}, more than the "
-                              f"{allowed:,} a plan may use: {advice}")  # fmt: skip
+        message = f"the request needs {needed:,} {what}, more than the {allowed:,} a plan may use"
+        super().__init__(loc, f"{message}: {advice}" if advice else message)
+        # The service's type of the refusal (its "too many samples" after the work, before).
+        self.reason = "too_many_samples"
+        self.errors = ((self.loc, self.reason, str(self)),)
 
 
 # ---------------------------------------------------------------------------- before sampling
@@ -227,13 +230,13 @@ def admit_timing(time_optimal: float, tau: float, knots: int, sample_period: flo
             "output_samples".
     """
     duration = time_optimal + tau
+    admit_output(duration, sample_period, budget)
     check = _int(duration / CHECK_PERIOD) + 2 + 2 * knots
     if not check <= budget.max_check_points:
         longest = budget.max_check_points * CHECK_PERIOD
         raise BudgetExceeded(DURATION_LOC, "check_points", check, budget.max_check_points,
                              f"the time-optimal duration is {duration:.4g} s, and a plan may "
                              f"last about {longest:.4g} s")  # fmt: skip
-    admit_output(duration, sample_period, budget)
 
 
 def admit_output(duration: float, sample_period: float, budget: Budget) -> None:
@@ -254,7 +257,8 @@ def duration_loc(o: PlanOptions, robot_limits: Limits, given: Limits | None,
                  tool_limited: bool, err: BudgetExceeded) -> tuple[Loc, str]:  # fmt: skip
     """The request field that drives a duration beyond the budget, and what would fit.
 
-    The sample period for output samples at full limits; else a scale factor below 1 (the
+    The sample period for output samples when it is finer than the default or the limits are
+    not scaled; else a scale factor below 1 (the
     smaller); else the tool limits; else the limit override farthest from the robot's (as a
     ratio: a small velocity or acceleration lengthens the law, a large acceleration or a small
     jerk its smoothing window a / j); else the waypoints (the path is that long).
@@ -267,7 +271,9 @@ def duration_loc(o: PlanOptions, robot_limits: Limits, given: Limits | None,
         err: The refusal.
     """
     ratio = err.needed / max(1, err.allowed)
-    if err.quantity == "output_samples" and min(o.velocity_scale, o.acceleration_scale) >= 1.0:
+    if err.quantity == "output_samples" and (
+            o.sample_period < PlanOptions.sample_period
+            or min(o.velocity_scale, o.acceleration_scale) >= 1.0):  # fmt: skip
         return ("sample_period",), err.advice
     scales = {"velocity_scale": o.velocity_scale, "acceleration_scale": o.acceleration_scale}
     name = min(scales, key=lambda k: scales[k])

@@ -56,7 +56,6 @@ from .poses import (
     Orientation,
     Pose,
     Position,
-    PositiveVec6,
     Vec6,
     matrix_to_quaternion,
     pose_matrices,
@@ -96,8 +95,8 @@ __all__ = [  # this module's names, and those of the modules it is built from th
 
 # ---------------------------------------------------------------------------------------- bounds
 #: Bounds of the output sample period [s]: controllers want at least 1 ms between points
-#: (see the service notes), and a coarser grid than 1 s checks nothing.
-SAMPLE_PERIOD_RANGE = (1e-3, 1.0)
+#: (see the service notes), and a trajectory sampled coarser than 10 Hz is no command stream.
+SAMPLE_PERIOD_RANGE = (1e-3, 0.1)
 
 #: Upper bounds of the sampling steps and of the precision check: a step or a tolerance [m]
 #: larger than the arm, or a rotation [rad] beyond a half turn, means nothing.
@@ -105,6 +104,23 @@ MAX_STEP_TRANSLATION = 1.0
 MAX_STEP_ROTATION = math.pi
 MAX_PRECISION = 1.0
 MAX_PRECISION_ROTATION = math.pi
+#: Lower bounds of the same: a step of 10 um / 1e-4 rad (0.006 deg) is below any arm's
+#: repeatability (20 um and more), and a precision of 1 um / 1e-5 rad is below what its
+#: encoders resolve; finer asks for work without a physical effect (planner.budget).
+MIN_STEP_TRANSLATION = 1e-5
+MIN_STEP_ROTATION = 1e-4
+MIN_PRECISION = 1e-6
+MIN_PRECISION_ROTATION = 1e-5
+#: Smallest scale factor on a limit: 0.1 % of an arm's speed is a crawl (1 mm/s at 1 m/s);
+#: slower motions last longer than a plan may (planner.budget).
+MIN_SCALE = 1e-3
+#: Ranges of a limit override, per joint [rad/s, rad/s^2, rad/s^3]: from a crawl to beyond
+#: any arm built (industrial arms: a few rad/s, tens of rad/s^2, thousands of rad/s^3).
+VELOCITY_RANGE = (1e-3, 1e2)
+ACCELERATION_RANGE = (1e-2, 1e4)
+JERK_RANGE = (1e-1, 1e6)
+#: Shortest deadline a request may ask for [s]: less than 1 ms is no time to plan in.
+MIN_DEADLINE_S = 1e-3
 #: Largest jump threshold [rad]: a full turn allows any step.
 MAX_JUMP_THRESHOLD = 2.0 * math.pi
 #: Largest weight of the "l2" branch cost.
@@ -127,21 +143,29 @@ class Interpolation(DocumentModel):
         default=_DEFAULTS.densify,
         description="Sample between the waypoints (false: the waypoints are the path).",
     )
-    max_step_translation: Annotated[float, Field(gt=0, le=MAX_STEP_TRANSLATION)] = Field(
+    max_step_translation: Annotated[
+        float, Field(ge=MIN_STEP_TRANSLATION, le=MAX_STEP_TRANSLATION)
+    ] = Field(
         default=_DEFAULTS.max_step_translation,
-        description="Largest Cartesian step between path samples [m].",
+        description=f"Largest Cartesian step between path samples [m], in "
+        f"[{MIN_STEP_TRANSLATION:g}, {MAX_STEP_TRANSLATION:g}] (finer than an arm repeats).",
     )
-    max_step_rotation: Annotated[float, Field(gt=0, le=MAX_STEP_ROTATION)] = Field(
+    max_step_rotation: Annotated[float, Field(ge=MIN_STEP_ROTATION, le=MAX_STEP_ROTATION)] = Field(
         default=_DEFAULTS.max_step_rotation,
-        description="Largest rotation between path samples [rad].",
+        description=f"Largest rotation between path samples [rad], in "
+        f"[{MIN_STEP_ROTATION:g}, pi].",
     )
-    precision: Annotated[float, Field(gt=0, le=MAX_PRECISION)] = Field(
+    precision: Annotated[float, Field(ge=MIN_PRECISION, le=MAX_PRECISION)] = Field(
         default=_DEFAULTS.precision,
-        description="Allowed distance of the joint path's tool from the Cartesian path [m].",
+        description=f"Allowed distance of the joint path's tool from the Cartesian path [m], "
+        f"in [{MIN_PRECISION:g}, {MAX_PRECISION:g}].",
     )
-    precision_rotation: Annotated[float, Field(gt=0, le=MAX_PRECISION_ROTATION)] = Field(
+    precision_rotation: Annotated[
+        float, Field(ge=MIN_PRECISION_ROTATION, le=MAX_PRECISION_ROTATION)
+    ] = Field(
         default=_DEFAULTS.precision_rotation,
-        description="Allowed rotation of the joint path's tool from the Cartesian path [rad].",
+        description=f"Allowed rotation of the joint path's tool from the Cartesian path "
+        f"[rad], in [{MIN_PRECISION_ROTATION:g}, pi].",
     )
 
 
@@ -163,29 +187,49 @@ class BranchOptions(DocumentModel):
     )
 
 
-Scale = Annotated[float, Field(gt=0, le=1.0)]
+Scale = Annotated[float, Field(ge=MIN_SCALE, le=1.0)]
+
+
+VelocityVec6 = Annotated[
+    list[Annotated[float, Field(ge=VELOCITY_RANGE[0], le=VELOCITY_RANGE[1])]],
+    Field(min_length=6, max_length=6),
+]
+AccelerationVec6 = Annotated[
+    list[Annotated[float, Field(ge=ACCELERATION_RANGE[0], le=ACCELERATION_RANGE[1])]],
+    Field(min_length=6, max_length=6),
+]
+JerkVec6 = Annotated[
+    list[Annotated[float, Field(ge=JERK_RANGE[0], le=JERK_RANGE[1])]],
+    Field(min_length=6, max_length=6),
+]
 
 
 class PlanLimits(DocumentModel):
-    """Overrides of the robot's limits, and scale factors in (0, 1] applied on top."""
+    """Overrides of the robot's limits, and scale factors in [MIN_SCALE, 1] applied on top."""
 
-    velocity: PositiveVec6 | None = Field(
-        default=None, description="Velocity limit of each joint [rad/s] (the robot's)."
+    velocity: VelocityVec6 | None = Field(
+        default=None, description=f"Velocity limit of each joint [rad/s] (the robot's), in "
+        f"[{VELOCITY_RANGE[0]:g}, {VELOCITY_RANGE[1]:g}].",
     )
-    acceleration: PositiveVec6 | None = Field(
-        default=None, description="Acceleration limit of each joint [rad/s^2] (the robot's)."
+    acceleration: AccelerationVec6 | None = Field(
+        default=None, description=f"Acceleration limit of each joint [rad/s^2] (the robot's), "
+        f"in [{ACCELERATION_RANGE[0]:g}, {ACCELERATION_RANGE[1]:g}].",
     )
-    jerk: PositiveVec6 | None = Field(
-        default=None, description="Jerk limit of each joint [rad/s^3] (the robot's)."
+    jerk: JerkVec6 | None = Field(
+        default=None, description=f"Jerk limit of each joint [rad/s^3] (the robot's), in "
+        f"[{JERK_RANGE[0]:g}, {JERK_RANGE[1]:g}].",
     )
     velocity_scale: Scale = Field(
-        default=_DEFAULTS.velocity_scale, description="Factor on the velocity limits [1]."
+        default=_DEFAULTS.velocity_scale,
+        description=f"Factor on the velocity limits [1], in [{MIN_SCALE:g}, 1].",
     )
     acceleration_scale: Scale = Field(
-        default=_DEFAULTS.acceleration_scale, description="Factor on the acceleration limits [1]."
+        default=_DEFAULTS.acceleration_scale,
+        description=f"Factor on the acceleration limits [1], in [{MIN_SCALE:g}, 1].",
     )
     jerk_scale: Scale = Field(
-        default=_DEFAULTS.jerk_scale, description="Factor on the jerk limits [1]."
+        default=_DEFAULTS.jerk_scale,
+        description=f"Factor on the jerk limits [1], in [{MIN_SCALE:g}, 1].",
     )
 
 
@@ -193,7 +237,8 @@ SamplePeriod = Annotated[
     float,
     Field(
         ge=SAMPLE_PERIOD_RANGE[0], le=SAMPLE_PERIOD_RANGE[1],
-        description="Time between output samples [s] (controllers want at least 1 ms).",
+        description=f"Time between output samples [s], in [{SAMPLE_PERIOD_RANGE[0]:g}, "
+        f"{SAMPLE_PERIOD_RANGE[1]:g}] (controllers want at least 1 ms).",
     ),
 ]  # fmt: skip
 IKMethodField = Annotated[
@@ -242,8 +287,9 @@ class PlanRequest(DocumentModel):
         default="columns",
         description="Response layout: column arrays, or JointTrajectory-shaped points.",
     )
-    deadline_s: Annotated[float, Field(gt=0, le=MAX_DEADLINE_S)] | None = Field(
-        default=None, description="Give up after this long [s]; capped by the server's maximum."
+    deadline_s: Annotated[float, Field(ge=MIN_DEADLINE_S, le=MAX_DEADLINE_S)] | None = Field(
+        default=None, description=f"Give up after this long [s], in [{MIN_DEADLINE_S:g}, "
+        f"{MAX_DEADLINE_S:g}]; capped by the server's maximum.",
     )
 
 
