@@ -38,6 +38,7 @@ from hiika import (
     slot_name,
     solve_ik,
 )
+from hiika.solve import DeadlinePassed
 from planner.types import PlanningError
 
 from .errors import Problem, from_domain
@@ -224,20 +225,23 @@ def run_ik(
         deadline_s: Time budget counted from ``submitted`` [s].
         submitted: ``time.time()`` when the request was admitted.
     """
-    if time.time() - submitted > deadline_s:
+    remaining = deadline_s - (time.time() - submitted)
+    if remaining <= 0:
         return _expired(deadline_s)
     try:
-        return _ik(robot, T, method, seed)
+        return _ik(robot, T, method, seed, time.monotonic() + remaining, deadline_s)
     except Exception as err:  # never let an exception cross the process boundary
         return _internal(f"{type(err).__name__}: {err}\n{traceback.format_exc()}")
 
 
-def _ik(robot: str | dict[str, Any], T: np.ndarray, method: str, seed: list[float] | None
-        ) -> JobResult:  # fmt: skip
+def _ik(robot: str | dict[str, Any], T: np.ndarray, method: str, seed: list[float] | None,
+        deadline: float, deadline_s: float) -> JobResult:  # fmt: skip
     try:
         arm = resolve_robot(robot)
         seeds = None if seed is None else np.tile(np.asarray(seed, dtype=np.float64), (len(T), 1))
-        res = solve_ik(arm, T, method=method, seed=seeds)
+        res = solve_ik(arm, T, method=method, seed=seeds, deadline=deadline)
+    except DeadlinePassed:  # checked inside the batch: the worker is free at once
+        return _expired(deadline_s)
     except HiikaError as err:
         p = from_domain(err, poses_field="poses")
         if p is None:

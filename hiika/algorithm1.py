@@ -40,8 +40,17 @@ def solve_paper(
     gamma: float = np.deg2rad(1.0),
     alpha: float = np.deg2rad(0.001),
     chunk: int = 200,
+    deadline: float | None = None,
 ) -> IKResult:
-    """IK of a batch by Algorithm 1 with Table 4's parameters as defaults (SI units)."""
+    """IK of a batch by Algorithm 1 with Table 4's parameters as defaults (SI units).
+
+    ``deadline`` (an absolute ``time.monotonic()``, or None) is checked between the chunks of
+    the scan (``chunk`` steps of every pending pose), not before the first.
+
+    Raises:
+        DeadlinePassed: the deadline passed.
+    """
+    from .solve import check_deadline  # solve imports this module
     n = tg.w.shape[0]
     est = estimate_q1(robot, tg, delta=delta, tau=tau)
     if seed is not None:
@@ -60,6 +69,8 @@ def solve_paper(
             for start in range(0, steps + 1, chunk):
                 if pending.size == 0:
                     break
+                if j or direction < 0 or start:
+                    check_deadline(deadline, n - pending.size)
                 m = np.arange(start, min(start + chunk, steps + 1))
                 q1 = est[pending, j, None] + direction * alpha * m[None, :]
                 rows = np.repeat(pending, m.size)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -10,7 +11,7 @@ from numpy.typing import ArrayLike
 
 from .algorithm1 import solve_paper
 from .closed_form import solve_analytic, solve_analytic_generic
-from .errors import InvalidJoints
+from .errors import HiikaError, InvalidJoints
 from .hierarchical import solve_hiika, solve_hiika_generic
 from .kinematics import check_joints, check_poses
 from .result import IKResult
@@ -26,6 +27,25 @@ SINGULAR_TOL = 1e-7
 _BLOCK = 1024
 
 
+class DeadlinePassed(HiikaError):
+    """The deadline given to :func:`solve_ik` passed before the batch was solved.
+
+    Attributes:
+        solved: Poses solved when it was noticed.
+    """
+
+    def __init__(self, solved: int) -> None:
+        self.solved = solved
+        super().__init__(f"the IK deadline passed after {solved} poses")
+
+
+def check_deadline(deadline: float | None, solved: int) -> None:
+    """Raises :class:`DeadlinePassed` once ``time.monotonic()`` is past ``deadline`` (None:
+    never)."""
+    if deadline is not None and time.monotonic() > deadline:
+        raise DeadlinePassed(solved)
+
+
 def solve_ik(
     robot: Robot,
     T: ArrayLike,
@@ -33,6 +53,7 @@ def solve_ik(
     method: str = "hiika",
     seed: ArrayLike | None = None,
     singular_tol: float = SINGULAR_TOL,
+    deadline: float | None = None,
     **params: Any,
 ) -> IKResult:
     """Every IK solution of one tool pose or a batch, in 8 fixed branch slots per pose.
@@ -45,6 +66,8 @@ def solve_ik(
         seed: A joint vector (6,) or one per pose (n, 6) [rad]: the first level-1 estimate, the
             choice of 2*pi-equivalents and of the free joint at a singularity.
         singular_tol: Distance to a singular set, relative to the link length, that is flagged.
+        deadline: Absolute ``time.monotonic()`` after which to stop, or None: checked between
+            blocks of poses and, for ``"paper"``, between the chunks of its scan of joint 1.
         **params: Method parameters: ``delta``, ``tau``, ``grid`` (hiika); ``delta``, ``tau``,
             ``sigma``, ``epsilon``, ``gamma``, ``alpha`` (paper, SI units, Table 4 defaults).
 
@@ -55,6 +78,7 @@ def solve_ik(
         InvalidPose: a pose that is not a finite rigid transform (naming its index).
         InvalidJoints: a malformed seed.
         ValueError: an unknown method.
+        DeadlinePassed: ``deadline`` passed.
     """
     if method not in METHODS:
         raise ValueError(f"unknown IK method {method!r}; choose one of {', '.join(METHODS)}")
@@ -76,6 +100,8 @@ def solve_ik(
         "hiika": solve_hiika, "paper": solve_paper, "analytic": solve_analytic,
     }
     solver = solvers[method]
+    if method == "paper" and deadline is not None:
+        params = {**params, "deadline": deadline}
     # Blocks of poses small enough that the solver's working arrays stay in the CPU caches: the
     # solvers are many passes of simple element-wise operations, bound by memory traffic on
     # large arrays. Poses are independent, so the result does not depend on the blocking
@@ -83,6 +109,8 @@ def solve_ik(
     def blocks(poses: np.ndarray, sd: np.ndarray | None) -> IKResult:
         parts = []
         for i in range(0, poses.shape[0], _BLOCK):
+            if i:
+                check_deadline(deadline, i)
             tg = targets(robot, poses[i : i + _BLOCK])
             blk = None if sd is None else sd[i : i + _BLOCK]
             parts.append(solver(robot, tg, seed=blk, singular_tol=singular_tol, **params))

@@ -257,11 +257,11 @@ def duration_loc(o: PlanOptions, robot_limits: Limits, given: Limits | None,
                  tool_limited: bool, err: BudgetExceeded) -> tuple[Loc, str]:  # fmt: skip
     """The request field that drives a duration beyond the budget, and what would fit.
 
-    The sample period for output samples when it is finer than the default or the limits are
-    not scaled; else a scale factor below 1 (the
-    smaller); else the tool limits; else the limit override farthest from the robot's (as a
-    ratio: a small velocity or acceleration lengthens the law, a large acceleration or a small
-    jerk its smoothing window a / j); else the waypoints (the path is that long).
+    The sample period for output samples when it is finer than the default; else a scale
+    factor below 1 (the smaller); else the tool limits; else the limit override farthest from
+    the robot's (as a ratio: a small velocity or acceleration lengthens the law, a large
+    acceleration or a small jerk its smoothing window a / j); else the sample period (output
+    samples) or the waypoints (the path is that long).
 
     Args:
         o: The options (scale factors).
@@ -271,9 +271,7 @@ def duration_loc(o: PlanOptions, robot_limits: Limits, given: Limits | None,
         err: The refusal.
     """
     ratio = err.needed / max(1, err.allowed)
-    if err.quantity == "output_samples" and (
-            o.sample_period < PlanOptions.sample_period
-            or min(o.velocity_scale, o.acceleration_scale) >= 1.0):  # fmt: skip
+    if err.quantity == "output_samples" and o.sample_period < PlanOptions.sample_period:
         return ("sample_period",), err.advice
     scales = {"velocity_scale": o.velocity_scale, "acceleration_scale": o.acceleration_scale}
     name = min(scales, key=lambda k: scales[k])
@@ -294,6 +292,8 @@ def duration_loc(o: PlanOptions, robot_limits: Limits, given: Limits | None,
                 spread[key] = float(np.max(np.abs(np.log(r))))
         key = max(spread, key=lambda k: spread[k])
         return ("limits", key), err.advice
+    if err.quantity == "output_samples":
+        return ("sample_period",), err.advice
     return ("waypoints",), f"a shorter path; {err.advice}"
 
 

@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hiika import N_SLOTS, HiikaError, Robot, pose_errors, solve_ik
+from hiika.solve import DeadlinePassed
 
 from .ladder import Ladder, expand_candidates
 from .path import SampledPath
@@ -30,13 +31,18 @@ from .selection import (
     select_dp,
 )
 from .types import (
+    DeadlineExceeded,
     Discontinuity,
     FloatArray,
     IKRefused,
     Limits,
     PlanOptions,
     UnreachableWaypoint,
+    check_deadline,
 )
+
+#: Poses per IK batch: the deadline is checked between batches (about 0.1 s of HIIKA each).
+IK_CHUNK = 16_384
 
 
 @dataclass(frozen=True)
@@ -58,10 +64,22 @@ class PathIK:
 
     @classmethod
     def solve(cls, robot: Robot, poses: FloatArray, method: str,
-              seed: FloatArray | None = None) -> PathIK:  # fmt: skip
-        """Solves poses (n, 4, 4) [m] in one batch, seeded per pose (n, 6) [rad] if given."""
+              seed: FloatArray | None = None, deadline: float | None = None) -> PathIK:  # fmt: skip
+        """Solves poses (n, 4, 4) [m], seeded per pose (n, 6) [rad] if given, in batches of
+        :data:`IK_CHUNK`; ``deadline`` (absolute ``time.monotonic()``) is checked between
+        batches and inside hiika's (stage "ik")."""
+        if poses.shape[0] > IK_CHUNK:
+            parts = []
+            for i in range(0, poses.shape[0], IK_CHUNK):
+                if i:
+                    check_deadline(deadline, "ik")
+                sd = None if seed is None else seed[i : i + IK_CHUNK]
+                parts.append(cls.solve(robot, poses[i : i + IK_CHUNK], method, sd, deadline))
+            return cls.concatenated(parts)
         try:
-            r = solve_ik(robot, poses, method=method, seed=seed)
+            r = solve_ik(robot, poses, method=method, seed=seed, deadline=deadline)
+        except DeadlinePassed:
+            raise DeadlineExceeded("ik") from None
         except HiikaError as err:  # the poses were checked: this is the IK's own refusal
             raise IKRefused(err) from err
         reasons = np.atleast_1d(r.reason).tolist()
@@ -126,7 +144,8 @@ class PathIK:
 
 
 def solve_along_path(robot: Robot, poses: FloatArray, method: str,
-                     group: NDArray[np.int64] | None = None) -> PathIK:  # fmt: skip
+                     group: NDArray[np.int64] | None = None, *,
+                     deadline: float | None = None) -> PathIK:  # fmt: skip
     """Solves every sample pose (n, 4, 4) [m]; singular samples again, seeded (see module).
 
     Args:
@@ -135,13 +154,18 @@ def solve_along_path(robot: Robot, poses: FloatArray, method: str,
             :mod:`planner.redundancy`), the path each pose lies on, shape (n,) (int); the poses
             of one group are contiguous and in path order. A singular pose is reseeded only
             from a regular neighbour of its own group. None: one path.
+        deadline: Absolute ``time.monotonic()``, or None: checked between IK batches.
+
+    Raises:
+        DeadlineExceeded: stage "ik".
     """
-    ik = PathIK.solve(robot, poses, method)
-    return _reseed_singular(robot, ik, poses, method, group)
+    ik = PathIK.solve(robot, poses, method, deadline=deadline)
+    return _reseed_singular(robot, ik, poses, method, group, deadline)
 
 
 def _reseed_singular(robot: Robot, ik: PathIK, poses: FloatArray, method: str,
-                     group: NDArray[np.int64] | None = None) -> PathIK:  # fmt: skip
+                     group: NDArray[np.int64] | None = None,
+                     deadline: float | None = None) -> PathIK:  # fmt: skip
     """Solve singular samples again, per slot seeded by the nearest regular sample's solution
     (of the same ``group``, when given: see :func:`solve_along_path`).
 
@@ -172,7 +196,7 @@ def _reseed_singular(robot: Robot, ik: PathIK, poses: FloatArray, method: str,
     samples, slots, src = samples[have], slots[have], np.repeat(nb, N_SLOTS)[have]
     if samples.size == 0:
         return ik
-    again = PathIK.solve(robot, poses[samples], method, seed=ik.q[src, slots])
+    again = PathIK.solve(robot, poses[samples], method, seed=ik.q[src, slots], deadline=deadline)
     return ik.with_slots(samples, slots, again, np.arange(samples.size))
 
 
@@ -183,11 +207,13 @@ def select_branches(ik: PathIK, limits: Limits, start: FloatArray | None, o: Pla
     Raises:
         UnreachableWaypoint: a sample without a solution (within the limits), by waypoint.
         Discontinuity: no branch sequence without a jump over ``o.jump_threshold``.
+        DeadlineExceeded: stage "selection", between the DP's chunks.
     """
     try:
         return select_dp(ik.ladder(limits), limits.v_max, start=start,
                          jump_threshold=o.jump_threshold, cost=o.cost,
-                         weights=np.asarray(o.weights))  # fmt: skip
+                         weights=np.asarray(o.weights),
+                         deadline_check=lambda: check_deadline(o.deadline, "selection"))
     except SelectionError as err:
         raise_on_path(err, path)
 

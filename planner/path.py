@@ -30,13 +30,16 @@ from hiika import (
 from . import blend
 from .blend import BlendCorner
 from .process import BlendReport
-from .types import FloatArray, InvalidRequest
+from .types import FloatArray, InvalidRequest, check_deadline
 
 #: Consecutive waypoints closer than both tolerances are one waypoint (they share a sample).
 #: Chosen below the 1e-6 m / 1e-6 rad to which a plan reproduces each waypoint, and well above
 #: the spacing (about 1e-9) at which TOPP-RA already pays a 13 % duration penalty.
 DEDUPE_TRANSLATION = 1e-7  # m
 DEDUPE_ROTATION = 1e-7  # rad
+
+#: Waypoints of a blended path sampled between two deadline checks.
+DEADLINE_EVERY = 256
 
 #: Allowed deviation of a waypoint's rotation block from orthonormality, and of its bottom row.
 RIGID_TOLERANCE = 1e-6
@@ -252,6 +255,7 @@ def sample_path(
     max_step_rotation: float = 0.05,
     densify: bool = True,
     blend_radius: ArrayLike | None = None,
+    deadline: float | None = None,
 ) -> SampledPath:
     """Sample the Cartesian path through the waypoints.
 
@@ -267,6 +271,10 @@ def sample_path(
             first and last waypoints are always exact; a radius is reduced to half of each
             neighbouring segment, with a warning (``blend_warnings``). Merged duplicates take
             the radius of the first of them.
+        deadline: Absolute ``time.monotonic()``, or None: checked every
+            :data:`DEADLINE_EVERY` waypoints of a blended path (stage "sampling"; the
+            straight path is sampled in one vectorised pass, bounded by
+            :mod:`planner.budget`).
 
     Returns:
         The samples and the sample index of each request waypoint (for a blended one, the
@@ -278,6 +286,7 @@ def sample_path(
     Raises:
         InvalidRequest: malformed waypoints (see :func:`check_waypoints`), step bounds <= 0,
             or a blend radius that is negative, not finite or of the wrong shape.
+        DeadlineExceeded: stage "sampling".
     """
     W = check_waypoints(waypoints)
     if W.shape[0] == 0:
@@ -295,7 +304,7 @@ def sample_path(
         used, warnings = _blend_radii(K, kept, mapping, radii)
         if np.any(used > 0.0):
             return _blended(K, kept, mapping, radii, used, warnings, max_step_translation,
-                            max_step_rotation, densify)  # fmt: skip
+                            max_step_rotation, densify, deadline)  # fmt: skip
     else:
         warnings = ()
     if not densify or K.shape[0] == 1:
@@ -332,7 +341,7 @@ def _blend_radii(K: FloatArray, kept: NDArray[np.int64], mapping: NDArray[np.int
 def _blended(K: FloatArray, kept: NDArray[np.int64], mapping: NDArray[np.int64],
              requested: FloatArray, used: FloatArray, warnings: tuple[str, ...],
              max_step_translation: float, max_step_rotation: float,
-             densify: bool) -> SampledPath:  # fmt: skip
+             densify: bool, deadline: float | None = None) -> SampledPath:  # fmt: skip
     """:func:`sample_path` with blended corners: straight pieces and blend curves in turn."""
     M = K.shape[0]
     corners = {k: blend.corner(int(kept[k]), float(used[k]), K[k - 1], K[k], K[k + 1])
@@ -354,6 +363,8 @@ def _blended(K: FloatArray, kept: NDArray[np.int64], mapping: NDArray[np.int64],
         count += samples.shape[0]
 
     for k in range(M - 1):
+        if k % DEADLINE_EVERY == DEADLINE_EVERY - 1:
+            check_deadline(deadline, "sampling")
         c_a, c_b = corners.get(k), corners.get(k + 1)
         if c_a is None:
             kept_sample[k] = count

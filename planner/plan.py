@@ -124,7 +124,8 @@ def _sample(robot: Robot, waypoints: ArrayLike, start: ArrayLike | Start | None,
     admit_path(W, o, proc.blend_radius if proc.blended else None, budget_of(o))
     path = sample_path(W, max_step_translation=o.max_step_translation,
                        max_step_rotation=o.max_step_rotation, densify=o.densify,
-                       blend_radius=proc.blend_radius if proc.blended else None)  # fmt: skip
+                       blend_radius=proc.blend_radius if proc.blended else None,
+                       deadline=o.deadline)  # fmt: skip
     if len(path) == 1 and m > 1 and q_start is None:
         raise InvalidRequest(("waypoints",), "all waypoints are the same pose: nothing to plan")
     return _Request(lim, q_start, W, proc, state, limits), path
@@ -140,7 +141,8 @@ def _solve(robot: Robot, path: SampledPath, req: _Request, o: PlanOptions,
         path, ik, sel = stages.run("ik", resolve_roll, robot, path, tolerance, req.limits,
                                    req.start, o)  # fmt: skip
     else:
-        ik = stages.run("ik", solve_along_path, robot, path.poses, o.ik_method)
+        ik = stages.run("ik", solve_along_path, robot, path.poses, o.ik_method,
+                        deadline=o.deadline)  # fmt: skip
         sel = stages.run("selection", select_branches, ik, req.limits, req.start, o, path)
     return SolvedPath.unrefined(path, ik, sel)
 

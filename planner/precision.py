@@ -110,7 +110,7 @@ def bisect(robot: Robot, solved: SolvedPath, steps: NDArray[np.int64], limits: L
     bisected[old_to_new], bisected[inserted] = solved.bisected, True
     q = solved.selection.q
     seed = 0.5 * (q[steps] + q[steps + 1])
-    new = PathIK.solve(robot, path.targets[inserted], o.ik_method, seed=seed)
+    new = PathIK.solve(robot, path.targets[inserted], o.ik_method, seed=seed, deadline=o.deadline)
     ik = solved.ik.inserted(old_to_new, new)
     check_deadline(o.deadline, "ik")
     selection = select_branches(ik, limits, start, o, path)

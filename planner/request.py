@@ -114,13 +114,13 @@ MIN_PRECISION_ROTATION = 1e-5
 #: Smallest scale factor on a limit: 0.1 % of an arm's speed is a crawl (1 mm/s at 1 m/s);
 #: slower motions last longer than a plan may (planner.budget).
 MIN_SCALE = 1e-3
-#: Ranges of a limit override, per joint [rad/s, rad/s^2, rad/s^3]: from a crawl to beyond
-#: any arm built (industrial arms: a few rad/s, tens of rad/s^2, thousands of rad/s^3).
+#: Ranges (low, high] of a limit override, per joint [rad/s, rad/s^2, rad/s^3]: from a crawl
+#: to beyond any arm built (industrial arms: a few rad/s, tens of rad/s^2, thousands of
+#: rad/s^3).
 VELOCITY_RANGE = (1e-3, 1e2)
 ACCELERATION_RANGE = (1e-2, 1e4)
 JERK_RANGE = (1e-1, 1e6)
-#: Shortest deadline a request may ask for [s]: less than 1 ms is no time to plan in.
-MIN_DEADLINE_S = 1e-3
+
 #: Largest jump threshold [rad]: a full turn allows any step.
 MAX_JUMP_THRESHOLD = 2.0 * math.pi
 #: Largest weight of the "l2" branch cost.
@@ -191,15 +191,15 @@ Scale = Annotated[float, Field(ge=MIN_SCALE, le=1.0)]
 
 
 VelocityVec6 = Annotated[
-    list[Annotated[float, Field(ge=VELOCITY_RANGE[0], le=VELOCITY_RANGE[1])]],
+    list[Annotated[float, Field(gt=VELOCITY_RANGE[0], le=VELOCITY_RANGE[1])]],
     Field(min_length=6, max_length=6),
 ]
 AccelerationVec6 = Annotated[
-    list[Annotated[float, Field(ge=ACCELERATION_RANGE[0], le=ACCELERATION_RANGE[1])]],
+    list[Annotated[float, Field(gt=ACCELERATION_RANGE[0], le=ACCELERATION_RANGE[1])]],
     Field(min_length=6, max_length=6),
 ]
 JerkVec6 = Annotated[
-    list[Annotated[float, Field(ge=JERK_RANGE[0], le=JERK_RANGE[1])]],
+    list[Annotated[float, Field(gt=JERK_RANGE[0], le=JERK_RANGE[1])]],
     Field(min_length=6, max_length=6),
 ]
 
@@ -209,15 +209,15 @@ class PlanLimits(DocumentModel):
 
     velocity: VelocityVec6 | None = Field(
         default=None, description=f"Velocity limit of each joint [rad/s] (the robot's), in "
-        f"[{VELOCITY_RANGE[0]:g}, {VELOCITY_RANGE[1]:g}].",
+        f"({VELOCITY_RANGE[0]:g}, {VELOCITY_RANGE[1]:g}].",
     )
     acceleration: AccelerationVec6 | None = Field(
         default=None, description=f"Acceleration limit of each joint [rad/s^2] (the robot's), "
-        f"in [{ACCELERATION_RANGE[0]:g}, {ACCELERATION_RANGE[1]:g}].",
+        f"in ({ACCELERATION_RANGE[0]:g}, {ACCELERATION_RANGE[1]:g}].",
     )
     jerk: JerkVec6 | None = Field(
         default=None, description=f"Jerk limit of each joint [rad/s^3] (the robot's), in "
-        f"[{JERK_RANGE[0]:g}, {JERK_RANGE[1]:g}].",
+        f"({JERK_RANGE[0]:g}, {JERK_RANGE[1]:g}].",
     )
     velocity_scale: Scale = Field(
         default=_DEFAULTS.velocity_scale,
@@ -287,9 +287,9 @@ class PlanRequest(DocumentModel):
         default="columns",
         description="Response layout: column arrays, or JointTrajectory-shaped points.",
     )
-    deadline_s: Annotated[float, Field(ge=MIN_DEADLINE_S, le=MAX_DEADLINE_S)] | None = Field(
-        default=None, description=f"Give up after this long [s], in [{MIN_DEADLINE_S:g}, "
-        f"{MAX_DEADLINE_S:g}]; capped by the server's maximum.",
+    deadline_s: Annotated[float, Field(gt=0, le=MAX_DEADLINE_S)] | None = Field(
+        default=None, description=f"Give up after this long [s], in (0, {MAX_DEADLINE_S:g}]; "
+        "capped by the server's maximum (a short one costs a fast 504, no work).",
     )
 
 

@@ -14,6 +14,7 @@ Indices in this module are sample (rung) indices; the caller maps them to reques
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -290,6 +291,7 @@ def select_dp(
     weights: ArrayLike | None = None,
     start_weight: float = 1.0,
     value_step: ValueStep | None = None,
+    deadline_check: Callable[[], None] | None = None,
 ) -> Selection:
     """Globally cheapest continuous candidate sequence (dynamic programming over the ladder).
 
@@ -306,6 +308,8 @@ def select_dp(
         start_weight: Weight of the anchor step against the path steps.
         value_step: For a ladder over a redundancy's values (:attr:`Ladder.value`), how far
             the value may change between neighbouring rungs; None: no such constraint.
+        deadline_check: Called between the chunks of rungs (not before the first); raises
+            when the deadline has passed (the error goes through to the caller).
 
     Returns:
         The selection; ``jumps`` is 0.
@@ -331,6 +335,8 @@ def select_dp(
     cols = np.arange(C)
     chunk = max(1, min(_CHUNK, _CHUNK_EDGES // (C * C)))
     for k0 in range(0, n - 1, chunk):
+        if k0 and deadline_check is not None:
+            deadline_check()
         k1 = min(k0 + chunk, n - 1)
         E = _edges(ladder, k0, k1, vm, thr, cost, weights, value_step)
         for i in range(k1 - k0):
