@@ -41,8 +41,9 @@ from .types import (
     check_deadline,
 )
 
-#: Poses per IK batch: the deadline is checked between batches (about 0.1 s of HIIKA each).
-IK_CHUNK = 16_384
+#: Poses per IK batch: the deadline is checked between batches (about 0.1 s of HIIKA each on
+#: an idle core).
+IK_CHUNK = 4_096
 
 
 @dataclass(frozen=True)
