@@ -26,6 +26,9 @@ from .robot import Robot
 from .slots import slot_signs
 from .targets import Targets, reach_reasons
 
+#: Most (pose, step) pairs of the scan evaluated between two deadline checks.
+SCAN_CANDIDATES = 20_000
+
 
 def solve_paper(
     robot: Robot,
@@ -66,12 +69,18 @@ def solve_paper(
     for j in range(est.shape[1]):
         pending = np.arange(n)
         for direction in (1.0, -1.0):
-            for start in range(0, steps + 1, chunk):
+            start = 0
+            while start <= steps:
                 if pending.size == 0:
                     break
                 if j or direction < 0 or start:
                     check_deadline(deadline, n - pending.size)
-                m = np.arange(start, min(start + chunk, steps + 1))
+                # At most SCAN_CANDIDATES (pose, step) pairs per chunk, so that a deadline is
+                # checked every few tens of ms however many poses are pending; the first
+                # accepted step per pose does not depend on the chunking.
+                width = max(1, min(chunk, SCAN_CANDIDATES // pending.size))
+                m = np.arange(start, min(start + width, steps + 1))
+                start += width
                 q1 = est[pending, j, None] + direction * alpha * m[None, :]
                 rows = np.repeat(pending, m.size)
                 q1f = q1.ravel()
