@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -11,7 +12,7 @@ from numpy.typing import ArrayLike
 from .algorithm1 import solve_paper
 from .closed_form import solve_analytic, solve_analytic_generic
 from .elementary import TWO_PI
-from .errors import InvalidJoints
+from .errors import HiikaError, InvalidJoints
 from .hierarchical import solve_hiika, solve_hiika_generic
 from .kinematics import check_poses
 from .result import IKResult
@@ -32,6 +33,25 @@ _BLOCK = 1024
 SEED_BOUND = 1e3
 
 
+class DeadlinePassed(HiikaError):
+    """The deadline given to :func:`solve_ik` passed before the batch was solved.
+
+    Attributes:
+        solved: Poses solved when it was noticed.
+    """
+
+    def __init__(self, solved: int) -> None:
+        self.solved = solved
+        super().__init__(f"the IK deadline passed after {solved} poses")
+
+
+def check_deadline(deadline: float | None, solved: int) -> None:
+    """Raises :class:`DeadlinePassed` once ``time.monotonic()`` is past ``deadline`` (None:
+    never)."""
+    if deadline is not None and time.monotonic() > deadline:
+        raise DeadlinePassed(solved)
+
+
 def solve_ik(
     robot: Robot,
     T: ArrayLike,
@@ -39,6 +59,7 @@ def solve_ik(
     method: str = "hiika",
     seed: ArrayLike | None = None,
     singular_tol: float = SINGULAR_TOL,
+    deadline: float | None = None,
     **params: Any,
 ) -> IKResult:
     """Every IK solution of one tool pose or a batch, in 8 fixed branch slots per pose.
@@ -54,6 +75,8 @@ def solve_ik(
             at a singularity (the seed's angle). It never decides whether a solution is within
             the limits (see :func:`_seeds`).
         singular_tol: Distance to a singular set, relative to the link length, that is flagged.
+        deadline: Absolute ``time.monotonic()`` after which to stop, or None: checked between
+            blocks of poses and, for ``"paper"``, between the chunks of its scan of joint 1.
         **params: Method parameters: ``delta``, ``tau``, ``grid`` (hiika); ``delta``, ``tau``,
             ``sigma``, ``epsilon``, ``gamma``, ``alpha`` (paper, SI units, Table 4 defaults).
 
@@ -65,6 +88,7 @@ def solve_ik(
         InvalidJoints: a malformed seed, or one with a joint not finite or beyond
             :data:`SEED_BOUND` (naming the pose index of a per-pose seed, and the joint).
         ValueError: an unknown method.
+        DeadlinePassed: ``deadline`` passed.
     """
     if method not in METHODS:
         raise ValueError(f"unknown IK method {method!r}; choose one of {', '.join(METHODS)}")
@@ -79,6 +103,8 @@ def solve_ik(
         "hiika": solve_hiika, "paper": solve_paper, "analytic": solve_analytic,
     }
     solver = solvers[method]
+    if method == "paper" and deadline is not None:
+        params = {**params, "deadline": deadline}
     # Blocks of poses small enough that the solver's working arrays stay in the CPU caches: the
     # solvers are many passes of simple element-wise operations, bound by memory traffic on
     # large arrays. Poses are independent, so the result does not depend on the blocking
@@ -86,6 +112,8 @@ def solve_ik(
     def blocks(poses: np.ndarray, sd: np.ndarray | None) -> IKResult:
         parts = []
         for i in range(0, poses.shape[0], _BLOCK):
+            if i:
+                check_deadline(deadline, i)
             tg = targets(robot, poses[i : i + _BLOCK])
             blk = None if sd is None else sd[i : i + _BLOCK]
             parts.append(solver(robot, tg, seed=blk, singular_tol=singular_tol, **params))

@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 
 from hiika import Robot, forward_kinematics
 
+from .budget import admit_bisection, budget_of
 from .ik_along_path import PathIK, select_branches, where_on_path
 from .path import SampledPath, deviation_from_path, insert_midpoints, midpoint_deviation
 from .selection import Selection
@@ -97,14 +98,19 @@ def bisect(robot: Robot, solved: SolvedPath, steps: NDArray[np.int64], limits: L
     """Inserts the Cartesian midpoint of the given path steps, solves it, selects again.
 
     Each midpoint is solved seeded by the joint-space midpoint of its step's selection.
+
+    Raises:
+        BudgetExceeded: the path would hold more samples than the options' budget allows
+            (at ``("interpolation", "precision")``), before any is inserted.
     """
+    admit_bisection(len(solved.path), int(np.size(steps)), o, budget_of(o))
     path, old_to_new = insert_midpoints(solved.path, steps)
     inserted = np.setdiff1d(np.arange(len(path)), old_to_new)
     bisected = np.zeros(len(path), dtype=bool)
     bisected[old_to_new], bisected[inserted] = solved.bisected, True
     q = solved.selection.q
     seed = 0.5 * (q[steps] + q[steps + 1])
-    new = PathIK.solve(robot, path.targets[inserted], o.ik_method, seed=seed)
+    new = PathIK.solve(robot, path.targets[inserted], o.ik_method, seed=seed, deadline=o.deadline)
     ik = solved.ik.inserted(old_to_new, new)
     check_deadline(o.deadline, "ik")
     selection = select_branches(ik, limits, start, o, path)
