@@ -31,6 +31,7 @@ from pydantic import TypeAdapter, ValidationError
 import hiika
 from hiika import (
     SINGULAR_NAMES,
+    DeadlinePassed,
     HiikaError,
     Robot,
     load_robot,
@@ -38,7 +39,6 @@ from hiika import (
     slot_name,
     solve_ik,
 )
-from hiika.solve import DeadlinePassed
 from planner.types import PlanningError
 
 from .errors import Problem, from_domain
@@ -307,7 +307,8 @@ def _plan(request: dict[str, Any], remaining: float, max_samples: int) -> JobRes
     try:
         req = PlanRequest.model_validate(request)
         args = plan_arguments(req)
-        opts = dataclasses.replace(args.options, deadline=time.monotonic() + remaining)
+        opts = dataclasses.replace(args.options, deadline=time.monotonic() + remaining,
+                                   max_samples=max_samples)  # fmt: skip
         traj = plan(args.robot, args.waypoints, options=opts, limits=args.limits,
                     start=args.start,
                     process=args.process)  # fmt: skip

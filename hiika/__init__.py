@@ -33,7 +33,14 @@ conversions, :func:`warm_up` and the errors. See the README for conventions (mod
 frames, SI units).
 """
 
-from .errors import HiikaError, InvalidJoints, InvalidPose, InvalidRobot, UnknownRobot
+from .errors import (
+    DeadlinePassed,
+    HiikaError,
+    InvalidJoints,
+    InvalidPose,
+    InvalidRobot,
+    UnknownRobot,
+)
 from .kinematics import check_joints, check_poses, forward_kinematics, link_frames, pose_errors
 from .result import (
     COUPLED_JOINTS,
@@ -71,6 +78,7 @@ __all__ = [
     "IKResult",
     "InvalidJoints",
     "InvalidPose",
+    "DeadlinePassed",
     "InvalidRobot",
     "Robot",
     "UnknownRobot",

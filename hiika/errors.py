@@ -39,3 +39,15 @@ class InvalidJoints(HiikaError):
         self.index, self.reason = index, reason
         where = "joint vector" if index is None else f"joint vector {index}"
         super().__init__(f"{where} is invalid: {reason}")
+
+
+class DeadlinePassed(HiikaError):
+    """The deadline given to :func:`solve_ik` passed before the batch was solved.
+
+    Attributes:
+        solved: Poses solved when it was noticed.
+    """
+
+    def __init__(self, solved: int) -> None:
+        self.solved = solved
+        super().__init__(f"the IK deadline passed after {solved} poses")

@@ -12,7 +12,7 @@ from numpy.typing import ArrayLike
 from .algorithm1 import solve_paper
 from .closed_form import solve_analytic, solve_analytic_generic
 from .elementary import TWO_PI
-from .errors import HiikaError, InvalidJoints
+from .errors import DeadlinePassed, InvalidJoints
 from .hierarchical import solve_hiika, solve_hiika_generic
 from .kinematics import check_poses
 from .result import IKResult
@@ -31,18 +31,6 @@ _BLOCK = 1024
 #: themselves must meet (``hiika.robot``), so that a seed anywhere within any arm's limits
 #: passes, and a value no joint reading could be (1e308, an overflowed counter) is refused.
 SEED_BOUND = 1e3
-
-
-class DeadlinePassed(HiikaError):
-    """The deadline given to :func:`solve_ik` passed before the batch was solved.
-
-    Attributes:
-        solved: Poses solved when it was noticed.
-    """
-
-    def __init__(self, solved: int) -> None:
-        self.solved = solved
-        super().__init__(f"the IK deadline passed after {solved} poses")
 
 
 def check_deadline(deadline: float | None, solved: int) -> None:

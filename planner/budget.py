@@ -86,11 +86,8 @@ DEFAULT_BUDGET = Budget.of_memory()
 
 def budget_of(o: PlanOptions) -> Budget:
     """The budget of a plan's options: ``max_samples`` (output samples) and ``work_bytes``
-    (memory beyond the idle process [bytes]) when the options carry them, else the defaults."""
-    work = getattr(o, "work_bytes", None)
-    samples = getattr(o, "max_samples", None)
-    return Budget.of_memory(DEFAULT_WORK_BYTES if work is None else int(work),
-                            DEFAULT_MAX_SAMPLES if samples is None else int(samples))  # fmt: skip
+    (memory beyond the idle process [bytes])."""
+    return Budget.of_memory(int(o.work_bytes), int(o.max_samples))
 
 
 class BudgetExceeded(InvalidRequest):

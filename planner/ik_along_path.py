@@ -15,8 +15,7 @@ from typing import NoReturn
 import numpy as np
 from numpy.typing import NDArray
 
-from hiika import N_SLOTS, HiikaError, Robot, pose_errors, solve_ik
-from hiika.solve import DeadlinePassed
+from hiika import N_SLOTS, DeadlinePassed, HiikaError, Robot, pose_errors, solve_ik
 
 from .ladder import Ladder, expand_candidates
 from .path import SampledPath

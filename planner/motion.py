@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 
 from hiika import Robot
 
+from .budget import budget_of
 from .precision import Deviation, SolvedPath, deviation
 from .process import Start
 from .timing import TimedPath, approach_move, concatenate, time_parameterize
@@ -132,8 +133,8 @@ def approach_to(solved: SolvedPath, limits: Limits, start: Start | FloatArray | 
     if not s.moving and np.max(np.abs(q0 - s.positions)) <= START_TOLERANCE:
         return None
     return approach_move(s.positions, q0, limits, sample_period=o.sample_period,
-                         start_velocity=s.velocities,
-                         start_acceleration=s.accelerations)  # fmt: skip
+                         start_velocity=s.velocities, start_acceleration=s.accelerations,
+                         budget=budget_of(o))  # fmt: skip
 
 
 def time_motion(solved: SolvedPath, approach: TimedPath | None, limits: Limits,
@@ -166,7 +167,8 @@ def time_motion(solved: SolvedPath, approach: TimedPath | None, limits: Limits,
         return Motion(approach, None, float(approach.duration),
                       _echo_start(approach.positions, start), stage_times)  # fmt: skip
     timed = time_parameterize(solved.selection.q, limits, sample_period=o.sample_period,
-                              deadline=o.deadline, exact=exact, tool=tool)  # fmt: skip
+                              deadline=o.deadline, exact=exact, tool=tool,
+                              budget=budget_of(o))  # fmt: skip
     for stage, seconds in timed.stage_times.items():
         stage_times[stage] = stage_times.get(stage, 0.0) + seconds
     t0 = time.perf_counter()

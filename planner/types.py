@@ -231,6 +231,9 @@ class PlanOptions:
         ik_method: "hiika" (default), "analytic" or "paper".
         deadline: Absolute ``time.monotonic()`` after which planning stops with
             :class:`DeadlineExceeded`, or None.
+        max_samples: Most output samples a plan may have (see :mod:`planner.budget`).
+        work_bytes: Memory a plan may use beyond the idle process [bytes]: bounds the path
+            samples and the jerk stage's check grid, checked before they are allocated.
     """
 
     max_step_translation: float = 0.005
@@ -247,6 +250,8 @@ class PlanOptions:
     jerk_scale: float = 1.0
     ik_method: str = "hiika"
     deadline: float | None = None
+    max_samples: int = 100_000
+    work_bytes: int = 256 * 2**20
 
 
 def _no_tool_limits() -> ToolLimits:

@@ -141,7 +141,7 @@ def test_examples_bundle_writes_the_shipped_bundle_byte_for_byte(tmp_path: Path)
     out = tmp_path / "examples.json"
     proc = run(sys.executable, "-m", "api.examples_bundle", "-o", out)
     assert proc.returncode == 0, proc.stderr
-    assert f"wrote 4 examples to {out}" in proc.stderr
+    assert f"wrote 6 examples to {out}" in proc.stderr
     assert out.read_bytes() == BUNDLE.read_bytes(), (
         "api/static/examples.json is stale: run `make examples-bundle`"
     )

@@ -24,8 +24,7 @@ import pytest
 
 import planner.ik_along_path as ik_along_path
 import planner.time_law as time_law
-from hiika import forward_kinematics, load_robot, solve_ik
-from hiika.solve import DeadlinePassed
+from hiika import DeadlinePassed, forward_kinematics, load_robot, solve_ik
 from planner import DeadlineExceeded, InvalidRequest, Limits, PlanOptions, parse_request, plan
 from planner.budget import Budget, BudgetExceeded, path_sample_bound
 from planner.ik_along_path import PathIK, select_branches
