@@ -127,3 +127,60 @@ class BoxSmoothedLaw:
         t[s_target <= 0.0] = 0.0
         t[s_target >= self.length] = self.duration
         return t
+
+
+def jerk_bounded_speeds(
+    p1: FloatArray, p2: FloatArray, p3: FloatArray, ds: FloatArray, x: FloatArray,
+    a_max: FloatArray, j_max: FloatArray,
+) -> FloatArray:
+    """TOPP-RA's squared path speeds lowered where the path's third derivative alone would
+    exceed a jerk limit, kept reachable under the acceleration limits.
+
+    TOPP-RA bounds velocity and acceleration only. Where the joint path turns sharply over a
+    short stretch (a small blended corner), its law keeps a speed at which the jerk term
+    p3 sd^3 is orders of magnitude beyond the limit, on a dip shorter than the time warp's
+    knot spacing: the warp could only slow down a stretch several knots wide (or the whole
+    path). So the seed's speed is capped at ``sd <= min_i (j_i / |p3_i|)^(1/3)`` first, and
+    the capped profile is made reachable again by TOPP-RA's discretisation (path acceleration
+    u constant on each interval, the joint acceleration constraints ``|p1 u + p2 x| <= a`` at
+    its start): a backward pass that brakes into every lowered point, then a forward pass
+    that accelerates out of it. The result is at most ``x`` everywhere, so velocity limits
+    (and tool speed bounds) still hold; the warp checks every limit afterwards as before.
+
+    Args:
+        p1, p2, p3: Path derivatives at the gridpoints, each shape (N + 1, dof).
+        ds: Gridpoint spacing, shape (N,).
+        x: TOPP-RA's squared path speeds, shape (N + 1,), 0 at both ends.
+        a_max, j_max: Joint limits, shape (dof,) [rad/s^2, rad/s^3].
+
+    Returns:
+        The squared path speeds, shape (N + 1,), positive inside, 0 at both ends.
+    """
+    with np.errstate(divide="ignore"):
+        cap = np.min((np.asarray(j_max, dtype=float) / np.abs(p3)) ** (2.0 / 3.0), axis=1)
+    if not np.any(cap < x):
+        return x
+    y = np.minimum(x, cap)
+    a_max = np.asarray(a_max, dtype=float)
+    # Per gridpoint and joint, -a <= p1 u + p2 x <= a reads u >= c + d x and u <= -c + e x
+    # (for p1 != 0), with c = -a / |p1|, d = -sign(p1) p2 / |p1| = e.
+    moving = np.abs(p1) > 1e-12
+    inv = np.where(moving, 1.0 / np.where(moving, np.abs(p1), 1.0), 0.0)
+    c = -a_max * inv
+    d = -np.sign(p1) * p2 * inv
+    for k in range(y.size - 2, -1, -1):
+        # Braking from k to k + 1: y_{k+1} - y_k >= 2 ds (c + d y_k) for every joint.
+        den = 1.0 + 2.0 * ds[k] * d[k]
+        binding = moving[k] & (den > 0.0)
+        if binding.any():
+            bound = (y[k + 1] - 2.0 * ds[k] * c[k][binding]) / den[binding]
+            y[k] = min(y[k], float(bound.min()))
+    for k in range(y.size - 1):
+        # Accelerating from k to k + 1: y_{k+1} <= y_k + 2 ds (-c + d y_k).
+        if moving[k].any():
+            u_hi = float(np.min((-c[k] + d[k] * y[k])[moving[k]]))
+            y[k + 1] = min(y[k + 1], max(y[k] + 2.0 * ds[k] * u_hi, 0.0))
+    y[0] = y[-1] = 0.0
+    if np.any(y[:-1] + y[1:] <= 0.0):
+        return x  # pragma: no cover (the forward pass leaves 0 with a positive acceleration)
+    return y

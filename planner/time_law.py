@@ -29,7 +29,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 
 from planner.joint_path import PathEvaluator, QuinticPath, path_derivatives, path_joint_derivatives
-from planner.smoothed_law import BoxSmoothedLaw
+from planner.smoothed_law import BoxSmoothedLaw, jerk_bounded_speeds
 from planner.time_warp import TimeWarp, warped_path_derivatives
 from planner.tool_limits import ToolAlongPath
 from planner.types import FloatArray, Limits
@@ -182,6 +182,8 @@ def jerk_limited_law(
         The law, its warp and its utilisation.
     """
     tau = float(np.max(np.asarray(a_max) / np.asarray(j_max)))
+    p1, p2, p3 = (d.T for d in path_derivatives(evaluate, gridpoints, (1, 2, 3)))
+    x = jerk_bounded_speeds(p1, p2, p3, np.diff(gridpoints), x, a_max, j_max)
     law = BoxSmoothedLaw(gridpoints, x, tau)
     warp = TimeWarp(law.duration, knot_spacing)
     grid = _CheckGrid.build(law, warp, evaluate, (v_max, a_max, j_max), target,
