@@ -321,19 +321,7 @@ def _assert_blends(robot: hiika.Robot, W: np.ndarray, radius: float, o: PlanOpti
 
 
 class BlendedPlanLonger(AssertionError):
-    """The known planner defect below: a blended plan lasts longer than the exact one."""
-
-
-#: Planner defect (reported): small blends on corners of drawn polygons make the plan LONGER
-#: than the exact one, although TOPP-RA's velocity/acceleration-only duration of the blended
-#: path is shorter: the jerk-limited time law loses it over the blend's short, strongly curved
-#: joint path. Strict: when it is fixed the mark must go.
-KNOWN_LONGER_BLEND = pytest.mark.xfail(
-    strict=True,
-    raises=BlendedPlanLonger,
-    reason="planner defect: a 5 mm blend lengthens the plan of the drawn polygon of "
-    "offset-base-tool (3.19 s against 2.53 s exact; TOPP-RA vel/acc 1.00 s against 1.06 s)",
-)
+    """A blended plan lasts longer than the exact one."""
 
 
 @pytest.mark.parametrize("radius", [0.005, 0.010])
@@ -344,7 +332,7 @@ def test_blended_square_corners(radius: float) -> None:
     _assert_blends(robot, _square_corners(), radius, PlanOptions(precision=1e-4))
 
 
-@pytest.mark.parametrize("radius", [pytest.param(0.005, marks=KNOWN_LONGER_BLEND), 0.010])
+@pytest.mark.parametrize("radius", [0.005, 0.010])
 def test_blended_polygon_of_another_arm(radius: float) -> None:
     robot = arm("offset-base-tool")
     _, W = _polygon(robot, _rng("polygon", radius))
@@ -436,22 +424,8 @@ def test_moving_start(name: str, case: int) -> None:
 
 # ---------------------------------------------------------------------------- combinations
 class SpeedNotHeld(AssertionError):
-    """The known planner defect below: a reachable segment speed is not reached, and the limit
-    the diagnostics blame is not at its bound on the segment."""
-
-
-#: Planner defect (reported): with blended corners, every segment falls short of its speed by
-#: the same factor (the square's corners blended 5/10/5 mm at 0.05-0.1 m/s: 97.3 % on every
-#: segment; 1 mm blends at 0.05 m/s: 95.4 %, and the plan lasts 19.7 s against 16.6 s exact),
-#: and segment_speeds blames joint limits that are far from their bounds (velocity of joint 0
-#: at 0.16 of its limit on a 0.05 m/s side). Without blends the same speeds reach 99.7 %.
-#: Strict: when it is fixed the mark must go.
-KNOWN_SPEED_NOT_HELD = pytest.mark.xfail(
-    strict=True,
-    raises=SpeedNotHeld,
-    reason="planner defect: with blends every segment reaches only ~97 % of its speed, and "
-    "the joint limit blamed is not at its bound",
-)
+    """A reachable segment speed is not reached, and the limit the diagnostics blame is not at
+    its bound on the segment."""
 
 
 def _assert_segment_speeds(traj: Any, F: Any, requested: np.ndarray, limits: ArmLimits) -> None:
@@ -483,7 +457,6 @@ def _assert_segment_speeds(traj: Any, F: Any, requested: np.ndarray, limits: Arm
         raise SpeedNotHeld("\n".join(short))
 
 
-@KNOWN_SPEED_NOT_HELD
 def test_everything_in_one_plan_on_the_square() -> None:
     """Blends, segment speeds, a free roll, tool limits and a moving start on the square."""
     robot = arm("paper-arm")
