@@ -28,8 +28,14 @@ PathEvaluator = Callable[[FloatArray, int], FloatArray]
 class QuinticPath:
     """A C2 (C4 unless limited) piecewise quintic joint path p(s) through waypoints."""
 
-    def __init__(self, s: FloatArray, q: FloatArray, d1: FloatArray, d2: FloatArray) -> None:
+    def __init__(self, s: FloatArray, q: FloatArray, d1: FloatArray, d2: FloatArray,
+                 bounds: tuple[FloatArray, FloatArray] | None = None) -> None:
+        """The path through knots q (k, dof) at s (k,) with knot derivatives d1, d2 (k, dof);
+        ``bounds`` (q_min, q_max), each (dof,) [rad]: limits the path is proven to stay in,
+        to which positions are clipped (only the power form's rounding, an ulp or so near a
+        knot at a limit, can leave them), or None."""
         self.s, self.q = s, q
+        self.bounds = bounds
         self.h = np.diff(s)
         self.set_derivatives(d1, d2)
 
@@ -106,6 +112,8 @@ class QuinticPath:
                 value += c[p] * factors[p - order] if factors[p - order] != 1.0 else c[p]
             if order:
                 value *= inv_h**order
+            elif self.bounds is not None:
+                np.clip(value, self.bounds[0][:, None], self.bounds[1][:, None], out=value)
             out.append(value)
         return out
 
@@ -157,7 +165,7 @@ def build_path(
     else:
         spline = CubicSpline(s, q)
     d1, d2 = spline(s, 1), spline(s, 2)
-    path = QuinticPath(s, q, d1, d2)
+    path = QuinticPath(s, q, d1, d2, (q_min, q_max))
     shrink = np.ones_like(q)
     slack = 1e-12  # rounding of the Bernstein transform on a piece that sits at a limit
     for _ in range(12):

@@ -103,20 +103,20 @@ def jerk_limited(
     Raises:
         TimingError: stage "jerk" if TOPP-RA's law stops inside the path.
     """
-    old_knot_times: list[FloatArray] = []
+    old_knot_times: list[tuple[BoxSmoothedLaw, FloatArray]] = []
 
     def knot_check_times(law: BoxSmoothedLaw) -> FloatArray:
-        old_knot_times.append(law.time_at(path.s))
+        old_knot_times.append((law, law.time_at(path.s)))
         if tool is None:
-            return old_knot_times[-1]
-        return np.concatenate([old_knot_times[-1], law.time_at(tool.boundaries())])
+            return old_knot_times[-1][1]
+        return np.concatenate([old_knot_times[-1][1], law.time_at(tool.boundaries())])
 
     result = jerk_limited_law(
         path, gridpoints, x, limits.v_max, limits.a_max, limits.j_max,
         extra_check_times=knot_check_times, deadline_check=deadline_check, tool=tool,
     )  # fmt: skip
     warp = result.warp
-    knot_times = warp.new_time(old_knot_times[-1])
+    knot_times = warp.new_time(next(t for law, t in old_knot_times if law is result.law))
     knot_times[0], knot_times[-1] = 0.0, warp.new_duration
     return WarpedLaw(law=result.law, warp=warp, knot_times=knot_times)
 
@@ -182,8 +182,32 @@ def jerk_limited_law(
         The law, its warp and its utilisation.
     """
     tau = float(np.max(np.asarray(a_max) / np.asarray(j_max)))
+    # Two seeds when they differ: TOPP-RA's law, and the same with the speed capped where the
+    # path's third derivative alone breaks a jerk limit (a short sharp dip, such as a small
+    # blend, that the warp can only cover by slowing a stretch of several knots or the whole
+    # path, see :func:`planner.smoothed_law.jerk_bounded_speeds`). The shorter result is kept
+    # (TOPP-RA's on a tie): the cap costs time where the warp alone did better.
     p1, p2, p3 = (d.T for d in path_derivatives(evaluate, gridpoints, (1, 2, 3)))
-    x = jerk_bounded_speeds(p1, p2, p3, np.diff(gridpoints), x, a_max, j_max)
+    capped = jerk_bounded_speeds(p1, p2, p3, np.diff(gridpoints), x, a_max, j_max)
+    seeds = [x] if capped is x else [x, capped]
+    results = [
+        _seeded_law(evaluate, gridpoints, seed, tau, v_max, a_max, j_max, extra_check_times,
+                    target, check_period, knot_spacing, max_iterations, deadline_check, refine,
+                    refine_above, tool)
+        for seed in seeds
+    ]  # fmt: skip
+    return min(results, key=lambda res: res.warp.new_duration)
+
+
+def _seeded_law(
+    evaluate: PathEvaluator, gridpoints: FloatArray, x: FloatArray, tau: float,
+    v_max: FloatArray, a_max: FloatArray, j_max: FloatArray,
+    extra_check_times: Callable[[BoxSmoothedLaw], FloatArray] | None, target: float,
+    check_period: float, knot_spacing: float, max_iterations: int,
+    deadline_check: Callable[[], None] | None, refine: int, refine_above: float,
+    tool: ToolAlongPath | None,
+) -> LawResult:  # fmt: skip
+    """:func:`jerk_limited_law` from one seed x (squared path speeds at the gridpoints)."""
     law = BoxSmoothedLaw(gridpoints, x, tau)
     warp = TimeWarp(law.duration, knot_spacing)
     grid = _CheckGrid.build(law, warp, evaluate, (v_max, a_max, j_max), target,
