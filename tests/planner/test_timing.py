@@ -422,3 +422,31 @@ def test_time_optimal_speed_is_toppras_own(seed):
     )  # fmt: skip
     _, sd, _ = instance.compute_parameterization(0.0, 0.0)[:3]
     assert np.array_equal(x, np.maximum(sd, 0.0) ** 2)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_jerk_bounded_seed_is_below_toppra_and_reachable(seed: int) -> None:
+    """The jerk-capped seed of the time law: never above TOPP-RA's speeds, within the cap
+    j / |p3| at every gridpoint, and reachable by TOPP-RA's discretisation (u constant on each
+    interval, |p1 u + p2 x| <= a at its start), judged from the definitions here."""
+    from planner import topp
+    from planner.joint_path import build_path
+    from planner.smoothed_law import jerk_bounded_speeds
+
+    # A dense, sharply turning path (a kink rounded over a few knots), as a small blend gives.
+    qs = smooth_path(40, seed, amplitude=1.0)
+    qs[20:] += np.linspace(0.0, 0.5, 20)[:, None] * np.random.default_rng(seed).normal(size=6)
+    limits = make_limits()
+    path = build_path(qs, limits, lambda k: k)
+    grid = np.unique(np.concatenate([path.s, np.linspace(0.0, path.s[-1], 301)]))
+    x = topp.max_path_speed_squared(grid, path, limits.v_max, limits.a_max)
+    p1, p2, p3 = path(grid, 1), path(grid, 2), path(grid, 3)
+    y = jerk_bounded_speeds(p1, p2, p3, np.diff(grid), x, limits.a_max, limits.j_max)
+    cap = np.min((limits.j_max / np.abs(p3)) ** (2.0 / 3.0), axis=1)
+    assert np.any(cap < x)  # the cap binds somewhere: the test can fail
+    assert np.all(y <= x) and y[0] == 0.0 and y[-1] == 0.0
+    assert np.all(y[1:-1] > 0.0)
+    assert np.all(y <= cap * (1 + 1e-12))
+    u = np.diff(y) / (2.0 * np.diff(grid))
+    acc = np.abs(p1[:-1] * u[:, None] + p2[:-1] * y[:-1, None])
+    assert np.max(acc / limits.a_max) <= 1.0 + 1e-9
