@@ -1,4 +1,10 @@
-"""``python -m api --host H --port P``: run the service with uvicorn."""
+"""``python -m api --host H --port P``: run the service with uvicorn.
+
+uvicorn runs its h11 protocol subclassed (:mod:`api.server`): a request head must arrive within
+``HIIKA_HEADER_TIMEOUT_S``, and the server's own 400 and 408 are problem+json. An idle
+keep-alive connection is closed after 5 s (uvicorn's ``timeout_keep_alive``), a request head is
+at most 16 KiB (h11's limit; more is a 400).
+"""
 
 from __future__ import annotations
 
@@ -8,21 +14,26 @@ import uvicorn
 
 from .app import create_app
 from .logs import configure_logging
+from .server import h11_protocol
 from .settings import get_settings
+from .timeouts import get_read_timeouts
 
 
 def main(argv: list[str] | None = None) -> None:
     """Parse the command line and serve until SIGINT or SIGTERM."""
     settings = get_settings()
+    timeouts = get_read_timeouts()
     parser = argparse.ArgumentParser(prog="python -m api", description=__doc__)
     parser.add_argument("--host", default=settings.host, help="address to bind (HIIKA_HOST)")
     parser.add_argument("--port", type=int, default=settings.port, help="port (HIIKA_PORT)")
     args = parser.parse_args(argv)
     configure_logging(settings.log_level, settings.log_json)
     uvicorn.run(
-        create_app(settings),
+        create_app(settings, timeouts),
         host=args.host,
         port=args.port,
+        http=h11_protocol(timeouts.header_timeout_s),
+        timeout_keep_alive=5,
         log_config=None,
         access_log=False,
         timeout_graceful_shutdown=10,

@@ -9,17 +9,17 @@ from typing import Any
 
 from fastapi import Depends, FastAPI
 from fastapi.openapi.utils import get_openapi
-from starlette.middleware.cors import CORSMiddleware
 from starlette.staticfiles import StaticFiles
 
 from . import worker
 from .docs import install_docs
 from .errors import PROBLEM_MEDIA_TYPE, install_handlers
 from .metrics import Metrics
-from .middleware import RequestGuard
+from .middleware import ProblemCORSMiddleware, RequestGuard
 from .pool import WorkerPool
 from .routes import ops, preset_list, require_token, v1
 from .settings import Settings, get_settings
+from .timeouts import ReadTimeouts, get_read_timeouts
 from .web import STATIC_DIR, install_web
 
 log = logging.getLogger("api")
@@ -49,13 +49,16 @@ def _problem_openapi(app: FastAPI) -> dict[str, Any]:
     return app.openapi_schema
 
 
-def create_app(settings: Settings | None = None) -> FastAPI:
+def create_app(settings: Settings | None = None, timeouts: ReadTimeouts | None = None) -> FastAPI:
     """Build the service.
 
     Args:
         settings: Configuration; None reads it from the ``HIIKA_*`` environment.
+        timeouts: Read timeouts (the body's applies here); None reads them from the
+            ``HIIKA_*`` environment.
     """
     settings = settings or get_settings()
+    timeouts = timeouts or get_read_timeouts()
     metrics = Metrics()
 
     @asynccontextmanager
@@ -94,7 +97,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.openapi = lambda: _problem_openapi(app)  # type: ignore[method-assign]
     if settings.cors_origins:
         app.add_middleware(
-            CORSMiddleware,
+            ProblemCORSMiddleware,
             allow_origins=settings.cors_origins,
             allow_methods=["GET", "POST"],
             allow_headers=["Authorization", "Content-Type", "X-Request-ID"],
@@ -102,6 +105,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         )
     json_paths = {"/v1/fk", "/v1/ik", "/v1/plan"}
     app.add_middleware(
-        RequestGuard, metrics=metrics, max_body_bytes=settings.max_body_bytes, json_paths=json_paths
-    )
+        RequestGuard, metrics=metrics, max_body_bytes=settings.max_body_bytes,
+        json_paths=json_paths, body_timeout_s=timeouts.body_timeout_s,
+    )  # fmt: skip
     return app

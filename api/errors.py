@@ -113,12 +113,42 @@ def problem_response(p: Problem, instance: str = "") -> JSONResponse:
 
 
 
-def from_domain(exc: Exception, *, poses_field: str = "poses") -> Problem | None:
+#: Where a request's deadline can pass, beyond the stages of :func:`planner.plan`
+#: (:data:`planner.DEADLINE_STAGES`), as the end of the sentence "The deadline of 2 s passed ...".
+_DEADLINE_WHERE = {
+    "queue": "before a worker could start the request",
+    "worker": "before its worker answered",
+    "ik": "while solving inverse kinematics",
+}
+
+
+def deadline_problem(deadline_s: float | None, stage: str) -> Problem:
+    """504: the request's deadline passed in ``stage``.
+
+    Args:
+        deadline_s: The deadline that applied to the request [s], or None when unknown.
+        stage: ``"queue"`` (the request waited for a worker past its deadline), ``"worker"``
+            (the worker did not answer within the deadline and its guard time), ``"ik"``, or
+            one of :data:`planner.DEADLINE_STAGES` (the planning stage that was running).
+    """
+    where = _DEADLINE_WHERE.get(stage, f"during planning, in the {stage} stage")
+    budget = "" if deadline_s is None else f" of {deadline_s:.3g} s"
+    msg = f"the deadline{budget} passed {where}"
+    return Problem(
+        504, "deadline", f"The request's deadline{budget} passed {where}.",
+        ((("body", "deadline_s"), "deadline_exceeded", msg),),
+    )  # fmt: skip
+
+
+def from_domain(
+    exc: Exception, *, poses_field: str = "poses", deadline_s: float | None = None
+) -> Problem | None:
     """Map a domain error of hiika or planner to a problem; None for anything else (a bug).
 
     Args:
         exc: The exception raised by hiika or planner.
         poses_field: The request field whose items hiika's pose indices refer to.
+        deadline_s: The request's deadline [s], named in a 504 (None: not named).
 
     Returns:
         The problem, with ``loc`` pointing into the request body: the error's own location
@@ -126,10 +156,7 @@ def from_domain(exc: Exception, *, poses_field: str = "poses") -> Problem | None
     """
     if isinstance(exc, DeadlineExceeded):
         # The request's time ran out, whatever the stage: not a planning failure (422).
-        detail = f"The request's deadline passed during planning (stage {exc.stage!r})."
-        return Problem(
-            504, "deadline", detail, ((("body", "deadline_s"), "deadline_exceeded", str(exc)),)
-        )
+        return deadline_problem(deadline_s, exc.stage)
     if isinstance(exc, PlanningError):
         if isinstance(exc, NonFiniteOutput):
             return None  # a bug of ours, not of the request
