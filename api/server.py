@@ -18,6 +18,7 @@ import uuid
 from http import HTTPStatus
 
 import h11
+from h11._connection import DEFAULT_MAX_INCOMPLETE_EVENT_SIZE
 from uvicorn.protocols.http.h11_impl import H11Protocol
 
 from .errors import PROBLEM_MEDIA_TYPE, Problem, problem_body
@@ -29,6 +30,16 @@ MALFORMED_HTTP = Problem(
     400, "malformed-http", "The request is not valid HTTP/1.1; the connection is closed.",
     ((("request",), "malformed_http", "the request line or a header could not be parsed"),),
 )  # fmt: skip
+
+
+def head_too_large_problem(max_head_bytes: int) -> Problem:
+    """431: the request head is longer than ``max_head_bytes``."""
+    msg = f"the request line and headers may take at most {max_head_bytes} bytes"
+    return Problem(
+        431, "header-too-large",
+        f"The request line and headers exceed {max_head_bytes} bytes; the connection is closed.",
+        ((("request",), "header_too_large", msg),),
+    )  # fmt: skip
 
 
 def head_timeout_problem(header_timeout_s: float) -> Problem:
@@ -64,7 +75,8 @@ def raw_problem(p: Problem) -> bytes:
 
 
 class ProblemH11Protocol(H11Protocol):
-    """uvicorn's h11 protocol with a request-head timeout and problem+json 400/408.
+    """uvicorn's h11 protocol with a request-head timeout and size, and problem+json
+    400/408/431.
 
     Use :func:`h11_protocol` to make one with a timeout; this base class uses 10 s.
 
@@ -75,6 +87,23 @@ class ProblemH11Protocol(H11Protocol):
 
     header_timeout_s: float = 10.0
     _head_timer: asyncio.TimerHandle | None = None
+
+    def data_received(self, data: bytes) -> None:
+        """Refuse a request head longer than h11's limit, however it arrives.
+
+        h11 refuses a head only while it is incomplete and longer than its limit; one that
+        arrives whole in a single read (up to 256 KiB from asyncio) would pass.
+        """
+        if self.conn.their_state is h11.IDLE:
+            limit = self.config.h11_max_incomplete_event_size or DEFAULT_MAX_INCOMPLETE_EVENT_SIZE
+            pending = self.conn.trailing_data[0] + data
+            if len(pending) > limit and b"\r\n\r\n" not in pending[: limit + 4]:
+                self._disarm_head_timer()
+                if not self.transport.is_closing():
+                    self.transport.write(raw_problem(head_too_large_problem(limit)))
+                    self.transport.close()
+                return
+        super().data_received(data)
 
     def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
         """Start the head timer of the connection's first request."""
@@ -110,8 +139,15 @@ class ProblemH11Protocol(H11Protocol):
         # Past the head (their_state SEND_BODY, DONE, ...) the body timeout of the app applies.
         if self.transport.is_closing() or self.conn.their_state is not h11.IDLE:
             return
-        log.warning("request head not received in time",
-                    extra={"client": self.client, "header_timeout_s": self.header_timeout_s})
+        if not self.conn.trailing_data[0]:
+            # Not a byte of a request yet: an idle connection, closed without an answer that
+            # a client could take for the answer to a request it is sending right now.
+            self.transport.close()
+            return
+        log.warning(
+            "request head not received in time",
+            extra={"client": self.client, "header_timeout_s": self.header_timeout_s},
+        )
         self.transport.write(raw_problem(head_timeout_problem(self.header_timeout_s)))
         self.transport.close()
 

@@ -18,7 +18,8 @@ class ReadTimeouts(BaseSettings):
     Attributes:
         header_timeout_s: Time a connection may take to send a complete request head (request
             line and headers), counted from the connection's opening or from the end of the
-            previous response on it [s]. Past it the server answers 408 and closes.
+            previous response on it [s]. Past it the server answers 408 and closes (a connection
+            that has sent nothing is closed without an answer).
         body_timeout_s: Time a request may take to send its complete body, counted from the end
             of its head [s]. Past it the service answers 408 and closes the connection.
     """
