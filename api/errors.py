@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from http import HTTPStatus
 from typing import Any
 
@@ -118,7 +118,7 @@ def problem_response(p: Problem, instance: str = "") -> JSONResponse:
 _DEADLINE_WHERE = {
     "queue": "before a worker could start the request",
     "worker": "before its worker answered",
-    "ik": "while solving inverse kinematics",
+    "solve": "while solving inverse kinematics",
 }
 
 
@@ -128,15 +128,15 @@ def deadline_problem(deadline_s: float | None, stage: str) -> Problem:
     Args:
         deadline_s: The deadline that applied to the request [s], or None when unknown.
         stage: ``"queue"`` (the request waited for a worker past its deadline), ``"worker"``
-            (the worker did not answer within the deadline and its guard time), ``"ik"``, or
-            one of :data:`planner.DEADLINE_STAGES` (the planning stage that was running).
+            (the worker did not answer within the deadline and its guard time), ``"solve"``
+            (inside ``/v1/ik``'s solver), or one of :data:`planner.DEADLINE_STAGES` (the
+            planning stage that was running, named as ``stage 'jerk'``).
     """
-    where = _DEADLINE_WHERE.get(stage, f"during planning, in the {stage} stage")
+    where = _DEADLINE_WHERE.get(stage, f"during planning, in stage {stage!r}")
     budget = "" if deadline_s is None else f" of {deadline_s:.3g} s"
-    msg = f"the deadline{budget} passed {where}"
     return Problem(
         504, "deadline", f"The request's deadline{budget} passed {where}.",
-        ((("body", "deadline_s"), "deadline_exceeded", msg),),
+        ((("body", "deadline_s"), "deadline_exceeded", f"the deadline{budget} passed {where}"),),
     )  # fmt: skip
 
 
@@ -155,8 +155,10 @@ def from_domain(
         tuple (``("waypoints", 3)``) under ``"body"``, never text parsed back.
     """
     if isinstance(exc, DeadlineExceeded):
-        # The request's time ran out, whatever the stage: not a planning failure (422).
-        return deadline_problem(deadline_s, exc.stage)
+        # The request's time ran out, whatever the stage: not a planning failure (422). The
+        # item's message is the planner's own.
+        p = deadline_problem(deadline_s, exc.stage)
+        return replace(p, errors=tuple((loc, t, str(exc)) for loc, t, _ in p.errors))
     if isinstance(exc, PlanningError):
         if isinstance(exc, NonFiniteOutput):
             return None  # a bug of ours, not of the request

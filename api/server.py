@@ -15,7 +15,9 @@ import asyncio
 import json
 import logging
 import uuid
+from collections.abc import Callable
 from http import HTTPStatus
+from typing import cast
 
 import h11
 from h11._connection import DEFAULT_MAX_INCOMPLETE_EVENT_SIZE
@@ -74,6 +76,60 @@ def raw_problem(p: Problem) -> bytes:
     return ("\r\n".join(head) + "\r\n\r\n").encode("latin-1") + data
 
 
+class _LingeringTransport:
+    """The connection's transport, whose close lingers while the client may still be sending.
+
+    A refusal sent before the request was read (413 from Content-Length, 415, a malformed
+    head) closes the connection. Closing a socket with unread input makes the kernel answer the
+    client's next bytes with a reset, and a reset makes the client's kernel drop the answer it
+    has not read yet: a proxy sending the body it buffered then sees a broken upstream (502)
+    instead of the 413. So, like nginx's ``lingering_close``, the write side is shut first
+    (the answer, then EOF), and what the client still sends is read and dropped until it
+    closes too or ``linger_s`` passes.
+    """
+
+    def __init__(
+        self, transport: asyncio.Transport, linger_s: float, sending: Callable[[], bool]
+    ) -> None:
+        self._transport, self.linger_s, self._sending = transport, linger_s, sending
+        self.lingering = False
+        self._timer: asyncio.TimerHandle | None = None
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self._transport, name)
+
+    def is_closing(self) -> bool:
+        """Whether the connection is closing, lingering included (nothing more is written)."""
+        return self.lingering or self._transport.is_closing()
+
+    def close(self, linger: bool | None = None) -> None:
+        """Close now, or (``linger``) after the answer, the client's EOF or ``linger_s``.
+
+        Args:
+            linger: Whether to linger; None (uvicorn's own calls): when the client is still
+                sending its request body.
+        """
+        if self.lingering:
+            return
+        real = self._transport
+        if linger is None:
+            linger = self._sending()
+        if not linger or real.is_closing() or not real.can_write_eof():
+            self.cancel()
+            real.close()
+            return
+        self.lingering = True
+        real.write_eof()  # after what is buffered: the answer
+        real.resume_reading()
+        self._timer = asyncio.get_running_loop().call_later(self.linger_s, real.close)
+
+    def cancel(self) -> None:
+        """Drop the linger timer (the connection is gone)."""
+        if self._timer is not None:
+            self._timer.cancel()
+            self._timer = None
+
+
 class ProblemH11Protocol(H11Protocol):
     """uvicorn's h11 protocol with a request-head timeout and size, and problem+json
     400/408/431.
@@ -86,7 +142,10 @@ class ProblemH11Protocol(H11Protocol):
     """
 
     header_timeout_s: float = 10.0
+    #: Longest time a closing connection goes on reading what its client still sends [s].
+    linger_s: float = 2.0
     _head_timer: asyncio.TimerHandle | None = None
+    _lingering: _LingeringTransport | None = None
 
     def data_received(self, data: bytes) -> None:
         """Refuse a request head longer than h11's limit, however it arrives.
@@ -94,6 +153,8 @@ class ProblemH11Protocol(H11Protocol):
         h11 refuses a head only while it is incomplete and longer than its limit; one that
         arrives whole in a single read (up to 256 KiB from asyncio) would pass.
         """
+        if self._lingering is not None and self._lingering.lingering:
+            return  # the answer is sent: what follows is read only to be dropped
         if self.conn.their_state is h11.IDLE:
             limit = self.config.h11_max_incomplete_event_size or DEFAULT_MAX_INCOMPLETE_EVENT_SIZE
             pending = self.conn.trailing_data[0] + data
@@ -101,19 +162,31 @@ class ProblemH11Protocol(H11Protocol):
                 self._disarm_head_timer()
                 if not self.transport.is_closing():
                     self.transport.write(raw_problem(head_too_large_problem(limit)))
-                    self.transport.close()
+                    self._close(linger=True)
                 return
         super().data_received(data)
 
     def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
-        """Start the head timer of the connection's first request."""
-        super().connection_made(transport)
+        """Wrap the transport (see :class:`_LingeringTransport`); start the head timer."""
+        self._lingering = _LingeringTransport(
+            transport, self.linger_s, lambda: self.conn.their_state is h11.SEND_BODY
+        )
+        super().connection_made(cast(asyncio.Transport, self._lingering))
         self._arm_head_timer()
 
     def connection_lost(self, exc: Exception | None) -> None:
-        """Drop the head timer with the connection."""
+        """Drop the timers with the connection."""
         self._disarm_head_timer()
+        if self._lingering is not None:
+            self._lingering.cancel()
+            self._lingering.lingering = False  # uvicorn's own close below is a real one
         super().connection_lost(exc)
+
+    def _close(self, *, linger: bool) -> None:
+        if self._lingering is not None:
+            self._lingering.close(linger=linger)
+        else:
+            self.transport.close()
 
     def on_response_complete(self) -> None:
         """Start the head timer of the next request on this connection.
@@ -161,7 +234,7 @@ class ProblemH11Protocol(H11Protocol):
         # Not once a response has started on the connection: the bytes would land inside it.
         if not self.transport.is_closing() and self.conn.our_state in (h11.IDLE, h11.SEND_RESPONSE):
             self.transport.write(raw_problem(MALFORMED_HTTP))
-        self.transport.close()
+        self._close(linger=True)
 
 
 def h11_protocol(header_timeout_s: float) -> type[H11Protocol]:

@@ -110,8 +110,8 @@ def _until_closed(sock: socket.socket, started: float, limit_s: float) -> Answer
 
 
 def _send_and_wait(server: LiveServer, data: bytes, limit_s: float = 30.0) -> Answer:
+    started = time.monotonic()  # before the server can have started its timer
     with socket.create_connection((HOST, _port(server))) as sock:
-        started = time.monotonic()
         sock.sendall(data)
         return _until_closed(sock, started, limit_s)
 
@@ -271,6 +271,22 @@ def test_a_100_mb_body_is_refused_from_its_content_length_before_it_is_sent(
     assert answer.headers["connection"] == "close"
 
 
+def test_a_chunked_body_over_the_limit_gets_413_after_the_client_sent_it_all(
+    server: LiveServer,
+) -> None:
+    # The server answers once 2 000 000 bytes are read and drops the rest it is still sent,
+    # so a client (or a proxy) that sends its whole body reads the 413, not a reset.
+    chunk = b" " * 65_536
+    data = b"".join(b"%x\r\n%s\r\n" % (len(chunk), chunk) for _ in range(128)) + b"0\r\n\r\n"
+    answer = _send_and_wait(
+        server,
+        b"POST /v1/plan HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+        b"Transfer-Encoding: chunked\r\n\r\n" + data,
+    )
+    assert answer.status == 413
+    assert answer.problem()["errors"][0]["type"] == "body_too_large"
+
+
 def test_a_body_with_the_wrong_media_type_is_refused_and_the_connection_closed(
     server: LiveServer,
 ) -> None:
@@ -310,16 +326,16 @@ def test_malformed_http_gets_a_problem_400(server: LiveServer, raw: bytes) -> No
 
 @pytest.mark.parametrize("pieces", [1, 20], ids=["one-write", "in-pieces"])
 def test_a_request_head_over_16_kib_gets_a_problem_431(server: LiveServer, pieces: int) -> None:
+    # Every piece is sent, after the answer too: the server reads what follows its answer
+    # before it closes (a close with unread input would reset the connection, and the reset
+    # would drop the answer before the client reads it).
     head = b"GET / HTTP/1.1\r\nHost: x\r\nX-Big: " + b"a" * 20_000 + b"\r\n\r\n"
     with socket.create_connection((HOST, _port(server))) as sock:
         started = time.monotonic()
         step = -(-len(head) // pieces)
         for i in range(0, len(head), step):
-            # Stop sending once the server has answered: bytes sent to a closed socket draw a
-            # reset, which would discard the answer before it is read.
-            if select.select([sock], [], [], 0.01)[0]:
-                break
             sock.sendall(head[i : i + step])
+            time.sleep(0.01)
         answer = _until_closed(sock, started, HEADER_TIMEOUT_S + MARGIN_S)
     assert answer.status == 431
     assert answer.problem()["errors"][0]["type"] == "header_too_large"
@@ -377,7 +393,8 @@ def test_a_passed_deadline_is_a_504_that_names_it(server: LiveServer) -> None:
     body = resp.json()
     assert ["body", "deadline_s"] in [e["loc"] for e in body["errors"]]
     # The sentence names the deadline and where it passed (waiting for a worker, or a stage).
-    sentences = {deadline_problem(DEADLINE_S, s).detail for s in ("queue", *DEADLINE_STAGES)}
+    stages = ("queue", "worker", *DEADLINE_STAGES)
+    sentences = {deadline_problem(DEADLINE_S, s).detail for s in stages}
     assert body["detail"] in sentences
     assert "1e-06 s" in body["detail"]
 
