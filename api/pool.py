@@ -2,14 +2,31 @@
 
 Planning is CPU-bound: it runs in worker processes (spawn start method: forked children kept the
 listening socket and ignored SIGTERM, see the service notes), so the event loop stays free for
-health checks. At most ``workers + queue_limit`` jobs are admitted; the next one is refused at
-once with 503 and Retry-After rather than queued without bound.
+health checks. At most ``workers + queue_limit`` requests hold a slot (:meth:`WorkerPool.slot`);
+the next one is refused at once with 503 and Retry-After rather than queued without bound. A
+route takes its slot before it reads or parses the body.
 
-A worker that dies (killed by the kernel's OOM killer, by a container runtime or by hand) breaks
-the whole ``ProcessPoolExecutor``: every job running or queued in it fails with
-``BrokenProcessPool`` and every later submit raises it at once. The pool answers those jobs with a
-503 problem (:data:`api.errors.WORKER_DIED`) and replaces the executor, once per breakage, with a
-fresh one that is warmed again (``/readyz`` says ``starting`` until it is).
+The processes are a ``pebble.ProcessPool`` (PyPI ``pebble``), chosen over ``loky`` because it
+does the two things this service needs per task rather than per pool:
+
+- a task that outlives its timeout (its deadline plus a grace period) is stopped by
+  terminating the one worker that runs it, and pebble starts a replacement; the job's own
+  deadline checks normally end it first, this is the last resort for work that does not check;
+- a worker that dies (SIGKILL, the OOM killer) fails only the future of the task it was
+  running, with ``pebble.ProcessExpired`` (answered 503 :data:`api.errors.WORKER_DIED`), and
+  pebble replaces it; concurrent and queued tasks go on. ``loky``'s executor, like
+  ``ProcessPoolExecutor``, breaks as a whole when one worker dies and has no per-task timeout.
+
+One pebble behaviour is handled here: a worker that dies while *no* task is running is taken
+for a broken initializer ("All workers expired"), and pebble marks the whole pool broken. The
+pool is then replaced by a fresh one (nothing was running, so no request is lost) and warmed
+again; a job whose submit finds the pool broken is sent once to the replacement.
+
+Each new worker runs the pool's initializer before its first task: it restores the default
+SIGTERM action (pebble's own handler runs only between Python bytecodes, so a worker inside a
+long compiled loop would sit out pebble's 3 s grace before its SIGKILL), reports its pid,
+runs the ``warm`` function (imports, compiled kernels, the memory limit) and reports the pid
+again, warm. ``/readyz`` counts the reported pids that are still live children.
 """
 
 from __future__ import annotations
@@ -18,141 +35,178 @@ import asyncio
 import dataclasses
 import logging
 import multiprocessing
-from collections.abc import Callable
-from concurrent.futures import Future, ProcessPoolExecutor
+import os
+import signal
+import threading
+from collections.abc import AsyncIterator, Callable
 from concurrent.futures.process import BrokenProcessPool
+from contextlib import asynccontextmanager
+from multiprocessing.connection import Connection
 from typing import Any
+
+from pebble import ProcessExpired, ProcessPool
 
 from .errors import WORKER_DIED, ProblemError, problem
 from .metrics import Metrics
 
 log = logging.getLogger(__name__)
 
+#: The name pebble gives its worker processes (``multiprocessing.Process.name``).
+_PEBBLE_WORKER = "pebble_pool_worker"
+
+#: Native thread pools the workers must not start: each worker runs one job at a time and the
+#: pool is the parallelism, and every BLAS thread reserves address space (its stack, a malloc
+#: arena) that counts against the worker's ``RLIMIT_AS``, by the host's CPU count, not the
+#: container's. Spawned children read these when they import numpy.
+_ONE_THREAD = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def _initialize(warm: Callable[[int], object], memory_mb: int, reports: Connection) -> None:
+    """The initializer of every worker process (runs in the worker, before its first task).
+
+    Args:
+        warm: Sets the process up: imports, compiled kernels, then the memory limit [MiB].
+        memory_mb: Address-space limit passed to ``warm`` [MiB] (0: none).
+        reports: Write end of the pool's report pipe: ``("started" | "warm", pid)``. The
+            messages are a few bytes, written in one ``write`` each (atomic on a pipe below
+            PIPE_BUF), so several workers share the pipe with no lock a killed one could hold.
+    """
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    pid = os.getpid()
+    reports.send(("started", pid))
+    warm(memory_mb)
+    reports.send(("warm", pid))
+
+
+def _live_workers() -> set[int]:
+    """PIDs of this process's live pebble workers (``active_children`` also reaps the dead)."""
+    return {p.pid for p in multiprocessing.active_children()
+            if p.name == _PEBBLE_WORKER and p.pid is not None}  # fmt: skip
+
 
 class WorkerPool:
-    """A spawn-context process pool plus an admission counter.
+    """A spawn-context pebble process pool plus an admission counter.
 
     Args:
         workers: Number of worker processes.
-        queue_limit: Jobs admitted beyond ``workers`` (waiting for a free process).
+        queue_limit: Requests admitted beyond ``workers`` (waiting for a free process).
         retry_after_s: Retry-After of the 503 answered when full [s].
         metrics: Where the in-flight gauge and rejections go.
+        memory_mb: Address-space limit of each worker [MiB]; None: the settings' value.
     """
 
-    def __init__(self, workers: int, queue_limit: int, retry_after_s: int, metrics: Metrics):
+    def __init__(
+        self,
+        workers: int,
+        queue_limit: int,
+        retry_after_s: int,
+        metrics: Metrics,
+        *,
+        memory_mb: int | None = None,
+    ) -> None:
         """Set the pool up; :meth:`start` creates the processes."""
+        if memory_mb is None:
+            from .settings import get_settings
+
+            memory_mb = get_settings().worker_memory_mb
         self.workers, self.capacity = workers, workers + queue_limit
         self.retry_after_s, self.metrics = retry_after_s, metrics
+        self.memory_mb = memory_mb
         self.in_flight = 0
-        self.warm_pids: set[int] = set()
         self.draining = False
-        #: Executors replaced after a worker died (since start).
+        #: Pools replaced after pebble marked one broken (since start).
         self.restarts = 0
-        self._executor: ProcessPoolExecutor | None = None
-        self._warmup: asyncio.Task[None] | None = None
-        self._warm: Callable[[], int] | None = None
+        #: Workers that died under a task, or were terminated past a task's deadline.
+        self.replaced = 0
+        self._pool: ProcessPool | None = None
+        self._reports: Connection | None = None
+        self._reporter: Connection | None = None
+        self._started: set[int] = set()
+        self._warm_pids: set[int] = set()
+        self._warm: Callable[[int], object] | None = None
+
+    # ---------------------------------------------------------------------------- the processes
+    def _new_pool(self) -> None:
+        warm = self._warm
+        assert warm is not None, "start() first"
+        ctx = multiprocessing.get_context("spawn")
+        self._reports, self._reporter = ctx.Pipe(duplex=False)
+        self._started, self._warm_pids = set(), set()
+        self._pool = ProcessPool(
+            max_workers=self.workers,
+            initializer=_initialize,
+            initargs=(warm, self.memory_mb, self._reporter),
+            context=ctx,
+        )
+        _ = self._pool.active  # pebble starts its processes on first use: start them now
+
+    async def start(self, warm: Callable[[int], object]) -> None:
+        """Create the processes; each warms itself up before it takes a job.
+
+        Args:
+            warm: A picklable function run once in each new worker with the memory limit
+                [MiB]: imports the heavy modules, loads the compiled kernels, sets the limit.
+        """
+        for name in _ONE_THREAD:
+            os.environ.setdefault(name, "1")
+        self._warm = warm
+        self._new_pool()
+
+    def _read_reports(self) -> None:
+        reports = self._reports
+        while reports is not None and reports.poll():
+            kind, pid = reports.recv()
+            (self._warm_pids if kind == "warm" else self._started).add(pid)
+
+    @property
+    def warm_pids(self) -> set[int]:
+        """Live workers of the current pool that have finished warming up."""
+        self._read_reports()
+        return self._warm_pids & _live_workers()
+
+    @property
+    def alive_pids(self) -> set[int]:
+        """Live workers of the current pool (warm or still warming up)."""
+        self._read_reports()
+        return (self._started | self._warm_pids) & _live_workers()
 
     @property
     def ready(self) -> bool:
-        """Every worker has imported the planner and the service is not draining."""
-        return (
-            self._executor is not None and not self.draining and len(self.warm_pids) >= self.workers
-        )
+        """Every worker has warmed up and the service is not draining."""
+        return self._pool is not None and not self.draining and len(self.warm_pids) >= self.workers
 
     def check(self) -> None:
-        """Replace the executor now if a worker died while it was idle (for ``/readyz``).
+        """Replace the pool now if pebble marked it broken while idle (for ``/readyz``)."""
+        pool = self._pool
+        if pool is not None and not self.draining and not pool.active:
+            self._replace_broken(pool)
 
-        The executor's manager thread notices a dead worker at once and marks the executor
-        broken (``_broken``, CPython's concurrent/futures/process.py has no public accessor);
-        without this check only the next submit would find out.
-        """
-        executor = self._executor
-        if executor is not None and getattr(executor, "_broken", False):
-            self._replace_broken(executor)
-
-    def _new_executor(self) -> ProcessPoolExecutor:
-        return ProcessPoolExecutor(
-            max_workers=self.workers, mp_context=multiprocessing.get_context("spawn")
-        )
-
-    async def start(self, warm: Callable[[], int]) -> None:
-        """Create the processes and warm each one in the background.
-
-        Args:
-            warm: A picklable function that imports the heavy modules and returns its pid.
-        """
-        self._warm = warm
-        self._executor = self._new_executor()
-        self._start_warmup(self._executor)
-
-    def _start_warmup(self, executor: ProcessPoolExecutor) -> None:
-        warm = self._warm
-        if warm is None:
-            return
-        loop = asyncio.get_running_loop()
-
-        async def warm_all() -> None:
-            # Each warm-up sleeps briefly so that every process gets one (the pool spawns
-            # processes on demand while none is idle). A process busy with a real job (after a
-            # replacement, say) may leave its warm-up to a sibling: ask again for the missing
-            # ones until every process has answered.
-            while executor is self._executor and len(self.warm_pids) < self.workers:
-                missing = self.workers - len(self.warm_pids)
-                futs = [loop.run_in_executor(executor, warm) for _ in range(missing)]
-                for fut in asyncio.as_completed(futs):
-                    try:
-                        pid = await fut
-                    except Exception:
-                        # A broken pool is replaced by the next job or /readyz, which warms
-                        # the new one.
-                        log.exception("worker warm-up failed")
-                        return
-                    if executor is self._executor:
-                        self.warm_pids.add(pid)
-
-        if self._warmup is not None:
-            self._warmup.cancel()
-        self._warmup = asyncio.create_task(warm_all())
-
-    def _replace_broken(self, broken: ProcessPoolExecutor | None) -> None:
-        """Replace ``broken`` with a fresh, warming executor, unless that was done already.
-
-        Every job of a broken executor fails at once, so several requests report the same
-        breakage; only the first replaces it (they all run on the event loop, one at a time).
-        """
-        if broken is None or broken is not self._executor or self.draining:
+    def _replace_broken(self, broken: ProcessPool | None) -> None:
+        """Replace ``broken`` with a fresh, warming pool, unless that was done already."""
+        if broken is None or broken is not self._pool or self.draining:
             return
         self.restarts += 1
         log.error(
-            "a worker process died; replacing the process pool",
-            extra={"restarts": self.restarts, "old_pids": sorted(self.warm_pids)},
-        )
-        self.warm_pids = set()
-        self._executor = self._new_executor()
-        # The broken executor's manager thread has already terminated its other processes.
-        broken.shutdown(wait=False, cancel_futures=True)
-        self._start_warmup(self._executor)
+            "a worker process died while no job was running; replacing the process pool",
+            extra={"restarts": self.restarts, "old_pids": sorted(self._started)},
+        )  # fmt: skip
+        self._new_pool()
+        broken.stop()
+        # join() stops the surviving processes (SIGTERM, then SIGKILL after pebble's grace):
+        # off the event loop.
+        threading.Thread(target=broken.join, name="pool-reaper", daemon=True).start()
 
-    def _worker_died(self, broken: ProcessPoolExecutor | None) -> ProblemError:
-        self._replace_broken(broken)
-        return ProblemError(
-            dataclasses.replace(WORKER_DIED, headers=(("Retry-After", str(self.retry_after_s)),))
-        )
+    # ------------------------------------------------------------------------------- admission
+    @asynccontextmanager
+    async def slot(self) -> AsyncIterator[None]:
+        """Hold one of the ``capacity`` admission slots for the block.
 
-    async def run(self, fn: Callable[..., Any], *args: Any, timeout: float) -> Any:
-        """Run ``fn(*args)`` in a worker and return its result.
-
-        Args:
-            fn: A picklable module-level function.
-            args: Its picklable arguments.
-            timeout: How long to wait for it [s]; the work enforces its own deadline too, so
-                this only guards against a worker that never answers.
+        Taken before the request body is read or parsed: a full service answers at once.
 
         Raises:
-            ProblemError: 503 when full or draining or when the worker died, 504 when
-                ``timeout`` passes.
+            ProblemError: 503 with Retry-After when starting, draining or full.
         """
-        if self._executor is None or self.draining:
+        if self._pool is None or self.draining:
             raise problem(503, "unavailable", "The service is starting or shutting down.",
                           [(("server",), "unavailable", "not ready")],
                           {"Retry-After": str(self.retry_after_s)})  # fmt: skip
@@ -164,52 +218,86 @@ class WorkerPool:
                 [(("server",), "saturated", f"{self.in_flight} jobs in flight")],
                 {"Retry-After": str(self.retry_after_s)},
             )  # fmt: skip
-        executor = self._executor
-        try:
-            fut: Future[Any] = executor.submit(fn, *args)
-        except BrokenProcessPool:
-            # A worker died while this pool was idle: nothing of this job ran, so it is sent
-            # once to the replacement pool.
-            self._replace_broken(executor)
-            executor = self._executor
-            if executor is None:
-                raise self._worker_died(None) from None
-            try:
-                fut = executor.submit(fn, *args)
-            except BrokenProcessPool:
-                raise self._worker_died(executor) from None
-        # The slot is released when the work ends, not when the client gives up: an abandoned
-        # job still occupies a process until its deadline stops it.
         self.in_flight += 1
         self.metrics.in_flight.inc()
-        loop = asyncio.get_running_loop()
-
-        def release(_: Future[Any]) -> None:
-            try:
-                loop.call_soon_threadsafe(self._release)
-            except RuntimeError:  # the loop closed first (shutdown)
-                pass
-
-        fut.add_done_callback(release)
         try:
-            return await asyncio.wait_for(asyncio.wrap_future(fut), timeout)
-        except TimeoutError:
+            yield
+        finally:
+            self.in_flight -= 1
+            self.metrics.in_flight.dec()
+
+    def _worker_died(self) -> ProblemError:
+        return ProblemError(
+            dataclasses.replace(WORKER_DIED, headers=(("Retry-After", str(self.retry_after_s)),))
+        )
+
+    def _submit(self, fn: Callable[..., Any], args: tuple[Any, ...], timeout: float) -> Any:
+        pool = self._pool
+        if pool is None or self.draining:
+            raise problem(503, "unavailable", "The service is shutting down.",
+                          [(("server",), "unavailable", "draining")],
+                          {"Retry-After": str(self.retry_after_s)})  # fmt: skip
+        try:
+            return pool.schedule(fn, args=args, timeout=timeout)
+        except RuntimeError:
+            # pebble marked the pool broken (a worker died while none ran a job): nothing of
+            # this job ran, so it is sent once to the replacement pool.
+            self._replace_broken(pool)
+            if self._pool is None:
+                raise self._worker_died() from None
+            try:
+                return self._pool.schedule(fn, args=args, timeout=timeout)
+            except RuntimeError:
+                raise self._worker_died() from None
+
+    async def run(self, fn: Callable[..., Any], *args: Any, timeout: float) -> Any:
+        """Run ``fn(*args)`` in a worker and return its result (call inside :meth:`slot`).
+
+        Args:
+            fn: A picklable module-level function.
+            args: Its picklable arguments.
+            timeout: How long the job may take, counted from now [s]: the request's remaining
+                deadline plus the grace period. Past it the answer is 504 at once and, if the
+                job is running, its worker is terminated and replaced (pebble); a job still
+                queued is left to expire by itself when a worker takes it (its own deadline
+                check returns at once), which costs no process.
+
+        Raises:
+            ProblemError: 503 when draining or when the worker died, 504 when ``timeout``
+                passes.
+        """
+        fut = self._submit(fn, args, timeout)
+        try:
+            return await asyncio.wait_for(asyncio.shield(asyncio.wrap_future(fut)), timeout)
+        except TimeoutError:  # ours, or pebble's (which has terminated the worker already)
+            self._abandon(fut, "deadline")
             raise problem(
                 504, "deadline", f"The request did not finish within {timeout:.3g} s.",
                 [(("body", "deadline_s"), "deadline_exceeded", "the deadline passed")],
             ) from None  # fmt: skip
+        except asyncio.CancelledError:  # the request's task was cancelled (shutdown)
+            self._abandon(fut, "cancelled")
+            raise
+        except ProcessExpired as err:
+            self.replaced += 1
+            log.error("a worker process died under a job; pebble replaces it",
+                      extra={"pid": err.pid, "exitcode": err.exitcode})  # fmt: skip
+            raise self._worker_died() from None
         except BrokenProcessPool:
-            raise self._worker_died(executor) from None
+            self._replace_broken(self._pool)
+            raise self._worker_died() from None
 
-    def _release(self) -> None:
-        self.in_flight -= 1
-        self.metrics.in_flight.dec()
+    def _abandon(self, fut: Any, why: str) -> None:
+        """Stop a job nobody waits for: a running one by terminating its worker."""
+        if fut.running() and fut.cancel():
+            self.replaced += 1
+            log.warning("terminating a worker whose job outlived its deadline",
+                        extra={"reason": why})  # fmt: skip
 
     async def stop(self) -> None:
-        """Stop admitting, cancel queued work and shut the processes down."""
+        """Stop admitting and shut the processes down (queued work is dropped)."""
         self.draining = True
-        if self._warmup is not None:
-            self._warmup.cancel()
-        if self._executor is not None:
-            executor, self._executor = self._executor, None
-            await asyncio.to_thread(executor.shutdown, wait=True, cancel_futures=True)
+        pool, self._pool = self._pool, None
+        if pool is not None:
+            pool.stop()
+            await asyncio.to_thread(pool.join)

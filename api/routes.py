@@ -1,4 +1,14 @@
-"""The ``/v1`` endpoints (robots, FK, IK, plan) and the operational ones (health, metrics)."""
+"""The ``/v1`` endpoints (robots, FK, IK, plan) and the operational ones (health, metrics).
+
+``POST /v1/fk``, ``/v1/ik`` and ``/v1/plan`` take an admission slot of the worker pool before
+their body is parsed (a full service answers 503 at once, whatever the body), then hand the raw
+body to a worker process, which parses and validates it with the request model and does the
+work: no JSON parsing or validation runs on the event loop. Each is served by a route that
+declares no body parameter (so FastAPI reads and parses nothing), registered before a
+documentation-only route of the same path and method that declares the body model, so that the
+OpenAPI document describes the request bodies exactly as FastAPI generates them (same schemas,
+same component names, same examples). Starlette serves the first route that matches.
+"""
 
 from __future__ import annotations
 
@@ -8,14 +18,14 @@ import time
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Body, Depends, Request, Response
+from fastapi.exceptions import RequestValidationError
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
+from pydantic import Field
 
-from hiika import forward_kinematics, load_robot, robot_names
-from planner import pose_matrices
+from hiika import load_robot, robot_names
 
 from . import worker
-from .convert import matrices_to_pose_dicts
 from .errors import ProblemError, problem
 from .examples import FK_EXAMPLES, IK_EXAMPLES, examples, plan_examples
 from .pool import WorkerPool
@@ -30,10 +40,10 @@ from .schemas import (
     PlanRequest,
     PlanResponse,
     Problem,
-    Readiness,
     RobotInfo,
     RobotList,
 )
+from .schemas import Readiness as _Readiness
 from .settings import Settings
 
 JSON = "application/json"
@@ -58,7 +68,11 @@ def _settings(request: Request) -> Settings:
 
 
 def _pool(request: Request) -> WorkerPool:
-    return request.app.state.pool
+    pool: WorkerPool | None = getattr(request.app.state, "pool", None)
+    if pool is None:  # the lifespan has not run (an app served without it)
+        raise problem(503, "unavailable", "The service is starting or shutting down.",
+                      [(("server",), "unavailable", "no worker pool")], {"Retry-After": "1"})
+    return pool
 
 
 _bearer = HTTPBearer(auto_error=False, description="Required when HIIKA_AUTH_TOKEN is set.")
@@ -91,26 +105,38 @@ v1 = APIRouter(prefix="/v1", responses=_COMMON)
 ops = APIRouter(tags=["operations"])
 
 
-def _too_many(field: str, n: int, limit: int) -> Exception:
-    msg = f"{n} items given; at most {limit} are accepted"
-    return problem(422, "validation", f"Too many {field}: {msg}.",
-                   [(("body", field), "too_long", msg)])  # fmt: skip
+class Readiness(_Readiness):
+    """Readiness: the worker pool is warm and the service is not draining."""
+
+    workers_alive: int = Field(
+        description="Worker processes running now (warm or warming up); a dead one is "
+        "replaced, so this dips below ``workers`` only for the seconds a replacement takes."
+    )
 
 
-def _robot_spec(robot: Any) -> str | dict[str, Any]:
-    return robot if isinstance(robot, str) else robot.model_dump(mode="json", exclude_none=True)
+def _default_deadline(settings: Settings) -> float:
+    return min(settings.default_deadline_s, settings.max_deadline_s)
 
 
-def _deadline(settings: Settings, requested: float | None) -> float:
-    return min(requested or settings.default_deadline_s, settings.max_deadline_s)
+def _failed(request: Request, result: worker.JobResult) -> None:
+    """Raise what a job answered instead of a document: a validation error, a problem."""
+    if result.log_detail:
+        request.app.state.log.error("job failed: %s", result.log_detail)
+    if result.invalid:
+        raise RequestValidationError(list(result.invalid))
+    if result.problem is not None:
+        raise ProblemError(result.problem)
 
 
 def _answer(request: Request, result: worker.JobResult) -> Response:
-    if result.log_detail:
-        request.app.state.log.error("job failed: %s", result.log_detail)
-    if result.problem is not None:
-        raise ProblemError(result.problem)
+    _failed(request, result)
     return Response(result.body, media_type=JSON)
+
+
+def _served_first(name: str) -> Exception:
+    # The documentation-only routes below are never reached: the route of the same path and
+    # method registered before them serves every request.
+    return RuntimeError(f"{name} is documentation only; its path is served by an earlier route")
 
 
 @v1.get("/robots", response_model=RobotList, tags=["robots"])
@@ -158,65 +184,86 @@ def get_example(name: str) -> Any:
     return Response(json.dumps(entry["request"]), media_type=JSON)
 
 
-@v1.post("/fk", response_model=FKResponse, tags=["kinematics"])
-def fk(request: Request, req: Annotated[FKRequest, Body(openapi_examples=FK_EXAMPLES)]) -> Any:
-    """Tool poses (world frame) of joint vectors [rad], in request order."""
-    settings = _settings(request)
-    if len(req.positions) > settings.max_joint_vectors:
-        raise _too_many("positions", len(req.positions), settings.max_joint_vectors)
-    arm = worker.resolve_robot(_robot_spec(req.robot))
-    T = forward_kinematics(arm, req.positions)
-    out = FKResponse.model_validate(
-        {"robot": worker.robot_label(_robot_spec(req.robot)), "poses": matrices_to_pose_dicts(T)}
-    )
-    return Response(out.model_dump_json(), media_type=JSON)
-
-
-@v1.post("/ik", response_model=IKResponse, tags=["kinematics"], responses=_POOLED)
-async def ik(
-    request: Request, req: Annotated[IKRequest, Body(openapi_examples=IK_EXAMPLES)]
-) -> Any:
-    """Every IK solution of each pose, with its checks; a reason where there is none.
-
-    Each solution keeps its branch slot (0..7: elbow, shoulder and flip bits), so the same slot
-    means the same arm configuration from pose to pose.
-    """
-    settings = _settings(request)
-    if len(req.poses) > settings.max_poses:
-        raise _too_many("poses", len(req.poses), settings.max_poses)
-    deadline_s = _deadline(settings, None)
-    result = await _pool(request).run(
-        worker.run_ik, _robot_spec(req.robot), pose_matrices(req.poses), req.method,
-        req.seed, deadline_s, time.time(), timeout=deadline_s + 1.0,
-    )  # fmt: skip
+async def _kinematics(request: Request, job: Any, limit: int) -> Response:
+    settings, pool = _settings(request), _pool(request)
+    deadline_s = _default_deadline(settings)
+    async with pool.slot():
+        submitted = time.time()
+        body = await request.body()
+        result: worker.JobResult = await pool.run(
+            job, body, limit, deadline_s, submitted,
+            timeout=deadline_s + settings.deadline_grace_s,
+        )  # fmt: skip
     return _answer(request, result)
 
 
-@v1.post("/plan", response_model=PlanResponse, tags=["planning"], responses=_POOLED)
-async def plan(
-    request: Request, req: Annotated[PlanRequest, Body(openapi_examples=plan_examples())]
-) -> Any:
-    """Plan a Cartesian path into a time-parameterised, jerk-limited joint trajectory.
+@v1.post("/fk", include_in_schema=False)
+async def serve_fk(request: Request) -> Response:
+    """``POST /v1/fk`` (documented by :func:`fk`): admitted, then parsed and run in the pool."""
+    return await _kinematics(request, worker.run_fk, _settings(request).max_joint_vectors)
 
-    Failures name the waypoint and the reason (``loc`` like ``["body", "waypoints", 3]``); a
-    success always covers the whole path.
+
+@v1.post("/ik", include_in_schema=False)
+async def serve_ik(request: Request) -> Response:
+    """``POST /v1/ik`` (documented by :func:`ik`): admitted, then parsed and run in the pool."""
+    return await _kinematics(request, worker.run_ik, _settings(request).max_poses)
+
+
+@v1.post("/plan", include_in_schema=False)
+async def serve_plan(request: Request) -> Response:
+    """``POST /v1/plan`` (documented by :func:`plan`): admitted, then parsed and planned.
+
+    Two jobs: the first parses and validates the body and returns the request's deadline
+    (known only once parsed), the second plans, with the pool's last-resort timeout at that
+    deadline plus the grace period, both counted from admission.
     """
-    settings = _settings(request)
-    if len(req.waypoints) > settings.max_waypoints:
-        raise _too_many("waypoints", len(req.waypoints), settings.max_waypoints)
-    deadline_s = _deadline(settings, req.deadline_s)
-    # The validated request crosses to the worker as JSON types (pickled cheaply) and is
-    # validated there again by the same model: no second parser.
-    doc = req.model_dump(mode="json", exclude_none=True)
-    result: worker.JobResult = await _pool(request).run(
-        worker.run_plan, doc, deadline_s, time.time(), settings.max_samples,
-        timeout=deadline_s + 2.0,
-    )  # fmt: skip
+    settings, pool = _settings(request), _pool(request)
+    grace = settings.deadline_grace_s
+    async with pool.slot():
+        submitted = time.time()
+        body = await request.body()
+        checked: worker.JobResult = await pool.run(
+            worker.check_plan, body, settings.max_waypoints, settings.default_deadline_s,
+            settings.max_deadline_s, timeout=settings.max_deadline_s + grace,
+        )  # fmt: skip
+        _failed(request, checked)
+        deadline_s = checked.deadline_s
+        remaining = max(0.0, deadline_s - (time.time() - submitted))
+        result: worker.JobResult = await pool.run(
+            worker.run_plan, body, deadline_s, submitted, settings.max_samples,
+            timeout=remaining + grace,
+        )  # fmt: skip
     metrics = request.app.state.metrics
     metrics.plan_outcomes.labels(result.outcome).inc()
     for stage, seconds in result.stage_times.items():
         metrics.stage_seconds.labels(stage).observe(seconds)
     return _answer(request, result)
+
+
+@v1.post("/fk", response_model=FKResponse, tags=["kinematics"], responses=_POOLED)
+def fk(req: Annotated[FKRequest, Body(openapi_examples=FK_EXAMPLES)]) -> Any:
+    """Tool poses (world frame) of joint vectors [rad], in request order."""
+    raise _served_first("fk")
+
+
+@v1.post("/ik", response_model=IKResponse, tags=["kinematics"], responses=_POOLED)
+def ik(req: Annotated[IKRequest, Body(openapi_examples=IK_EXAMPLES)]) -> Any:
+    """Every IK solution of each pose, with its checks; a reason where there is none.
+
+    Each solution keeps its branch slot (0..7: elbow, shoulder and flip bits), so the same slot
+    means the same arm configuration from pose to pose.
+    """
+    raise _served_first("ik")
+
+
+@v1.post("/plan", response_model=PlanResponse, tags=["planning"], responses=_POOLED)
+def plan(req: Annotated[PlanRequest, Body(openapi_examples=plan_examples())]) -> Any:
+    """Plan a Cartesian path into a time-parameterised, jerk-limited joint trajectory.
+
+    Failures name the waypoint and the reason (``loc`` like ``["body", "waypoints", 3]``); a
+    success always covers the whole path.
+    """
+    raise _served_first("plan")
 
 
 @ops.get("/healthz", response_model=Health)
@@ -233,13 +280,15 @@ async def readyz(request: Request) -> Any:
     """Ready: every worker is warm and the service is not draining."""
     pool = _pool(request)
     pool.check()
+    warm, alive = len(pool.warm_pids), len(pool.alive_pids)
     state = "ready" if pool.ready else ("draining" if pool.draining else "starting")
     if state != "ready":
+        msg = f"{warm}/{pool.workers} workers warm, {alive} alive"
         raise problem(503, "not-ready", f"The service is {state}.",
-                      [(("server",), state, f"{len(pool.warm_pids)}/{pool.workers} workers warm")],
-                      {"Retry-After": "1"})  # fmt: skip
-    return Readiness(status="ready", workers=pool.workers, workers_warm=len(pool.warm_pids),
-                     in_flight=pool.in_flight, capacity=pool.capacity)  # fmt: skip
+                      [(("server",), state, msg)], {"Retry-After": "1"})  # fmt: skip
+    return Readiness(status="ready", workers=pool.workers, workers_warm=warm,
+                     workers_alive=alive, in_flight=pool.in_flight,
+                     capacity=pool.capacity)  # fmt: skip
 
 
 @ops.get(

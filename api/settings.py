@@ -33,6 +33,14 @@ class Settings(BaseSettings):
         max_samples: Most trajectory samples in one plan response.
         default_deadline_s: Deadline of a plan without ``deadline_s`` [s].
         max_deadline_s: Cap applied to a request's ``deadline_s`` [s].
+        deadline_grace_s: How long past its deadline a job may keep its worker before the
+            worker is terminated and replaced (the job's own checks normally stop it at the
+            deadline; this is the last resort for work that does not) [s].
+        worker_memory_mb: Address-space limit of each worker process (``RLIMIT_AS``) [MiB]; a
+            job that needs more is answered 422. A warm worker maps about 580 MiB (numba's
+            LLVM, numpy, scipy, toppra: ``VmSize`` after a plan of the square, one BLAS
+            thread), so the default leaves each job about 200 MiB: two workers, the server and
+            the shared libraries fit the compose file's 1 GiB per replica.
         auth_token: When set, ``/v1/*`` requires ``Authorization: Bearer <token>``.
         cors_origins: Origins allowed by CORS; empty (the default) turns CORS off.
         log_level: Root log level (``debug``, ``info``, ``warning``, ...).
@@ -53,6 +61,8 @@ class Settings(BaseSettings):
     max_samples: int = Field(default=100_000, ge=2)
     default_deadline_s: float = Field(default=10.0, gt=0)
     max_deadline_s: float = Field(default=30.0, gt=0)
+    deadline_grace_s: float = Field(default=1.0, gt=0, le=60)
+    worker_memory_mb: int = Field(default=800, ge=256)
     auth_token: SecretStr | None = None
     cors_origins: list[str] = Field(default_factory=list)
     log_level: str = "info"

@@ -7,6 +7,12 @@ back as JSON bytes already checked against the response model, so that the outpu
 the serialisation cost nothing on the event loop, and one bytes object is all that crosses the
 process boundary.
 
+Request bodies arrive as the raw bytes the client sent, and are parsed and validated here, in the
+worker, by the request models (the same ``json.loads`` and ``validate_python`` FastAPI would run
+on the event loop, with the same error list): a 2 MB body costs the event loop nothing but its
+read. Each worker runs with an address-space limit (:func:`limit_memory`); a job that runs out
+of it is answered 422 and the worker goes on.
+
 A plan's samples (about 20,000 floats for the square) are checked as numpy arrays (shape,
 finite, times >= 0: what the response model asks of them) and written by orjson straight from
 the arrays; only the rest of the document goes through the pydantic model. Converting the
@@ -16,8 +22,11 @@ samples to Python floats and through pydantic cost several times the plan's own 
 from __future__ import annotations
 
 import dataclasses
+import gc
+import json
 import logging
 import os
+import resource
 import time
 import traceback
 from functools import lru_cache
@@ -26,26 +35,30 @@ from typing import Any
 
 import numpy as np
 import orjson
-from pydantic import TypeAdapter, ValidationError
+from pydantic import BaseModel, TypeAdapter, ValidationError
 
 import hiika
 from hiika import (
     SINGULAR_NAMES,
     HiikaError,
     Robot,
+    forward_kinematics,
     load_robot,
     robot_from_dict,
     slot_name,
     solve_ik,
 )
+from planner import pose_matrices
 from planner.types import PlanningError
 
+from .convert import matrices_to_pose_dicts
 from .errors import Problem, from_domain
-from .schemas import IKResponse, PlanResult
+from .schemas import FKRequest, FKResponse, IKRequest, IKResponse, PlanRequest, PlanResult
 
 log = logging.getLogger(__name__)
 
 IK_RESPONSE: TypeAdapter[IKResponse] = TypeAdapter(IKResponse)
+FK_RESPONSE: TypeAdapter[FKResponse] = TypeAdapter(FKResponse)
 #: Everything of a plan response but the layout and the samples.
 _PLAN_HEAD: TypeAdapter[Any] = TypeAdapter(PlanResult)
 _SAMPLE_KEYS = ("time_from_start", "positions", "velocities", "accelerations")
@@ -61,6 +74,10 @@ class JobResult:
         outcome: ``ok`` or a reason code, for the outcome metric.
         stage_times: Planning stage wall times [s].
         log_detail: A message for the server log only (never for the client).
+        invalid: The request body's validation errors, as FastAPI lists them (``loc`` under
+            ``"body"``, ``type``, ``msg``; ``ctx.error`` for malformed JSON), for the route to
+            raise as ``RequestValidationError``; empty when the body is valid.
+        deadline_s: The deadline the request asks for, capped (:func:`check_plan`) [s].
     """
 
     body: bytes = b""
@@ -68,6 +85,8 @@ class JobResult:
     outcome: str = "ok"
     stage_times: dict[str, float] = dataclasses.field(default_factory=dict)
     log_detail: str = ""
+    invalid: tuple[dict[str, Any], ...] = ()
+    deadline_s: float = 0.0
 
 
 def _version(dist: str) -> str:
@@ -111,15 +130,125 @@ def robot_label(spec: str | dict[str, Any]) -> str:
     return spec if isinstance(spec, str) else str(spec.get("name", "custom"))
 
 
-def warm() -> int:
-    """Import the planner and its solvers, load the default preset and the compiled IK kernels
-    (from numba's cache, or compiled on a first start); return the pid."""
+#: This process's address-space limit [MiB] (0: none), set by :func:`limit_memory`.
+_memory_mb = 0
+
+
+def warm(memory_mb: int = 0) -> int:
+    """Set a worker process up; return its pid (the pool's initializer calls it).
+
+    Imports the planner and its solvers, loads the default preset and the compiled IK kernels
+    (from numba's cache, or compiled on a first start), then limits the address space to
+    ``memory_mb`` [MiB] (0: no limit). The limit comes last so that a first start's numba
+    compilation is not bounded by what a job may use.
+    """
     import planner.request  # noqa: F401  (imports toppra and ruckig)
 
     hiika.warm_up(_preset("paper-arm"))
     versions()
-    time.sleep(0.05)  # keep this process busy so that the pool spawns the next one
+    if memory_mb:
+        limit_memory(memory_mb)
     return os.getpid()
+
+
+def _vm_size_mb() -> float:
+    """This process's mapped address space (``VmSize`` of /proc/self/status) [MiB]; 0 if unknown."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmSize:"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return 0.0
+
+
+def limit_memory(memory_mb: int) -> None:
+    """Limit this process's address space (``RLIMIT_AS``) to ``memory_mb`` [MiB].
+
+    Past it, numpy's and numba's allocations raise ``MemoryError`` (answered 422 by the job
+    wrappers) instead of the kernel's OOM killer ending the process, or the replica.
+    """
+    global _memory_mb
+    _, hard = resource.getrlimit(resource.RLIMIT_AS)
+    limit = memory_mb * 1024 * 1024
+    if hard != resource.RLIM_INFINITY:
+        limit = min(limit, hard)
+    used = _vm_size_mb()
+    if used > 0.9 * memory_mb:
+        log.warning("the worker maps %.0f MiB already, near its limit of %d MiB",
+                    used, memory_mb)  # fmt: skip
+    resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
+    _memory_mb = memory_mb
+
+
+def _out_of_memory() -> JobResult:
+    gc.collect()
+    limit = f" ({_memory_mb} MB)" if _memory_mb else ""
+    msg = f"the request needs more memory than a worker has{limit}"
+    return JobResult(
+        problem=Problem(422, "out-of-memory", f"The request needs more memory than a worker "
+                        f"has{limit}: reduce the path, its sampling or the precision.",
+                        ((("body",), "out_of_memory", msg),)),
+        outcome="out_of_memory",
+    )  # fmt: skip
+
+
+def _validation_errors(err: ValidationError) -> tuple[dict[str, Any], ...]:
+    # What FastAPI lists for a body parameter (``loc`` under "body"), without ``input`` (it
+    # may be the whole body) and ``ctx`` (it may hold exceptions that do not unpickle).
+    return tuple({"type": e["type"], "loc": ("body", *e["loc"]), "msg": e["msg"]}
+                 for e in err.errors(include_url=False))  # fmt: skip
+
+
+def _parse(model: type[BaseModel], body: bytes) -> tuple[Any, JobResult | None]:
+    """Parse and validate a request body as FastAPI does for a body parameter of ``model``.
+
+    The same steps (``json.loads``, then ``validate_python``; an empty body is a missing
+    body) and the same error items, so the problem answered is the one FastAPI's own parsing
+    gave (tests/test_request_agreement.py compares it with the CLI's).
+
+    Returns:
+        The validated model and None, or None and the failure to answer.
+    """
+    if not body:
+        missing = {"type": "missing", "loc": ("body",), "msg": "Field required"}
+        return None, JobResult(invalid=(missing,), outcome="invalid")
+    try:
+        value = json.loads(body)
+    except json.JSONDecodeError as e:
+        bad = {"type": "json_invalid", "loc": ("body", e.pos), "msg": "JSON decode error",
+               "ctx": {"error": e.msg}}  # fmt: skip
+        return None, JobResult(invalid=(bad,), outcome="invalid")
+    except ValueError:  # bytes in no JSON encoding: FastAPI's 400 (not a JSONDecodeError)
+        return None, JobResult(problem=_UNREADABLE, outcome="invalid")
+    try:
+        return model.model_validate(value, from_attributes=True), None
+    except ValidationError as err:
+        return None, JobResult(invalid=_validation_errors(err), outcome="invalid")
+
+
+_UNREADABLE_MSG = "There was an error parsing the body"
+#: FastAPI's answer to a body it cannot decode, as the service's HTTP error handler words it.
+_UNREADABLE = Problem(400, "http", _UNREADABLE_MSG, ((("path",), "http_400", _UNREADABLE_MSG),))
+
+
+def too_many(field: str, n: int, limit: int) -> Problem:
+    """The 422 of a list longer than the service accepts (``loc`` ``["body", field]``)."""
+    msg = f"{n} items given; at most {limit} are accepted"
+    return Problem(422, "validation", f"Too many {field}: {msg}.",
+                   ((("body", field), "too_long", msg),))  # fmt: skip
+
+
+def _guarded(job: Any, *args: Any) -> JobResult:
+    """Run a job: a ``MemoryError`` is a 422, any other exception a logged 500 (a bug)."""
+    try:
+        result: JobResult = job(*args)
+        return result
+    except MemoryError:
+        return _out_of_memory()
+    except Exception as err:  # never let an exception cross the process boundary
+        return _internal(f"{type(err).__name__}: {err}\n{traceback.format_exc()}")
 
 
 def _dump(adapter: TypeAdapter[Any], payload: dict[str, Any]) -> tuple[bytes, str]:
@@ -206,30 +335,65 @@ def _expired(deadline_s: float) -> JobResult:
     )  # fmt: skip
 
 
-def run_ik(
-    robot: str | dict[str, Any],
-    T: np.ndarray,
-    method: str,
-    seed: list[float] | None,
-    deadline_s: float,
-    submitted: float,
-) -> JobResult:
-    """Solve IK for a stack of poses and return the IK response document.
+def run_ik(body: bytes, max_poses: int, deadline_s: float, submitted: float) -> JobResult:
+    """Parse an IK request body, solve IK for its poses and return the IK response document.
 
     Args:
-        robot: Preset name or inline model (the request's ``robot``).
-        T: Target tool poses in the world frame, shape (n, 4, 4) [m].
-        method: ``hiika``, ``paper`` or ``analytic``.
-        seed: One joint vector used as the seed of every pose, shape (6,) [rad], or None.
+        body: The request body as sent (``IKRequest`` JSON).
+        max_poses: Most poses a request may hold.
         deadline_s: Time budget counted from ``submitted`` [s].
         submitted: ``time.time()`` when the request was admitted.
     """
+    return _guarded(_run_ik, body, max_poses, deadline_s, submitted)
+
+
+def _run_ik(body: bytes, max_poses: int, deadline_s: float, submitted: float) -> JobResult:
+    req, failed = _parse(IKRequest, body)
+    if failed is not None:
+        return failed
+    if len(req.poses) > max_poses:
+        return JobResult(problem=too_many("poses", len(req.poses), max_poses), outcome="invalid")
     if time.time() - submitted > deadline_s:
         return _expired(deadline_s)
+    robot = req.robot if isinstance(req.robot, str) else req.robot.model_dump(
+        mode="json", exclude_none=True)  # fmt: skip
+    return _ik(robot, pose_matrices(req.poses), req.method, req.seed)
+
+
+def run_fk(body: bytes, max_joint_vectors: int, deadline_s: float, submitted: float) -> JobResult:
+    """Parse an FK request body and return the FK response document (tool poses).
+
+    Args:
+        body: The request body as sent (``FKRequest`` JSON).
+        max_joint_vectors: Most joint vectors a request may hold.
+        deadline_s: Time budget counted from ``submitted`` [s].
+        submitted: ``time.time()`` when the request was admitted.
+    """
+    return _guarded(_run_fk, body, max_joint_vectors, deadline_s, submitted)
+
+
+def _run_fk(body: bytes, max_joint_vectors: int, deadline_s: float, submitted: float
+            ) -> JobResult:  # fmt: skip
+    req, failed = _parse(FKRequest, body)
+    if failed is not None:
+        return failed
+    n = len(req.positions)
+    if n > max_joint_vectors:
+        return JobResult(problem=too_many("positions", n, max_joint_vectors), outcome="invalid")
+    if time.time() - submitted > deadline_s:
+        return _expired(deadline_s)
+    robot = req.robot if isinstance(req.robot, str) else req.robot.model_dump(
+        mode="json", exclude_none=True)  # fmt: skip
     try:
-        return _ik(robot, T, method, seed)
-    except Exception as err:  # never let an exception cross the process boundary
-        return _internal(f"{type(err).__name__}: {err}\n{traceback.format_exc()}")
+        T = forward_kinematics(resolve_robot(robot), req.positions)
+    except HiikaError as err:
+        p = from_domain(err, poses_field="poses")
+        if p is None:
+            raise
+        return JobResult(problem=p, outcome=type(err).__name__)
+    doc = {"robot": robot_label(robot), "poses": matrices_to_pose_dicts(T)}
+    out, why = _dump(FK_RESPONSE, doc)
+    return JobResult(body=out) if out else _internal(why)
 
 
 def _ik(robot: str | dict[str, Any], T: np.ndarray, method: str, seed: list[float] | None
@@ -271,18 +435,48 @@ def _ik(robot: str | dict[str, Any], T: np.ndarray, method: str, seed: list[floa
     return JobResult(body=body) if body else _internal(why)
 
 
-def run_plan(
-    request: dict[str, Any], deadline_s: float, submitted: float, max_samples: int
+def check_plan(
+    body: bytes, max_waypoints: int, default_deadline_s: float, max_deadline_s: float
 ) -> JobResult:
-    """Plan a request document and return the plan response document.
+    """Parse and validate a plan request body; return its capped deadline, or why it fails.
+
+    The first of a plan's two jobs: the deadline (the request's ``deadline_s``, or the
+    default, capped) is only known once the body is parsed, and the pool's last-resort timeout
+    of the second job (:func:`run_plan`) is that deadline plus the grace period.
+
+    Args:
+        body: The request body as sent (``PlanRequest`` JSON).
+        max_waypoints: Most waypoints a request may hold.
+        default_deadline_s: Deadline of a request without ``deadline_s`` [s].
+        max_deadline_s: Cap applied to the request's ``deadline_s`` [s].
+    """
+    return _guarded(_check_plan, body, max_waypoints, default_deadline_s, max_deadline_s)
+
+
+def _check_plan(
+    body: bytes, max_waypoints: int, default_deadline_s: float, max_deadline_s: float
+) -> JobResult:
+    req, failed = _parse(PlanRequest, body)
+    if failed is not None:
+        return failed
+    m = len(req.waypoints)
+    if m > max_waypoints:
+        return JobResult(problem=too_many("waypoints", m, max_waypoints), outcome="invalid")
+    return JobResult(deadline_s=min(req.deadline_s or default_deadline_s, max_deadline_s))
+
+
+def run_plan(
+    body: bytes | dict[str, Any], deadline_s: float, submitted: float, max_samples: int
+) -> JobResult:
+    """Plan a request body (checked by :func:`check_plan`) and return the plan response document.
 
     The deadline is enforced inside the work: ``PlanOptions.deadline`` is set from this
     process's monotonic clock to what remains of ``deadline_s`` since ``submitted``, so that a
     request abandoned by its client stops occupying the worker.
 
     Args:
-        request: The request as validated by the route, dumped to JSON types
-            (``PlanRequest.model_dump(mode="json")``): validated again here by the same model
+        body: The request body as sent, valid (:func:`check_plan` said so), or the same
+            document parsed: validated again here by the same model
             (:class:`planner.PlanRequest`), which is cheaper than pickling the model itself.
         deadline_s: Time budget counted from ``submitted`` [s].
         submitted: ``time.time()`` when the request was admitted.
@@ -291,10 +485,12 @@ def run_plan(
     remaining = deadline_s - (time.time() - submitted)
     if remaining <= 0:
         return _expired(deadline_s)
-    try:
-        return _plan(request, remaining, max_samples)
-    except Exception as err:  # never let an exception cross the process boundary
-        return _internal(f"{type(err).__name__}: {err}\n{traceback.format_exc()}")
+    return _guarded(_run_plan, body, remaining, max_samples)
+
+
+def _run_plan(body: bytes | dict[str, Any], remaining: float, max_samples: int) -> JobResult:
+    # A dict: a request already parsed (the tests of the job itself).
+    return _plan(json.loads(body) if isinstance(body, bytes) else body, remaining, max_samples)
 
 
 def _plan(request: dict[str, Any], remaining: float, max_samples: int) -> JobResult:
