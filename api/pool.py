@@ -61,6 +61,10 @@ _PEBBLE_WORKER = "pebble_pool_worker"
 _ONE_THREAD = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
+#: How much lower the workers' CPU priority is than the server's (``nice``).
+_WORKER_NICENESS = 10
+
+
 def _initialize(warm: Callable[[int], object], memory_mb: int, reports: Connection) -> None:
     """The initializer of every worker process (runs in the worker, before its first task).
 
@@ -72,6 +76,9 @@ def _initialize(warm: Callable[[int], object], memory_mb: int, reports: Connecti
             PIPE_BUF), so several workers share the pipe with no lock a killed one could hold.
     """
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    # Below the server's priority: when the CPUs are busy with jobs, the event loop (health
+    # checks, admission, 503s) is scheduled first.
+    os.nice(_WORKER_NICENESS)
     pid = os.getpid()
     reports.send(("started", pid))
     warm(memory_mb)

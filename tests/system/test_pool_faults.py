@@ -18,6 +18,8 @@ from __future__ import annotations
 import json
 import os
 import signal
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -203,40 +205,57 @@ def test_a_job_beyond_the_memory_limit_is_a_4xx_and_the_replica_serves(
     assert _readiness(server.base)["workers_alive"] == 2
 
 
+#: The flood, run in its own process so that its 20 threads do not hold the GIL the probe needs
+#: (in one process, the probe's own wait for the GIL would be measured as server latency).
+#: A 1.9 MB body of 29,000 joint vectors is valid JSON over the 10,000 vectors accepted: a
+#: worker parses and validates it (the work that ran on the event loop before) and refuses it.
+_FLOOD = """
+import json, sys, threading, time
+import httpx
+import numpy as np
+base, seconds = sys.argv[1], float(sys.argv[2])
+rng = np.random.default_rng(12)
+body = json.dumps({"positions": rng.uniform(-1, 1, (29_000, 6)).round(6).tolist()}).encode()
+assert 1_800_000 < len(body) < 2_000_000, len(body)
+statuses = []
+end = time.monotonic() + seconds
+def flood():
+    with httpx.Client(timeout=60) as c:
+        while time.monotonic() < end:
+            r = c.post(base + "/v1/fk", content=body, headers={"content-type": "application/json"})
+            statuses.append(r.status_code)
+threads = [threading.Thread(target=flood) for _ in range(20)]
+for t in threads:
+    t.start()
+for t in threads:
+    t.join()
+sys.stdout.write(json.dumps(statuses))
+"""
+
+
 def test_healthz_answers_while_20_clients_post_large_bodies(server: LiveServer) -> None:
     """20 clients post 1.9 MB FK bodies (29,000 joint vectors, over the 10,000 accepted) for
     a few seconds; the health probe's p99 stays under 100 ms. Every flood request is a 422
     (parsed and refused in a worker) or a 503 at once (no slot free); none is a 500."""
     _ready_with_two(server)
-    rng = np.random.default_rng(12)
-    body = json.dumps({"positions": rng.uniform(-1, 1, (29_000, 6)).round(6).tolist()})
-    body = body.encode()
-    assert 1_800_000 < len(body) < 2_000_000
-    statuses: list[int] = []
-    stop = threading.Event()
-
-    def flood() -> None:
-        with httpx.Client(timeout=60) as c:
-            while not stop.is_set():
-                r = c.post(f"{server.base}/v1/fk", content=body,
-                           headers={"content-type": "application/json"})  # fmt: skip
-                statuses.append(r.status_code)
-
-    clients = [threading.Thread(target=flood) for _ in range(20)]
-    for t in clients:
-        t.start()
+    # The flood runs at the lowest CPU priority: on a small machine the load generator would
+    # otherwise take the CPUs from the server it measures (measured on 2 cores: p99 0.14-0.21 s
+    # with the flood at the server's priority, 0.02-0.04 s below it); in service, clients are
+    # not on the replica's CPUs.
+    flood = subprocess.Popen(["nice", "-n", "19", sys.executable, "-c", _FLOOD, server.base, "7"],
+                             stdout=subprocess.PIPE, text=True)  # fmt: skip
     latencies = []
     with httpx.Client(timeout=10) as probe:
-        time.sleep(0.5)  # the flood is under way
-        end = time.monotonic() + 6.0
+        time.sleep(1.0)  # the flood is under way
+        end = time.monotonic() + 5.0
         while time.monotonic() < end:
             t0 = time.perf_counter()
             assert probe.get(f"{server.base}/healthz").status_code == 200
             latencies.append(time.perf_counter() - t0)
             time.sleep(0.02)
-    stop.set()
-    for t in clients:
-        t.join()
+    out, _ = flood.communicate(timeout=120)
+    assert flood.returncode == 0
+    statuses = json.loads(out)
     assert len(latencies) > 50
     assert set(statuses) <= {422, 503} and 422 in statuses, sorted(set(statuses))
     assert float(np.percentile(latencies, 99)) < 0.100, np.percentile(latencies, [50, 99])
