@@ -18,9 +18,10 @@ does the two things this service needs per task rather than per pool:
   ``ProcessPoolExecutor``, breaks as a whole when one worker dies and has no per-task timeout.
 
 One pebble behaviour is handled here: a worker that dies while *no* task is running is taken
-for a broken initializer ("All workers expired"), and pebble marks the whole pool broken. The
-pool is then replaced by a fresh one (nothing was running, so no request is lost) and warmed
-again; a job whose submit finds the pool broken is sent once to the replacement.
+for a broken initializer ("All workers expired"), and pebble marks the whole pool broken. A
+watchdog (every 0.2 s) then replaces it with a fresh one (nothing was running, so no request
+is lost), which warms up again; a job whose submit finds the pool broken first is sent once
+to the replacement.
 
 Each new worker runs the pool's initializer before its first task: it restores the default
 SIGTERM action (pebble's own handler runs only between Python bytecodes, so a worker inside a
@@ -60,6 +61,9 @@ _PEBBLE_WORKER = "pebble_pool_worker"
 #: container's. Spawned children read these when they import numpy.
 _ONE_THREAD = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
+
+#: How often the pool looks for a broken pebble pool to replace [s].
+_WATCH_PERIOD_S = 0.2
 
 #: How much lower the workers' CPU priority is than the server's (``nice``).
 _WORKER_NICENESS = 10
@@ -131,6 +135,7 @@ class WorkerPool:
         self._started: set[int] = set()
         self._warm_pids: set[int] = set()
         self._warm: Callable[[int], object] | None = None
+        self._watchdog: asyncio.Task[None] | None = None
 
     # ---------------------------------------------------------------------------- the processes
     def _new_pool(self) -> None:
@@ -158,6 +163,14 @@ class WorkerPool:
             os.environ.setdefault(name, "1")
         self._warm = warm
         self._new_pool()
+        self._watchdog = asyncio.create_task(self._watch())
+
+    async def _watch(self) -> None:
+        # A pool pebble marked broken keeps its surviving processes until it is replaced:
+        # replace it now rather than at the next request or readiness probe.
+        while not self.draining:
+            self.check()
+            await asyncio.sleep(_WATCH_PERIOD_S)
 
     def _read_reports(self) -> None:
         reports = self._reports
@@ -304,6 +317,8 @@ class WorkerPool:
     async def stop(self) -> None:
         """Stop admitting and shut the processes down (queued work is dropped)."""
         self.draining = True
+        if self._watchdog is not None:
+            self._watchdog.cancel()
         pool, self._pool = self._pool, None
         if pool is not None:
             pool.stop()

@@ -1,9 +1,10 @@
 """Worker faults on the real server: a pool process killed with SIGKILL.
 
-A dead worker breaks the whole ``ProcessPoolExecutor``. The request it was serving gets a 503
-problem document at once (not a hang, not a traceback), the pool is replaced and warmed again, and
-the next requests are served. The kill lands on the worker that is running a plan made slow on
-purpose (a helix sampled every 0.25 mm, about 0.75 s of planning): the one whose CPU time grows.
+The request a dead worker was serving gets a 503 problem document at once (not a hang, not a
+traceback); pebble replaces that worker alone, and the next requests are served. The kill lands
+on the worker that is running a plan made slow on purpose (a helix sampled every 0.03 mm,
+about 0.9 s of planning): the one whose CPU time grows. A worker killed while no job runs
+makes pebble mark its whole pool broken: the service replaces the pool (both processes).
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
 
 def _slow_plan(base: str) -> dict[str, Any]:
     return {**shipped_example(base, "helix"), "deadline_s": 30.0, "sample_period": 0.002,
-            "interpolation": {"densify": True, "max_step_translation": 0.00025,
+            "interpolation": {"densify": True, "max_step_translation": 0.00003,
                               "max_step_rotation": 0.01}}  # fmt: skip
 
 
@@ -105,10 +106,12 @@ def test_a_worker_killed_during_a_plan_fails_that_request_with_a_problem(
     busy: list[int] = []
     while not busy:
         assert thread.is_alive(), "the plan finished before its worker was seen planning"
-        # 5 ticks (50 ms at the usual 100 Hz) of CPU: planning, not a wake-up.
-        busy = [pid for pid in old if _cpu_ticks(pid) - idle[pid] >= 5]
+        # 20 ticks (200 ms at the usual 100 Hz) of CPU: planning, not a wake-up nor the
+        # parse of the request (a plan is two jobs, which may run on different workers).
+        busy = [pid for pid in old if _cpu_ticks(pid) - idle[pid] >= 20]
         time.sleep(0.005)
-    assert _in_flight(server.base) == 1
+    r = httpx.get(f"{server.base}/readyz", timeout=5)
+    assert r.status_code == 200 and r.json()["in_flight"] == 1, (r.text, result)
     os.kill(busy[0], signal.SIGKILL)
     thread.join()  # httpx's timeout (120 s) is the guard against a hang
 
@@ -117,14 +120,14 @@ def test_a_worker_killed_during_a_plan_fails_that_request_with_a_problem(
     assert body["request_id"] == "fault-during-plan"
     assert result["resp"].headers["x-request-id"] == "fault-during-plan"
 
-    # The pool is rebuilt: ready again, with new processes; the old ones are gone.
+    # The dead worker is replaced: ready again; the other worker keeps its pid.
     server.wait_ready(timeout=60)
     # The failed job's slot is free again (nothing else is in flight): no count leaks.
     assert _in_flight(server.base) == 0
     assert "hiika_jobs_in_flight 0.0" in httpx.get(f"{server.base}/metrics", timeout=5).text
     new = _wait_workers(server, 2)
-    assert not set(new) & set(old)
-    assert not any(is_running(p) for p in old), "a process of the broken pool survived"
+    assert busy[0] not in new and not is_running(busy[0])
+    assert set(old) - {busy[0]} <= set(new), (old, new)
     with httpx.Client(base_url=server.base, timeout=60) as c:
         statuses = [c.post("/v1/plan", json=_quick_plan(server.base)).status_code
                     for _ in range(4)]  # fmt: skip
@@ -152,12 +155,13 @@ def test_a_request_sent_right_after_an_idle_kill_is_served(server: LiveServer) -
     server.wait_ready(timeout=60)
     old = _wait_workers(server, 2)
     os.kill(old[0], signal.SIGKILL)
-    # The pool marks itself broken, then terminates its other process: once both are gone,
-    # the pool knows (a request sent in the instant before that gets the 503 of the first test).
+    # pebble marks the pool broken, and the service's watchdog replaces it, stopping its other
+    # process: once both are gone, the pool knows (a request sent in the instant before that
+    # gets the 503 of the first test).
     while any(is_running(p) for p in old):
         time.sleep(0.01)
-    # No /readyz in between: the submit finds the pool broken, replaces it and sends this job on.
+    # No /readyz in between: the job goes to the replacement pool, and waits for it to warm up.
     resp = httpx.post(f"{server.base}/v1/plan", json=_quick_plan(server.base), timeout=60)
-    assert resp.status_code == 200, resp.text
+    assert resp.status_code == 200, resp.text[:300]
     server.wait_ready(timeout=60)
     assert not set(_wait_workers(server, 2)) & set(old)

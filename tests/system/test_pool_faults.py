@@ -34,8 +34,8 @@ from live_server import LiveServer, is_running, live_server, pool_workers, shipp
 pytestmark = pytest.mark.system
 
 PROBLEM = "application/problem+json"
-#: The workers' address-space limit of the test server [MiB]: above a warm worker's ~580 MiB.
-MEMORY_MB = 700
+#: The workers' address-space limit of the test server [MiB]: the default.
+MEMORY_MB = 800
 
 
 @pytest.fixture(scope="module")
@@ -49,9 +49,9 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
 
 
 def _slow_plan(base: str, **extra: Any) -> dict[str, Any]:
-    """The helix sampled every 0.25 mm: most of a second of planning."""
+    """The helix sampled every 0.03 mm: about 0.9 s of planning (measured)."""
     return {**shipped_example(base, "helix"), "deadline_s": 30.0, "sample_period": 0.002,
-            "interpolation": {"densify": True, "max_step_translation": 0.00025,
+            "interpolation": {"densify": True, "max_step_translation": 0.00003,
                               "max_step_rotation": 0.01}, **extra}  # fmt: skip
 
 
@@ -80,9 +80,10 @@ def _status_kib(pid: int, key: str) -> int:
 
 
 def _busy(pids: list[int], idle: dict[int, int], n: int, alive: threading.Thread) -> list[int]:
-    """Wait until ``n`` of ``pids`` have used 5 ticks (50 ms at 100 Hz) of CPU: planning."""
+    """Wait until ``n`` of ``pids`` have used 20 ticks (200 ms at 100 Hz) of CPU: planning,
+    not the parse of a request (a plan is two jobs, which may run on different workers)."""
     while True:
-        busy = [p for p in pids if _cpu_ticks(p) - idle[p] >= 5]
+        busy = [p for p in pids if _cpu_ticks(p) - idle[p] >= 20]
         if len(busy) >= n:
             return busy
         assert alive.is_alive(), "the work finished before its workers were seen busy"
@@ -103,7 +104,7 @@ def _ready_with_two(server: LiveServer) -> list[int]:
     return pool_workers(server.proc.pid)
 
 
-def _post_all(base: str, docs: list[dict[str, Any]], gap_s: float = 0.0
+def _post_all(base: str, docs: list[dict[str, Any]]
               ) -> tuple[list[threading.Thread], list[httpx.Response | None]]:  # fmt: skip
     out: list[httpx.Response | None] = [None] * len(docs)
 
@@ -113,28 +114,24 @@ def _post_all(base: str, docs: list[dict[str, Any]], gap_s: float = 0.0
     threads = [threading.Thread(target=send, args=(i,)) for i in range(len(docs))]
     for t in threads:
         t.start()
-        time.sleep(gap_s)
     return threads, out
 
 
 def test_a_killed_worker_costs_only_its_own_request(server: LiveServer) -> None:
     old = _ready_with_two(server)
     idle = {p: _cpu_ticks(p) for p in old}
-    # Two slow plans, one per worker, then two quick ones that wait in the queue.
-    docs = [_slow_plan(server.base), _slow_plan(server.base),
-            _quick_plan(server.base), _quick_plan(server.base)]  # fmt: skip
-    threads, out = _post_all(server.base, docs, gap_s=0.02)
-    busy = _busy(old, idle, 2, threads[0])
-    victim = busy[0]
-    assert _readiness(server.base)["in_flight"] >= 3  # one running beside it, one queued
+    # Two slow plans, one per worker; once both run, two quick ones that wait in the queue.
+    threads, out = _post_all(server.base, [_slow_plan(server.base), _slow_plan(server.base)])
+    victim = _busy(old, idle, 2, threads[0])[0]
+    queued, out_queued = _post_all(server.base, [_quick_plan(server.base)] * 2)
+    _wait(lambda: _readiness(server.base)["in_flight"] == 4, "the quick plans to be queued")
     os.kill(victim, signal.SIGKILL)
-    for t in threads:
+    for t in threads + queued:
         t.join()  # httpx's timeout (120 s) is the guard against a hang
-    statuses = [r.status_code if r is not None else None for r in out]
-    # Exactly one request failed: the one the killed worker was running (a plan or the parse
-    # of one: which of the four is not known from outside). The other worker's and the queued
-    # ones were served.
-    assert sorted(statuses) == [200, 200, 200, 503], statuses  # type: ignore[type-var]
+    statuses = [r.status_code if r is not None else None for r in out + out_queued]
+    # The plan on the killed worker failed; the other worker's plan and the queued ones did not.
+    assert sorted(statuses[:2]) == [200, 503], statuses  # type: ignore[type-var]
+    assert statuses[2:] == [200, 200], statuses
     failed = next(r for r in out if r is not None and r.status_code == 503)
     assert failed.headers["content-type"].startswith(PROBLEM)
     assert failed.json()["errors"][0]["type"] == "worker_died"
@@ -178,16 +175,16 @@ def test_an_overrun_is_504_and_its_worker_is_replaced(server: LiveServer) -> Non
 def test_a_job_beyond_the_memory_limit_is_a_4xx_and_the_replica_serves(
     server: LiveServer,
 ) -> None:
-    """Two waypoints of the square crawled at 0.05 % of the arm's limits, sampled at 1 kHz:
-    over 160 MiB beyond a warm worker's 535 MiB of address space (measured: the limit of 700
-    MiB is reached within a second). Either the service's
+    """Two waypoints of the square crawled at 0.02 % of the arm's limits, sampled at 1 kHz:
+    more than the 800 MiB limit (measured: reached after 2.3 s, from a warm worker's 535 MiB;
+    the peak resident memory was 512 MiB). Either the service's
     cost check refuses it (422 naming a field) or the worker runs out of its address space
     (422 out_of_memory); never a 500, never a dead worker."""
     old = _ready_with_two(server)
     square = shipped_example(server.base, "square")
     doc = {**square, "waypoints": square["waypoints"][:2], "sample_period": 0.001,
-           "deadline_s": 30.0, "limits": {"velocity_scale": 5e-4, "acceleration_scale": 5e-4,
-                                          "jerk_scale": 5e-4}}  # fmt: skip
+           "deadline_s": 30.0, "limits": {"velocity_scale": 2e-4, "acceleration_scale": 2e-4,
+                                          "jerk_scale": 2e-4}}  # fmt: skip
     resp = httpx.post(f"{server.base}/v1/plan", json=doc, timeout=120)
     assert resp.status_code in (422, 503), resp.text[:300]
     assert resp.headers["content-type"].startswith(PROBLEM)
