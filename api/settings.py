@@ -37,14 +37,13 @@ class Settings(BaseSettings):
             worker is terminated and replaced (the job's own checks normally stop it at the
             deadline; this is the last resort for work that does not) [s].
         worker_memory_mb: Address-space limit of each worker process (``RLIMIT_AS``) [MiB]; a
-            job that needs more is answered 422. A warm worker maps about 580 MiB (numba's
-            LLVM, numpy, scipy, toppra: ``VmSize`` after a plan of the square, one BLAS
-            thread), so the default leaves each job about 200 MiB: two workers, the server and
-            the shared libraries fit the compose file's 1 GiB per replica.
-        auth_token: When set, ``/v1/*`` requires ``Authorization: Bearer <token>``.
-        cors_origins: Origins allowed by CORS; empty (the default) turns CORS off.
-        log_level: Root log level (``debug``, ``info``, ``warning``, ...).
-        log_json: One JSON object per log line (False: plain text, for a terminal).
+            job that needs more is answered 422. Measured (2 workers, one BLAS thread each):
+            a warm worker maps 533 MiB (``VmSize``: numba's LLVM, numpy, scipy, toppra) and
+            566 MiB after a plan of the square, with 260 MiB resident (``VmHWM``, 116 MiB of
+            it shared libraries); the server holds 200 MiB. The default leaves each job about
+            200 MiB beyond a warm worker, so that two workers at their limit, the server and
+            the shared libraries stay within the compose file's 1 GiB per replica
+            (200 + 2 x (260 + 200) - 116 = 1004 MiB).
     """
 
     model_config = SettingsConfigDict(env_prefix="HIIKA_", extra="forbid", frozen=True)
@@ -62,7 +61,7 @@ class Settings(BaseSettings):
     default_deadline_s: float = Field(default=10.0, gt=0)
     max_deadline_s: float = Field(default=30.0, gt=0)
     deadline_grace_s: float = Field(default=1.0, gt=0, le=60)
-    worker_memory_mb: int = Field(default=800, ge=256)
+    worker_memory_mb: int = Field(default=768, ge=256)
     auth_token: SecretStr | None = None
     cors_origins: list[str] = Field(default_factory=list)
     log_level: str = "info"

@@ -35,7 +35,7 @@ pytestmark = pytest.mark.system
 
 PROBLEM = "application/problem+json"
 #: The workers' address-space limit of the test server [MiB]: the default.
-MEMORY_MB = 800
+MEMORY_MB = 768
 
 
 @pytest.fixture(scope="module")
@@ -176,8 +176,8 @@ def test_a_job_beyond_the_memory_limit_is_a_4xx_and_the_replica_serves(
     server: LiveServer,
 ) -> None:
     """Two waypoints of the square crawled at 0.02 % of the arm's limits, sampled at 1 kHz:
-    more than the 800 MiB limit (measured: reached after 2.3 s, from a warm worker's 535 MiB;
-    the peak resident memory was 512 MiB). Either the service's
+    more than the 768 MiB limit (measured: 800 MiB reached after 2.3 s, from a warm worker's
+    533 MiB; the peak resident memory was 512 MiB). Either the service's
     cost check refuses it (422 naming a field) or the worker runs out of its address space
     (422 out_of_memory); never a 500, never a dead worker."""
     old = _ready_with_two(server)
