@@ -16,23 +16,21 @@ from .app import create_app
 from .logs import configure_logging
 from .server import h11_protocol
 from .settings import get_settings
-from .timeouts import get_read_timeouts
 
 
 def main(argv: list[str] | None = None) -> None:
     """Parse the command line and serve until SIGINT or SIGTERM."""
     settings = get_settings()
-    timeouts = get_read_timeouts()
     parser = argparse.ArgumentParser(prog="python -m api", description=__doc__)
     parser.add_argument("--host", default=settings.host, help="address to bind (HIIKA_HOST)")
     parser.add_argument("--port", type=int, default=settings.port, help="port (HIIKA_PORT)")
     args = parser.parse_args(argv)
     configure_logging(settings.log_level, settings.log_json)
     uvicorn.run(
-        create_app(settings, timeouts),
+        create_app(settings),
         host=args.host,
         port=args.port,
-        http=h11_protocol(timeouts.header_timeout_s),
+        http=h11_protocol(settings.header_timeout_s),
         timeout_keep_alive=5,
         log_config=None,
         access_log=False,

@@ -19,7 +19,6 @@ from .middleware import ProblemCORSMiddleware, RequestGuard
 from .pool import WorkerPool
 from .routes import ops, preset_list, require_token, v1
 from .settings import Settings, get_settings
-from .timeouts import ReadTimeouts, get_read_timeouts
 from .web import STATIC_DIR, install_web
 
 log = logging.getLogger("api")
@@ -49,21 +48,19 @@ def _problem_openapi(app: FastAPI) -> dict[str, Any]:
     return app.openapi_schema
 
 
-def create_app(settings: Settings | None = None, timeouts: ReadTimeouts | None = None) -> FastAPI:
+def create_app(settings: Settings | None = None) -> FastAPI:
     """Build the service.
 
     Args:
         settings: Configuration; None reads it from the ``HIIKA_*`` environment.
-        timeouts: Read timeouts (the body's applies here); None reads them from the
-            ``HIIKA_*`` environment.
     """
     settings = settings or get_settings()
-    timeouts = timeouts or get_read_timeouts()
     metrics = Metrics()
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        pool = WorkerPool(settings.workers, settings.queue_limit, settings.retry_after_s, metrics)
+        pool = WorkerPool(settings.workers, settings.queue_limit, settings.retry_after_s, metrics,
+                          memory_mb=settings.worker_memory_mb)  # fmt: skip
         app.state.pool = pool
         await pool.start(worker.warm)
         log.info("started", extra={"workers": settings.workers, "capacity": pool.capacity})
@@ -106,6 +103,6 @@ def create_app(settings: Settings | None = None, timeouts: ReadTimeouts | None =
     json_paths = {"/v1/fk", "/v1/ik", "/v1/plan"}
     app.add_middleware(
         RequestGuard, metrics=metrics, max_body_bytes=settings.max_body_bytes,
-        json_paths=json_paths, body_timeout_s=timeouts.body_timeout_s,
+        json_paths=json_paths, body_timeout_s=settings.body_timeout_s,
     )  # fmt: skip
     return app

@@ -21,7 +21,6 @@ from fastapi import APIRouter, Body, Depends, Request, Response
 from fastapi.exceptions import RequestValidationError
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
-from pydantic import Field
 
 from hiika import load_robot, robot_names
 
@@ -40,10 +39,10 @@ from .schemas import (
     PlanRequest,
     PlanResponse,
     Problem,
+    Readiness,
     RobotInfo,
     RobotList,
 )
-from .schemas import Readiness as _Readiness
 from .settings import Settings
 
 JSON = "application/json"
@@ -52,6 +51,7 @@ JSON = "application/json"
 _COMMON: dict[int | str, dict[str, Any]] = {
     400: {"model": Problem, "description": "Malformed JSON."},
     401: {"model": Problem, "description": "Missing or wrong bearer token (when one is set)."},
+    408: {"model": Problem, "description": "The body did not arrive within HIIKA_BODY_TIMEOUT_S."},
     413: {"model": Problem, "description": "Body larger than the configured limit."},
     415: {"model": Problem, "description": "Body is not application/json."},
     422: {"model": Problem, "description": "Invalid request, or the work failed on it."},
@@ -103,15 +103,6 @@ def require_token(
 #: declares the bearer scheme only when it is enforced).
 v1 = APIRouter(prefix="/v1", responses=_COMMON)
 ops = APIRouter(tags=["operations"])
-
-
-class Readiness(_Readiness):
-    """Readiness: the worker pool is warm and the service is not draining."""
-
-    workers_alive: int = Field(
-        description="Worker processes running now (warm or warming up); a dead one is "
-        "replaced, so this dips below ``workers`` only for the seconds a replacement takes."
-    )
 
 
 def _default_deadline(settings: Settings) -> float:

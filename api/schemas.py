@@ -363,5 +363,9 @@ class Readiness(ApiModel):
     status: Literal["ready", "starting", "draining"]
     workers: int
     workers_warm: int
+    workers_alive: int = Field(
+        description="Worker processes running now (warm or warming up); a dead one is "
+        "replaced, so this dips below ``workers`` only for the seconds a replacement takes."
+    )
     in_flight: int
     capacity: int

@@ -33,6 +33,12 @@ class Settings(BaseSettings):
         max_samples: Most trajectory samples in one plan response.
         default_deadline_s: Deadline of a plan without ``deadline_s`` [s].
         max_deadline_s: Cap applied to a request's ``deadline_s`` [s].
+        header_timeout_s: Time a connection may take to send a complete request head (request
+            line and headers), from its opening or from the end of the previous response on it
+            [s]; past it the server answers 408 and closes (a connection that has sent nothing
+            is closed without an answer).
+        body_timeout_s: Time a request may take to send its complete body, from the end of its
+            head [s]; past it the service answers 408 and closes the connection.
         deadline_grace_s: How long past its deadline a job may keep its worker before the
             worker is terminated and replaced (the job's own checks normally stop it at the
             deadline; this is the last resort for work that does not) [s].
@@ -60,6 +66,8 @@ class Settings(BaseSettings):
     max_samples: int = Field(default=100_000, ge=2)
     default_deadline_s: float = Field(default=10.0, gt=0)
     max_deadline_s: float = Field(default=30.0, gt=0)
+    header_timeout_s: float = Field(default=10.0, gt=0, le=3600)
+    body_timeout_s: float = Field(default=30.0, gt=0, le=3600)
     deadline_grace_s: float = Field(default=1.0, gt=0, le=60)
     worker_memory_mb: int = Field(default=768, ge=256)
     auth_token: SecretStr | None = None

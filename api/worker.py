@@ -53,7 +53,7 @@ from planner import pose_matrices
 from planner.types import PlanningError
 
 from .convert import matrices_to_pose_dicts
-from .errors import Problem, from_domain
+from .errors import Problem, deadline_problem, from_domain
 from .schemas import FKRequest, FKResponse, IKRequest, IKResponse, PlanRequest, PlanResult
 
 log = logging.getLogger(__name__)
@@ -327,13 +327,10 @@ def _internal(detail: str) -> JobResult:
     )  # fmt: skip
 
 
-def _expired(deadline_s: float) -> JobResult:
-    msg = f"the deadline of {deadline_s:.3g} s passed before the work could finish"
-    return JobResult(
-        problem=Problem(504, "deadline", f"The request {msg}.",
-                        ((("body", "deadline_s"), "deadline_exceeded", msg),)),
-        outcome="deadline",
-    )  # fmt: skip
+def _expired(deadline_s: float, stage: str = "queue") -> JobResult:
+    """504: the deadline passed before a worker could start the request ("queue"), or inside
+    the IK batch ("solve")."""
+    return JobResult(problem=deadline_problem(deadline_s, stage), outcome="deadline")
 
 
 def run_ik(body: bytes, max_poses: int, deadline_s: float, submitted: float) -> JobResult:
@@ -406,7 +403,7 @@ def _ik(robot: str | dict[str, Any], T: np.ndarray, method: str, seed: list[floa
         seeds = None if seed is None else np.tile(np.asarray(seed, dtype=np.float64), (len(T), 1))
         res = solve_ik(arm, T, method=method, seed=seeds, deadline=deadline)
     except DeadlinePassed:  # checked inside the batch: the worker is free at once
-        return _expired(deadline_s)
+        return _expired(deadline_s, "solve")
     except HiikaError as err:
         p = from_domain(err, poses_field="poses")
         if p is None:
@@ -490,15 +487,18 @@ def run_plan(
     remaining = deadline_s - (time.time() - submitted)
     if remaining <= 0:
         return _expired(deadline_s)
-    return _guarded(_run_plan, body, remaining, max_samples)
+    return _guarded(_run_plan, body, remaining, max_samples, deadline_s)
 
 
-def _run_plan(body: bytes | dict[str, Any], remaining: float, max_samples: int) -> JobResult:
+def _run_plan(body: bytes | dict[str, Any], remaining: float, max_samples: int,
+              deadline_s: float | None = None) -> JobResult:  # fmt: skip
     # A dict: a request already parsed (the tests of the job itself).
-    return _plan(json.loads(body) if isinstance(body, bytes) else body, remaining, max_samples)
+    return _plan(json.loads(body) if isinstance(body, bytes) else body, remaining, max_samples,
+                 deadline_s)  # fmt: skip
 
 
-def _plan(request: dict[str, Any], remaining: float, max_samples: int) -> JobResult:
+def _plan(request: dict[str, Any], remaining: float, max_samples: int,
+          deadline_s: float | None = None) -> JobResult:  # fmt: skip
     from planner import PlanRequest, plan, plan_arguments, trajectory_document
 
     try:
@@ -510,7 +510,7 @@ def _plan(request: dict[str, Any], remaining: float, max_samples: int) -> JobRes
                     start=args.start,
                     process=args.process)  # fmt: skip
     except (PlanningError, HiikaError) as err:
-        p = from_domain(err, poses_field="waypoints")
+        p = from_domain(err, poses_field="waypoints", deadline_s=deadline_s)
         if p is None:
             raise
         return JobResult(problem=p, outcome=getattr(err, "reason", type(err).__name__))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import logging
+import time
 
 import pytest
 from api_helpers import PROBLEM, assert_problem, make_settings
@@ -15,8 +16,8 @@ from api.examples import POSE_A, Q_A
 from api.logs import JsonFormatter, RequestIdFilter
 
 
-def test_malformed_json_is_400(bare_client: TestClient) -> None:
-    resp = bare_client.post(
+def test_malformed_json_is_400(client: TestClient) -> None:
+    resp = client.post(
         "/v1/fk", content=b'{"positions": [[0,0', headers={"content-type": "application/json"}
     )
     assert_problem(resp, 400, ["body"], "json_invalid")
@@ -56,12 +57,12 @@ def test_large_chunked_body_is_413(bare_client: TestClient) -> None:
     assert_problem(resp, 413, ["body"], "body_too_large")
 
 
-def test_small_chunked_body_is_replayed(bare_client: TestClient) -> None:
+def test_small_chunked_body_is_replayed(client: TestClient) -> None:
     def chunks():
         yield b'{"positions": '
         yield json.dumps([Q_A]).encode() + b"}"
 
-    resp = bare_client.post(
+    resp = client.post(
         "/v1/fk", content=chunks(), headers={"content-type": "application/json"}
     )
     assert resp.status_code == 200, resp.text
@@ -74,9 +75,9 @@ def test_non_json_body_is_415(bare_client: TestClient, ctype: str | None) -> Non
     assert_problem(resp, 415, ["header", "content-type"], "unsupported_media_type")
 
 
-def test_json_with_charset_is_accepted(bare_client: TestClient) -> None:
+def test_json_with_charset_is_accepted(client: TestClient) -> None:
     headers = {"content-type": "application/json; charset=utf-8"}
-    resp = bare_client.post("/v1/fk", content=json.dumps({"positions": [Q_A]}), headers=headers)
+    resp = client.post("/v1/fk", content=json.dumps({"positions": [Q_A]}), headers=headers)
     assert resp.status_code == 200
 
 
@@ -91,18 +92,31 @@ def test_request_id_is_echoed_or_made(bare_client: TestClient) -> None:
     assert err.headers["x-request-id"] == "abc" and err.json()["request_id"] == "abc"
 
 
-def test_a_bug_is_a_500_problem_without_internals(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_bug_is_a_500_problem_without_internals(
+    client: TestClient, monkeypatch: pytest.MonkeyPatch
+) -> None:
     import api.worker
 
     def broken(spec: object) -> object:
         raise RuntimeError("secret detail in /opt/internal/path.py")
 
+    # In the worker (the job runs in the pool; here called in process with the same patch).
     monkeypatch.setattr(api.worker, "resolve_robot", broken)
-    c = TestClient(create_app(make_settings()), raise_server_exceptions=False)
-    resp = c.post("/v1/fk", json={"positions": [Q_A]})
-    body = assert_problem(resp, 500, ["server"], "internal_error")
+    body = json.dumps({"positions": [Q_A]}).encode()
+    result = api.worker.run_fk(body, 10, 10.0, time.time())
+    assert result.problem is not None and result.problem.status == 500
+    assert "secret" in result.log_detail  # logged, never answered
+    # In the server: a route whose job raises answers a problem without internals.
+    from api.pool import WorkerPool
+
+    async def raising(self: object, fn: object, *args: object, timeout: float) -> object:
+        raise RuntimeError("secret detail in /opt/internal/path.py")
+
+    monkeypatch.setattr(WorkerPool, "run", raising)
+    resp = client.post("/v1/fk", json={"positions": [Q_A]})
+    out = assert_problem(resp, 500, ["server"], "internal_error")
     assert "secret" not in resp.text and "/opt" not in resp.text and "Traceback" not in resp.text
-    assert body["request_id"] == resp.headers["x-request-id"]
+    assert out["request_id"] == resp.headers["x-request-id"]
 
 
 def test_bearer_token_guards_v1_only() -> None:
