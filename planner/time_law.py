@@ -189,14 +189,17 @@ def jerk_limited_law(
     # (TOPP-RA's on a tie): the cap costs time where the warp alone did better.
     p1, p2, p3 = (d.T for d in path_derivatives(evaluate, gridpoints, (1, 2, 3)))
     capped = jerk_bounded_speeds(p1, p2, p3, np.diff(gridpoints), x, a_max, j_max)
-    seeds = [x] if capped is x else [x, capped]
-    results = [
-        _seeded_law(evaluate, gridpoints, seed, tau, v_max, a_max, j_max, extra_check_times,
-                    target, check_period, knot_spacing, max_iterations, deadline_check, refine,
-                    refine_above, tool)
-        for seed in seeds
-    ]  # fmt: skip
-    return min(results, key=lambda res: res.warp.new_duration)
+    def seeded(seed: FloatArray) -> LawResult:
+        return _seeded_law(evaluate, gridpoints, seed, tau, v_max, a_max, j_max,
+                           extra_check_times, target, check_period, knot_spacing,
+                           max_iterations, deadline_check, refine, refine_above, tool)  # fmt: skip
+
+    first = seeded(x)
+    # The warp only slows a law down, so the capped seed's smoothed duration bounds its result
+    # from below: when that is no shorter than TOPP-RA's result, the capped seed cannot win.
+    if capped is x or BoxSmoothedLaw(gridpoints, capped, tau).duration >= first.warp.new_duration:
+        return first
+    return min((first, seeded(capped)), key=lambda res: res.warp.new_duration)
 
 
 def _seeded_law(
