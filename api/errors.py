@@ -7,11 +7,12 @@ import logging
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from http import HTTPStatus
-from typing import Any
+from typing import Any, get_args
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from pydantic_core.core_schema import ErrorType
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from hiika import HiikaError, InvalidJoints, InvalidPose, InvalidRobot, UnknownRobot
@@ -22,6 +23,7 @@ from planner import (
     PlanningError,
     robot_error_loc,
 )
+from planner.types import format_loc
 
 from .context import request_id_var
 
@@ -183,6 +185,26 @@ def from_domain(
     return None
 
 
+#: The error types of pydantic's own schema checks; any other type is a rule of the request
+#: model (``quaternion_norm``, ``unknown_robot``) that a request the schema allows can break.
+_SCHEMA_ERROR_TYPES = frozenset(get_args(ErrorType)) | {"json_invalid", "missing"}
+
+
+def validation_detail(items: Sequence[tuple[Sequence[str | int], str, str]]) -> str:
+    """The problem's sentence for validation errors: the first one, located, and how many more.
+
+    ``"waypoints[3].orientation: quaternion norm is 0.5; it must be within 0.001 of 1 ..."``
+    (the form of :class:`planner.InvalidRequest`'s message on the command line), after
+    ``"The request does not match the schema: "`` when the first error is one of the schema's.
+    """
+    loc, etype, msg = items[0]
+    path = tuple(loc)
+    where = format_loc(path[1:] if path[:1] == ("body",) else path)
+    more = f" (and {len(items) - 1} more)" if len(items) > 1 else ""
+    head = "The request does not match the schema: " if etype in _SCHEMA_ERROR_TYPES else ""
+    return f"{head}{where}: {msg}{more}"
+
+
 def _validation_problem(exc: RequestValidationError) -> Problem:
     items = []
     malformed = False
@@ -198,7 +220,7 @@ def _validation_problem(exc: RequestValidationError) -> Problem:
         items.append((tuple(loc), etype, msg))
     if malformed:
         return Problem(400, "malformed-json", "The request body is not valid JSON.", tuple(items))
-    return Problem(422, "validation", "The request does not match the schema.", tuple(items))
+    return Problem(422, "validation", validation_detail(items), tuple(items))
 
 
 def install_handlers(app: FastAPI) -> None:

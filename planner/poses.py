@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -32,6 +32,26 @@ MAX_LENGTH = 1000.0
 MAX_ANGLE = 100.0
 
 
+def document_error(kind: str, template: str, /, **context: Any) -> PydanticCustomError:
+    """A validation error of a document rule (not of the schema), its message final text.
+
+    pydantic fills only the plain ``{name}`` placeholders of a custom error's template, one
+    key after another: a format spec (``{norm:.6g}``) or a conversion (``{name!r}``) reaches
+    the client unfilled, and a value holding a placeholder (a robot named ``"{known}"``) is
+    altered. So the template is filled here by :meth:`str.format`; the context is kept for
+    Python callers (``err.errors()[i]["ctx"]``) unless the filled text contains one of its
+    placeholders, which pydantic would fill again.
+
+    Args:
+        kind: The error type (``err.errors()[i]["type"]``), e.g. ``"quaternion_norm"``.
+        template: A :meth:`str.format` template over ``context``.
+        context: The values the message names.
+    """
+    message = template.format(**context)
+    again = any("{" + key + "}" in message for key in context)
+    return PydanticCustomError(kind, message, None if again else context)
+
+
 class DocumentModel(BaseModel):
     """Base of every model of a document: strict, closed, finite, immutable."""
 
@@ -43,8 +63,13 @@ Vec6 = Annotated[list[float], Field(min_length=6, max_length=6)]
 PositiveVec6 = Annotated[list[Annotated[float, Field(gt=0)]], Field(min_length=6, max_length=6)]
 Matrix4 = Annotated[
     list[Annotated[list[float], Field(min_length=4, max_length=4)]],
-    Field(min_length=4, max_length=4),
-]
+    Field(
+        min_length=4, max_length=4,
+        description="A rigid transform as four rows [R p; 0 0 0 1]: R orthonormal with "
+        "determinant +1 and the bottom row 0 0 0 1 (to about 1e-9), p the translation [m], "
+        "|p_i| <= 1000 m; anything else (a scale, a shear, a reflection) is refused.",
+    ),
+]  # fmt: skip
 Length = Annotated[float, Field(ge=-MAX_LENGTH, le=MAX_LENGTH)]
 Angle = Annotated[float, Field(ge=-MAX_ANGLE, le=MAX_ANGLE)]
 
@@ -58,8 +83,10 @@ class Position(DocumentModel):
 
 
 class Orientation(DocumentModel):
-    """A unit quaternion, scalar first by name; |norm - 1| must not exceed 1e-3 (within it the
-    quaternion is divided by its norm; beyond it, it is refused, not normalised)."""
+    """A unit quaternion, scalar first by name: sqrt(w^2 + x^2 + y^2 + z^2) must be within
+    1e-3 of 1 (within it the quaternion is divided by its norm; beyond it, a zero quaternion
+    included, it is refused with the error type quaternion_norm, not normalised). So each
+    component lies in [-1.001, 1.001]; JSON Schema cannot say the norm rule itself."""
 
     w: float = Field(description="Scalar part, cos(angle / 2) [1].")
     x: float = Field(description="x of the vector part, sin(angle / 2) axis_x [1].")
@@ -71,13 +98,12 @@ class Orientation(DocumentModel):
         # Products, not **: a huge component overflows to inf (refused), not an error.
         norm = math.sqrt(self.w * self.w + self.x * self.x + self.y * self.y + self.z * self.z)
         if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
-            # Formatted here: pydantic's templates take {name} only, not format specs.
-            raise PydanticCustomError(
+            raise document_error(
                 "quaternion_norm",
-                f"quaternion norm is {norm:.6g}; it must be within "
-                f"{QUATERNION_NORM_TOLERANCE:g} of 1 (it is not normalised for you)",
-                {"norm": norm, "tol": QUATERNION_NORM_TOLERANCE},
-            )
+                "quaternion norm is {norm:.6g}; it must be within {tol:g} of 1 "
+                "(it is not normalised for you)",
+                norm=norm, tol=QUATERNION_NORM_TOLERANCE,
+            )  # fmt: skip
         return self
 
 

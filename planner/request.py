@@ -127,6 +127,10 @@ MAX_JUMP_THRESHOLD = 2.0 * math.pi
 MAX_WEIGHT = 1e6
 #: Largest deadline a request may ask for [s]; the service caps it further.
 MAX_DEADLINE_S = 3600.0
+#: A deadline must exceed this [s]: a tenth of the monotonic clock's resolution (1 ns), so that
+#: denormals such as 5e-324 are refused while a deadline of 1 ns is still accepted (and answered
+#: by a fast 504). Exclusive, as the bound at 0 was.
+MIN_DEADLINE_S = 1e-10
 
 IKMethod = Literal["hiika", "paper", "analytic"]
 """The IK methods of :func:`hiika.solve_ik` (``hiika.METHODS``)."""
@@ -287,8 +291,9 @@ class PlanRequest(DocumentModel):
         default="columns",
         description="Response layout: column arrays, or JointTrajectory-shaped points.",
     )
-    deadline_s: Annotated[float, Field(gt=0, le=MAX_DEADLINE_S)] | None = Field(
-        default=None, description=f"Give up after this long [s], in (0, {MAX_DEADLINE_S:g}]; "
+    deadline_s: Annotated[float, Field(gt=MIN_DEADLINE_S, le=MAX_DEADLINE_S)] | None = Field(
+        default=None,
+        description=f"Give up after this long [s], in ({MIN_DEADLINE_S:g}, {MAX_DEADLINE_S:g}]; "
         "capped by the server's maximum (a short one costs a fast 504, no work).",
     )
 
