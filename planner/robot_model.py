@@ -12,12 +12,12 @@ from functools import lru_cache
 from typing import Annotated, Any
 
 from pydantic import Field, GetCoreSchemaHandler, GetPydanticSchema, ValidatorFunctionWrapHandler
-from pydantic_core import CoreSchema, PydanticCustomError, core_schema
+from pydantic_core import CoreSchema, core_schema
 
 from hiika import HiikaError, InvalidRobot, Robot, UnknownRobot, load_robot, robot_from_dict
 from hiika import robot_names as _robot_names
 
-from .poses import Angle, DocumentModel, Length, Matrix4, PositiveVec6
+from .poses import Angle, DocumentModel, Length, Matrix4, PositiveVec6, document_error
 from .types import InvalidRequest, Loc
 
 
@@ -98,10 +98,9 @@ def _preset_or_model(value: Any, handler: ValidatorFunctionWrapHandler) -> str |
     if isinstance(value, str):
         if value not in _preset_names():
             known = ", ".join(_preset_names())
-            raise PydanticCustomError(
-                "unknown_robot", "no robot preset {name!r}; known: {known}",
-                {"name": value, "known": known},
-            )  # fmt: skip
+            raise document_error(
+                "unknown_robot", "no robot preset {name!r}; known: {known}", name=value, known=known
+            )
         return value
     return handler(value)  # type: ignore[no-any-return]
 
