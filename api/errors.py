@@ -21,9 +21,9 @@ from planner import (
     InvalidRequest,
     NonFiniteOutput,
     PlanningError,
+    format_loc,
     robot_error_loc,
 )
-from planner.types import format_loc
 
 from .context import request_id_var
 

@@ -49,8 +49,7 @@ from hiika import (
     slot_name,
     solve_ik,
 )
-from planner import pose_matrices
-from planner.types import PlanningError
+from planner import PlanningError, pose_matrices
 
 from .convert import matrices_to_pose_dicts
 from .errors import Problem, deadline_problem, from_domain

@@ -91,9 +91,11 @@ from .types import (
     TimingError,
     Trajectory,
     UnreachableWaypoint,
+    format_loc,
 )
 
 __all__ = [
+    "format_loc",
     "BlendReport",
     "BranchOptions",
     "DEADLINE_STAGES",
