@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -17,7 +18,7 @@ from .errors import PROBLEM_MEDIA_TYPE, install_handlers
 from .metrics import Metrics
 from .middleware import ProblemCORSMiddleware, RequestGuard
 from .pool import WorkerPool
-from .routes import ops, preset_list, require_token, v1
+from .routes import UNAUTHORIZED, ops, preset_list, require_token, v1
 from .settings import Settings, get_settings
 from .web import STATIC_DIR, install_web
 
@@ -32,20 +33,67 @@ quaternion whose norm is off by more than 1e-3 is rejected. Every error is
 """
 
 
+_REQUEST_ID = {"X-Request-ID": {
+    "description": "The request's id: the client's X-Request-ID when it sent one, else a new one.",
+    "schema": {"type": "string"},
+}}  # fmt: skip
+
+
 def _problem_openapi(app: FastAPI) -> dict[str, Any]:
-    """The OpenAPI schema, with every 4xx/5xx response under the problem media type."""
+    """The OpenAPI schema, with every 4xx/5xx response under the problem media type.
+
+    Also: FastAPI's automatic 422 is dropped from operations without a body (a string path
+    parameter cannot fail validation), and every response declares ``X-Request-ID``.
+    """
     if app.openapi_schema is None:
         schema = get_openapi(
             title=app.title, version=app.version, description=app.description, routes=app.routes
         )
         for path_item in schema.get("paths", {}).values():
             for op in path_item.values():
+                if "requestBody" not in op:
+                    op.get("responses", {}).pop("422", None)
                 for code, resp in op.get("responses", {}).items():
+                    resp["headers"] = {**resp.get("headers", {}), **_REQUEST_ID}
                     content = resp.get("content", {})
                     if code[0] in "45" and "application/json" in content:
                         resp["content"] = {PROBLEM_MEDIA_TYPE: content["application/json"]}
+        for component in schema.get("components", {}).get("schemas", {}).values():
+            _d_last(component)
         app.openapi_schema = schema
     return app.openapi_schema
+
+
+def _d_last(component: dict[str, Any]) -> None:
+    """Keep a property named ``d`` (a DH offset) from breaking openapi-python-client's models.
+
+    The generator binds each property to a local of its name in ``from_dict``, reading them
+    (required first, then optional, in document order) from a dict that is also called ``d``.
+    A ``d`` read last shadows nothing: it is moved to the end of its object's properties. When
+    an optional property must follow a required ``d`` (the DH table's ``theta_offset``), the
+    object is documented as a closed map of its columns instead, which validates the same
+    documents (``propertyNames``, ``required``, ``patternProperties`` per column) and whose
+    values the generator parses without locals of their names.
+    tests/api/test_generated_client.py keeps the generated client working.
+    """
+    props: dict[str, Any] = component.get("properties", {})
+    if "d" not in props:
+        return
+    required = set(component.get("required", []))
+    if "d" not in required or set(props) <= required:
+        component["properties"] = {**{k: v for k, v in props.items() if k != "d"}, "d": props["d"]}
+        return
+    component.pop("properties")
+    lines = [f"`{name}`: {prop.get('description', '')}" for name, prop in props.items()]
+    defaults = [f"`{name}` defaults to {json.dumps(prop['default'])}"
+                for name, prop in props.items() if "default" in prop]  # fmt: skip
+    component["propertyNames"] = {"enum": list(props)}
+    component["patternProperties"] = {f"^{name}$": prop for name, prop in props.items()}
+    kinds = [v for i, v in enumerate(props.values()) if v not in list(props.values())[:i]]
+    component["additionalProperties"] = kinds[0] if len(kinds) == 1 else {"anyOf": kinds}
+    component["description"] = " ".join(
+        [component.get("description", ""), "Keys:", "; ".join(lines), *(d + "." for d in defaults)]
+    )
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -83,8 +131,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.log = log
     app.state.robots = preset_list()
     install_handlers(app)
-    auth = [Depends(require_token)] if settings.auth_token is not None else []
-    app.include_router(v1, dependencies=auth)
+    # require_token depends on an HTTPBearer scheme: with it, the document declares the scheme
+    # (components.securitySchemes) and the security of every /v1 operation.
+    if settings.auth_token is not None:
+        app.include_router(v1, dependencies=[Depends(require_token)], responses=UNAUTHORIZED)
+    else:
+        app.include_router(v1)
     app.include_router(ops)
     install_docs(app)
     # The web page: api/static/index.html at "/", its script and styles at /static.

@@ -47,19 +47,27 @@ from .settings import Settings
 
 JSON = "application/json"
 
-#: Error responses every /v1 operation may give (documented with the problem media type).
-_COMMON: dict[int | str, dict[str, Any]] = {
+_RETRY_AFTER = {"Retry-After": {"description": "Seconds to wait before retrying.",
+                                 "schema": {"type": "integer", "minimum": 0}}}
+#: Error responses of the /v1 operations that take a JSON body (documented as problems).
+_BODY: dict[int | str, dict[str, Any]] = {
     400: {"model": Problem, "description": "Malformed JSON."},
-    401: {"model": Problem, "description": "Missing or wrong bearer token (when one is set)."},
     408: {"model": Problem, "description": "The body did not arrive within HIIKA_BODY_TIMEOUT_S."},
     413: {"model": Problem, "description": "Body larger than the configured limit."},
     415: {"model": Problem, "description": "Body is not application/json."},
     422: {"model": Problem, "description": "Invalid request, or the work failed on it."},
 }
 _POOLED: dict[int | str, dict[str, Any]] = {
-    **_COMMON,
-    503: {"model": Problem, "description": "Saturated or starting; see Retry-After."},
+    **_BODY,
+    503: {"model": Problem, "description": "Saturated or starting; see Retry-After.",
+          "headers": _RETRY_AFTER},
     504: {"model": Problem, "description": "The request's deadline passed."},
+}
+#: Added to every /v1 operation when a token is configured (api.app.create_app).
+UNAUTHORIZED: dict[int | str, dict[str, Any]] = {
+    401: {"model": Problem, "description": "Missing or wrong bearer token.",
+          "headers": {"WWW-Authenticate": {"description": "`Bearer realm=\"hiika\"`.",
+                                           "schema": {"type": "string"}}}},
 }
 
 
@@ -101,7 +109,7 @@ def require_token(
 
 #: The app includes it with ``require_token`` when a token is configured (so that the schema
 #: declares the bearer scheme only when it is enforced).
-v1 = APIRouter(prefix="/v1", responses=_COMMON)
+v1 = APIRouter(prefix="/v1")
 ops = APIRouter(tags=["operations"])
 
 
@@ -130,14 +138,16 @@ def _served_first(name: str) -> Exception:
     return RuntimeError(f"{name} is documentation only; its path is served by an earlier route")
 
 
-@v1.get("/robots", response_model=RobotList, tags=["robots"])
+@v1.get("/robots", response_model=RobotList, tags=["robots"], operation_id="list_robots",
+        summary="List the robot presets")
 def list_robots(request: Request) -> Any:
     """The robot presets with their DH tables, fixed frames and limits."""
     return request.app.state.robots
 
 
 @v1.get(
-    "/robots/{name}", response_model=RobotInfo, tags=["robots"],
+    "/robots/{name}", response_model=RobotInfo, tags=["robots"], operation_id="get_robot",
+    summary="Get one robot preset",
     responses={404: {"model": Problem, "description": "No preset of that name."}},
 )  # fmt: skip
 def get_robot(name: str, request: Request) -> Any:
@@ -150,7 +160,8 @@ def get_robot(name: str, request: Request) -> Any:
                   [(("path", "name"), "unknown_robot", f"known presets: {known}")])  # fmt: skip
 
 
-@v1.get("/examples", response_model=ExampleList, tags=["examples"])
+@v1.get("/examples", response_model=ExampleList, tags=["examples"], operation_id="list_examples",
+        summary="List the example plan requests")
 def list_examples() -> Any:
     """The example plan requests shipped with the service (the paper's square, ...)."""
     return ExampleList(examples=[
@@ -161,7 +172,8 @@ def list_examples() -> Any:
 
 
 @v1.get(
-    "/examples/{name}", response_model=PlanRequest, tags=["examples"],
+    "/examples/{name}", response_model=PlanRequest, tags=["examples"], operation_id="get_example",
+    summary="Get one example plan request",
     responses={404: {"model": Problem, "description": "No example of that name."}},
 )  # fmt: skip
 def get_example(name: str) -> Any:
@@ -231,13 +243,15 @@ async def serve_plan(request: Request) -> Response:
     return _answer(request, result)
 
 
-@v1.post("/fk", response_model=FKResponse, tags=["kinematics"], responses=_POOLED)
+@v1.post("/fk", response_model=FKResponse, tags=["kinematics"], responses=_POOLED,
+         operation_id="forward_kinematics", summary="Forward kinematics of joint vectors")
 def fk(req: Annotated[FKRequest, Body(openapi_examples=FK_EXAMPLES)]) -> Any:
     """Tool poses (world frame) of joint vectors [rad], in request order."""
     raise _served_first("fk")
 
 
-@v1.post("/ik", response_model=IKResponse, tags=["kinematics"], responses=_POOLED)
+@v1.post("/ik", response_model=IKResponse, tags=["kinematics"], responses=_POOLED,
+         operation_id="inverse_kinematics", summary="Every inverse kinematics solution of poses")
 def ik(req: Annotated[IKRequest, Body(openapi_examples=IK_EXAMPLES)]) -> Any:
     """Every IK solution of each pose, with its checks; a reason where there is none.
 
@@ -247,7 +261,8 @@ def ik(req: Annotated[IKRequest, Body(openapi_examples=IK_EXAMPLES)]) -> Any:
     raise _served_first("ik")
 
 
-@v1.post("/plan", response_model=PlanResponse, tags=["planning"], responses=_POOLED)
+@v1.post("/plan", response_model=PlanResponse, tags=["planning"], responses=_POOLED,
+         operation_id="plan", summary="Plan a Cartesian path into a joint trajectory")
 def plan(req: Annotated[PlanRequest, Body(openapi_examples=plan_examples())]) -> Any:
     """Plan a Cartesian path into a time-parameterised, jerk-limited joint trajectory.
 
@@ -257,15 +272,16 @@ def plan(req: Annotated[PlanRequest, Body(openapi_examples=plan_examples())]) ->
     raise _served_first("plan")
 
 
-@ops.get("/healthz", response_model=Health)
+@ops.get("/healthz", response_model=Health, operation_id="healthz", summary="Liveness probe")
 async def healthz() -> Any:
     """Alive: the event loop answers."""
     return Health(status="ok")
 
 
 @ops.get(
-    "/readyz", response_model=Readiness,
-    responses={503: {"model": Problem, "description": "Starting or draining."}},
+    "/readyz", response_model=Readiness, operation_id="readyz", summary="Readiness probe",
+    responses={503: {"model": Problem, "description": "Starting or draining.",
+                     "headers": _RETRY_AFTER}},
 )  # fmt: skip
 async def readyz(request: Request) -> Any:
     """Ready: every worker is warm and the service is not draining."""
@@ -284,7 +300,7 @@ async def readyz(request: Request) -> Any:
 
 @ops.get(
     "/metrics",
-    response_class=Response,
+    response_class=Response, operation_id="metrics", summary="Prometheus metrics",
     responses={200: {"content": {CONTENT_TYPE_LATEST.split(";")[0]: {"schema": {"type": "string"}}},
                      "description": "Prometheus text format."}},
 )  # fmt: skip

@@ -11,7 +11,12 @@ from __future__ import annotations
 from functools import lru_cache
 from typing import Annotated, Any
 
-from pydantic import Field, GetCoreSchemaHandler, GetPydanticSchema, ValidatorFunctionWrapHandler
+from pydantic import (
+    Field,
+    GetCoreSchemaHandler,
+    GetPydanticSchema,
+    ValidatorFunctionWrapHandler,
+)
 from pydantic_core import CoreSchema, PydanticCustomError, core_schema
 
 from hiika import HiikaError, InvalidRobot, Robot, UnknownRobot, load_robot, robot_from_dict
@@ -41,10 +46,13 @@ class DHTable(DocumentModel):
 class Flange(DocumentModel):
     """The fixed DH row from frame 6 to the flange (the paper's T67)."""
 
-    a: Length = Field(default=0.0, description="a [m].")
-    alpha: Angle = Field(default=0.0, description="alpha [rad].")
-    d: Length = Field(default=0.0, description="d [m].")
-    theta: Angle = Field(default=0.0, description="theta [rad].")
+    # ``d`` stays the last property: openapi-python-client's ``from_dict`` binds each property
+    # to a local of its name, and a local ``d`` is also the dict it reads the others from
+    # (tests/api/test_generated_client.py).
+    a: Length = Field(default=0.0, description="Link length a [m].")
+    alpha: Angle = Field(default=0.0, description="Link twist alpha [rad].")
+    theta: Angle = Field(default=0.0, description="Joint angle theta [rad].")
+    d: Length = Field(default=0.0, description="Link offset d [m].")
 
 
 JointRange = Annotated[list[Angle], Field(min_length=2, max_length=2)]
