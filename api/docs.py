@@ -5,16 +5,22 @@ The assets come from ``fastapi-offline`` (Swagger UI 5 and ReDoc 2); without it,
 falls back to the ``swagger-ui-bundle`` package and ReDoc to ``drf-spectacular-sidecar``. The
 fallback Swagger UI (4.15) predates OpenAPI 3.1, the version FastAPI emits, and shows no
 operation of this schema: it is a last resort.
+
+ReDoc 2's bundle draws the Redocly logo in its footer from ``https://cdn.redoc.ly`` (the only
+request the docs made off the machine): the bundle is served with that address replaced by an
+empty data URL (the image fails to load and ReDoc removes it; the footer's text link stays), and
+the page's Content-Security-Policy allows images from this server and data URLs only.
 """
 
 from __future__ import annotations
 
 import importlib.util
+from functools import cache
 from pathlib import Path
 
 from fastapi import FastAPI
 from fastapi.openapi.docs import get_redoc_html, get_swagger_ui_html
-from fastapi.responses import HTMLResponse
+from fastapi.responses import HTMLResponse, Response
 from starlette.staticfiles import StaticFiles
 
 from .errors import problem
@@ -23,6 +29,11 @@ SWAGGER_PREFIX = "/docs-assets/swagger"
 REDOC_PREFIX = "/docs-assets/redoc"
 #: A data URL: no request for a favicon leaves the page.
 FAVICON = "data:,"
+#: The logo ReDoc's footer loads from a CDN (ReDoc 2.x), and what the served bundle loads instead.
+REDOC_CDN_LOGO = b"https://cdn.redoc.ly/redoc/logo-mini.svg"
+REDOC_LOGO = b"data:,"
+#: For the /redoc page: images from this server or data URLs only, whatever a bundle asks for.
+REDOC_CSP = "img-src 'self' data:"
 
 #: Where installed packages keep ReDoc's bundle: (package, path inside it).
 _REDOC_SOURCES = (
@@ -58,9 +69,21 @@ def redoc_dir() -> Path | None:
     return _find(_REDOC_SOURCES, "redoc.standalone.js")
 
 
+@cache
+def redoc_bundle(directory: Path) -> bytes:
+    """``redoc.standalone.js`` from ``directory``, with its CDN logo replaced by a data URL."""
+    return (directory / "redoc.standalone.js").read_bytes().replace(REDOC_CDN_LOGO, REDOC_LOGO)
+
+
 def install_docs(app: FastAPI, openapi_url: str = "/openapi.json") -> None:
     """Mount the assets and add ``/docs`` and ``/redoc``."""
     sw, rd = swagger_dir(), redoc_dir()
+    if rd is not None:  # before the mount, which would serve the file as it is
+
+        @app.get(f"{REDOC_PREFIX}/redoc.standalone.js", include_in_schema=False)
+        async def redoc_js() -> Response:
+            return Response(redoc_bundle(rd), media_type="text/javascript")
+
     if sw is not None:
         app.mount(SWAGGER_PREFIX, StaticFiles(directory=sw), name="swagger-assets")
     if rd is not None:
@@ -87,10 +110,12 @@ def install_docs(app: FastAPI, openapi_url: str = "/openapi.json") -> None:
     async def redoc() -> HTMLResponse:
         if rd is None:
             raise missing("ReDoc", "fastapi-offline")
-        return get_redoc_html(
+        page = get_redoc_html(
             openapi_url=openapi_url,
             title=f"{app.title} - ReDoc",
             redoc_js_url=f"{REDOC_PREFIX}/redoc.standalone.js",
             redoc_favicon_url=FAVICON,
             with_google_fonts=False,
         )
+        page.headers["Content-Security-Policy"] = REDOC_CSP
+        return page

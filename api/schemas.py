@@ -311,7 +311,58 @@ class PlanPoints(PlanResult):
     points: Annotated[list[TrajectoryPoint], Field(min_length=1)]
 
 
-PlanResponse = Annotated[PlanColumns | PlanPoints, Field(discriminator="layout")]
+class RosTime(ApiModel):
+    """builtin_interfaces/msg/Time and /Duration: ``sec + nanosec * 1e-9`` [s]."""
+
+    sec: Annotated[int, Field(ge=0, le=2**31 - 1)] = Field(description="Whole seconds [s].")
+    nanosec: Annotated[int, Field(ge=0, le=999_999_999)] = Field(
+        description="Nanoseconds past ``sec`` [ns], in [0, 1e9)."
+    )
+
+
+class RosHeader(ApiModel):
+    """std_msgs/msg/Header: stamp 0 (a controller starts the trajectory on receipt), no frame."""
+
+    stamp: RosTime = Field(description="Start time; zero: start when received.")
+    frame_id: Literal[""] = Field(description="Empty: joint space has no frame.")
+
+
+class RosTrajectoryPoint(ApiModel):
+    """trajectory_msgs/msg/JointTrajectoryPoint."""
+
+    positions: Vec6 = Field(description="Joint positions [rad].")
+    velocities: Vec6 = Field(description="Joint velocities [rad/s].")
+    accelerations: Vec6 = Field(description="Joint accelerations [rad/s^2].")
+    effort: Annotated[list[float], Field(max_length=0)] = Field(
+        description="Empty: the plan computes no efforts [N m]."
+    )
+    time_from_start: RosTime = Field(
+        description="Time of the sample after the start, in whole nanoseconds."
+    )
+
+
+class JointTrajectoryMessage(ApiModel):
+    """trajectory_msgs/msg/JointTrajectory (ROS 2) in JSON, as rosbridge carries it."""
+
+    header: RosHeader
+    joint_names: Annotated[list[str], Field(min_length=6, max_length=6)] = Field(
+        description="The joints the positions are for, in order."
+    )
+    points: Annotated[list[RosTrajectoryPoint], Field(min_length=1)]
+
+
+class PlanRos(PlanResult):
+    """A trajectory as a ROS 2 trajectory_msgs/msg/JointTrajectory (``trajectory``), with the
+    diagnostics and waypoint data beside it."""
+
+    layout: Literal["ros"]
+    trajectory: JointTrajectoryMessage = Field(
+        description="The message to publish as it is (e.g. through rosbridge) to a "
+        "joint_trajectory_controller."
+    )
+
+
+PlanResponse = Annotated[PlanColumns | PlanPoints | PlanRos, Field(discriminator="layout")]
 """A planned, time-parameterised joint trajectory in the requested layout."""
 
 

@@ -302,12 +302,15 @@ def _dump_plan(doc: dict[str, Any], layout: str) -> tuple[bytes, str]:
         rows = tuple(doc[k] for k in _SAMPLE_KEYS[1:])
         head = {k: v for k, v in doc.items() if k not in _SAMPLE_KEYS}
     else:
-        points = doc["points"]
+        key = "points" if layout == "points" else "trajectory"  # "ros": a JointTrajectory
+        points = doc["points"] if key == "points" else doc[key]["points"]
         if not points:
             return b"", "the response failed its own schema: no points"
-        t = np.array([p["time_from_start"] for p in points], dtype=np.float64)
+        t = np.array([p["time_from_start"] if key == "points" else
+                      p["time_from_start"]["sec"] + p["time_from_start"]["nanosec"] * 1e-9
+                      for p in points], dtype=np.float64)  # fmt: skip
         rows = tuple(np.stack([p[k] for p in points]) for k in _SAMPLE_KEYS[1:])
-        head = {k: v for k, v in doc.items() if k != "points"}
+        head = {k: v for k, v in doc.items() if k != key}
     why = _check_samples(t, rows) or _check_tool_speed(np.asarray(doc["tool_speed"]), len(t))
     if why:
         return b"", f"the response failed its own schema: {why}"
@@ -315,7 +318,9 @@ def _dump_plan(doc: dict[str, Any], layout: str) -> tuple[bytes, str]:
         _PLAN_HEAD.validate_python({**head, "tool_speed": []})  # checked as an array above
     except ValidationError as err:
         return b"", f"the response failed its own schema: {err}"
-    body = orjson.dumps({"layout": layout, **doc}, option=orjson.OPT_SERIALIZE_NUMPY)
+    # versions with the summary, before the samples (planner.document: the summary first)
+    first = {"layout": layout, "versions": doc.get("versions")}
+    body = orjson.dumps({**first, **doc}, option=orjson.OPT_SERIALIZE_NUMPY)
     return body, ""
 
 

@@ -1,11 +1,21 @@
 """The planned trajectory as a JSON document: the response of the service, the CLI's output file.
 
-Two layouts: "columns" (``time_from_start`` (n,), ``positions``/``velocities``/
-``accelerations`` as n rows of 6) and "points" (trajectory_msgs/JointTrajectory-shaped points).
-Both hold, at the top level, the process results: ``tool_speed`` (n,) [m/s],
-``waypoint_rotations`` (m,) [rad], ``blend_deviations`` (m,) [m] (each empty when the plan did
-not give it), and the diagnostics' ``segment_speeds``, ``blends`` and ``tool_limits``.
-Every number is checked finite on the way out: a non-finite value is a bug, never serialised.
+Three layouts: "columns" (``time_from_start`` (n,), ``positions``/``velocities``/
+``accelerations`` as n rows of 6), "points" (trajectory_msgs/JointTrajectory-shaped points, time
+in seconds) and "ros" (``trajectory``: exactly a ROS 2 ``trajectory_msgs/msg/JointTrajectory``
+as rosbridge carries it in JSON, see :func:`joint_trajectory_message`). All hold, at the top
+level, the process results: ``tool_speed`` (n,) [m/s], ``waypoint_rotations`` (m,) [rad],
+``blend_deviations`` (m,) [m] (each empty when the plan did not give it), and the diagnostics'
+``segment_speeds``, ``blends`` and ``tool_limits``.
+
+Key order: the summary first. ``joint_names``, ``diagnostics`` and the per-waypoint values come
+before the per-sample arrays, so that a person reading a response sees the summary without
+scrolling past thousands of samples.
+
+Numbers: every one is checked finite on the way out (a non-finite value is a bug, never
+serialised), and ``-0.0`` is written as ``0.0``. Sample times are whole nanoseconds: the
+planner's times rounded to 1 ns (``0.036``, not ``9 * 0.004 = 0.036000000000000004``), the
+resolution of ROS's ``builtin_interfaces/Duration``.
 """
 
 from __future__ import annotations
@@ -18,22 +28,19 @@ import numpy as np
 from .process import BlendReport, SegmentSpeed
 from .types import FloatArray, Loc, NonFiniteOutput, Trajectory
 
-Layout = Literal["columns", "points"]
+Layout = Literal["columns", "points", "ros"]
 """The trajectory layouts of :func:`trajectory_document`."""
 LAYOUTS: tuple[str, ...] = Layout.__args__  # type: ignore[attr-defined]
 
 
 def _finite_list(a: Any, loc: Loc) -> list:
-    arr = np.asarray(a, dtype=np.float64)
-    if not np.all(np.isfinite(arr)):
-        raise NonFiniteOutput(loc)
-    return arr.tolist()
+    return _finite_array(a, loc).tolist()
 
 
 def _finite(x: float, loc: Loc) -> float:
     if not math.isfinite(x):
         raise NonFiniteOutput(loc)
-    return float(x)
+    return float(x) + 0.0  # -0.0 + 0.0 is +0.0 (IEEE 754 round to nearest)
 
 
 def diagnostics_to_dict(traj: Trajectory) -> dict[str, Any]:
@@ -82,19 +89,74 @@ def _blend(b: BlendReport, loc: Loc) -> dict[str, Any]:
 
 
 def _finite_array(a: Any, loc: Loc) -> FloatArray:
-    """``a`` as a C-contiguous float64 array, checked finite."""
-    arr = np.ascontiguousarray(a, dtype=np.float64)
+    """``a`` as a new C-contiguous float64 array, checked finite, with no ``-0.0``."""
+    arr = np.array(a, dtype=np.float64, order="C")
     if not np.isfinite(arr).all():
         raise NonFiniteOutput(loc)
+    arr += 0.0  # -0.0 + 0.0 is +0.0: no "-0.0" in the JSON
     return arr
+
+
+def sample_nanoseconds(times: Any) -> np.ndarray:
+    """Sample times as whole nanoseconds, strictly increasing.
+
+    Args:
+        times: Sample times, shape (n,) [s], finite, strictly increasing from 0.
+
+    Returns:
+        ``round(t * 1e9)`` per sample, int64, shape (n,) [ns]; where two samples less than
+        1 ns apart would round to the same nanosecond (a last step shorter than 1 ns), the
+        later one is moved to 1 ns after the earlier, so that the times stay strictly
+        increasing as a ROS controller requires.
+    """
+    ns = np.rint(np.asarray(times, dtype=np.float64) * 1e9).astype(np.int64)
+    i = np.arange(ns.size, dtype=np.int64)
+    # The least strictly increasing sequence >= ns: i + max_{j <= i} (ns_j - j); ns itself
+    # when it already increases by at least 1 ns per sample.
+    return i + np.maximum.accumulate(ns - i) if ns.size else ns
+
+
+def _duration(ns: int) -> dict[str, int]:
+    sec, nanosec = divmod(int(ns), 1_000_000_000)
+    return {"sec": sec, "nanosec": nanosec}
+
+
+def joint_trajectory_message(
+    joint_names: Any, ns: np.ndarray, q: FloatArray, v: FloatArray, a: FloatArray
+) -> dict[str, Any]:
+    """A ROS 2 ``trajectory_msgs/msg/JointTrajectory`` in JSON, as rosbridge carries it.
+
+    ``header.stamp`` is zero (a controller starts a trajectory stamped 0 on receipt) and
+    ``header.frame_id`` empty (joint space has no frame); every point's ``effort`` is empty
+    (the plan does not compute efforts). Per point, ``positions``, ``velocities`` and
+    ``accelerations`` are the rows of ``q``, ``v``, ``a`` (numpy rows, see
+    :func:`trajectory_document`) and ``time_from_start`` is ``{"sec", "nanosec"}``
+    (``builtin_interfaces/msg/Duration``, ``0 <= nanosec < 1e9``).
+
+    Args:
+        joint_names: Six joint names.
+        ns: Sample times, shape (n,) [ns] (:func:`sample_nanoseconds`).
+        q: Positions, shape (n, 6) [rad].
+        v: Velocities, shape (n, 6) [rad/s].
+        a: Accelerations, shape (n, 6) [rad/s^2].
+    """
+    return {
+        "header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""},
+        "joint_names": list(joint_names),
+        "points": [
+            {"positions": qi, "velocities": vi, "accelerations": ai, "effort": [],
+             "time_from_start": _duration(ti)}
+            for ti, qi, vi, ai in zip(ns.tolist(), q, v, a, strict=True)
+        ],
+    }  # fmt: skip
 
 
 def trajectory_document(traj: Trajectory, layout: str = "columns") -> dict[str, Any]:
     """The trajectory as JSON-ready values, its sample arrays kept as numpy arrays.
 
     The same document as :func:`trajectory_to_dict`, except that ``time_from_start`` (n,),
-    ``positions``, ``velocities``, ``accelerations`` (n, 6) (in the points layout, each
-    point's three vectors) and ``tool_speed`` (n,) are C-contiguous float64 arrays
+    ``positions``, ``velocities``, ``accelerations`` (n, 6) (in the points and ros layouts,
+    each point's three vectors) and ``tool_speed`` (n,) are C-contiguous float64 arrays
     instead of lists of floats, for a serialiser that writes numpy arrays directly (orjson's
     ``OPT_SERIALIZE_NUMPY``): building ~20,000 Python floats costs more than the JSON itself.
 
@@ -108,22 +170,27 @@ def trajectory_document(traj: Trajectory, layout: str = "columns") -> dict[str, 
     q = _finite_array(traj.positions, ("positions",))
     v = _finite_array(traj.velocities, ("velocities",))
     a = _finite_array(traj.accelerations, ("accelerations",))
+    ns = sample_nanoseconds(t)
+    t = ns / 1e9  # the nearest float to each whole nanosecond: prints as "0.036"
+    # The summary first (the module docstring): small values, then the per-sample arrays.
     out: dict[str, Any] = {"joint_names": list(traj.joint_names)}
-    if layout == "columns":
-        out.update(time_from_start=t, positions=q, velocities=v, accelerations=a)
-    else:
-        out["points"] = [
-            {"positions": qi, "velocities": vi, "accelerations": ai, "time_from_start": ti}
-            for ti, qi, vi, ai in zip(t.tolist(), q, v, a, strict=True)
-        ]
+    out["diagnostics"] = diagnostics_to_dict(traj)
     out["waypoint_times"] = _finite_list(traj.waypoint_times, ("waypoint_times",))
     out["waypoint_positions"] = _finite_list(traj.waypoint_positions, ("waypoint_positions",))
     out["branches"] = [int(b) for b in traj.branches]
     out["start"] = q[0].tolist() if q.shape[0] else None
-    out["tool_speed"] = _finite_array(traj.tool_speeds, ("tool_speed",))
     out["waypoint_rotations"] = _finite_list(traj.waypoint_rolls, ("waypoint_rotations",))
     out["blend_deviations"] = _finite_list(traj.blend_deviations, ("blend_deviations",))
-    out["diagnostics"] = diagnostics_to_dict(traj)
+    if layout == "columns":
+        out.update(time_from_start=t, positions=q, velocities=v, accelerations=a)
+    elif layout == "points":
+        out["points"] = [
+            {"positions": qi, "velocities": vi, "accelerations": ai, "time_from_start": ti}
+            for ti, qi, vi, ai in zip(t.tolist(), q, v, a, strict=True)
+        ]
+    else:
+        out["trajectory"] = joint_trajectory_message(traj.joint_names, ns, q, v, a)
+    out["tool_speed"] = _finite_array(traj.tool_speeds, ("tool_speed",))
     return out
 
 
@@ -135,13 +202,15 @@ def trajectory_to_dict(traj: Trajectory, layout: str = "columns") -> dict[str, A
         layout: "columns": ``time_from_start`` (n,) and ``positions``/``velocities``/
             ``accelerations`` as n rows of 6 (about 10x cheaper to build); "points": a list of
             ``{"positions", "velocities", "accelerations", "time_from_start"}`` as in
-            trajectory_msgs/JointTrajectory.
+            trajectory_msgs/JointTrajectory; "ros": ``trajectory``, a ROS 2
+            ``trajectory_msgs/msg/JointTrajectory`` (:func:`joint_trajectory_message`).
 
     Returns:
-        A dict with ``joint_names``, the samples, ``waypoint_times``, ``waypoint_positions``,
-        ``branches``, ``start`` (the configuration it starts from), ``tool_speed`` (n,)
-        [m/s], ``waypoint_rotations`` (m,) [rad], ``blend_deviations`` (m,) [m] and
-        ``diagnostics`` (with ``segment_speeds``, ``blends``, ``tool_limits``): the document
+        A dict with, in this order, the summary: ``joint_names``, ``diagnostics`` (with
+        ``segment_speeds``, ``blends``, ``tool_limits``), ``waypoint_times``,
+        ``waypoint_positions``, ``branches``, ``start`` (the configuration it starts from),
+        ``waypoint_rotations`` (m,) [rad], ``blend_deviations`` (m,) [m]; then the samples
+        of the layout and ``tool_speed`` (n,) [m/s]: the document
         of :func:`trajectory_document` with every array as (nested) lists.
 
     Raises:
@@ -154,7 +223,8 @@ def trajectory_to_dict(traj: Trajectory, layout: str = "columns") -> dict[str, A
         for key in ("time_from_start", "positions", "velocities", "accelerations"):
             out[key] = out[key].tolist()
     else:
-        for point in out["points"]:
+        points = out["points"] if layout == "points" else out["trajectory"]["points"]
+        for point in points:
             for key in ("positions", "velocities", "accelerations"):
                 point[key] = point[key].tolist()
     return out
