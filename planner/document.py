@@ -15,7 +15,8 @@ scrolling past thousands of samples.
 Numbers: every one is checked finite on the way out (a non-finite value is a bug, never
 serialised), and ``-0.0`` is written as ``0.0``. Sample times are whole nanoseconds: the
 planner's times rounded to 1 ns (``0.036``, not ``9 * 0.004 = 0.036000000000000004``), the
-resolution of ROS's ``builtin_interfaces/Duration``.
+resolution of ROS's ``builtin_interfaces/Duration``; ``waypoint_times`` and the diagnostics'
+``duration`` likewise.
 """
 
 from __future__ import annotations
@@ -55,6 +56,7 @@ def diagnostics_to_dict(traj: Trajectory) -> dict[str, Any]:
     for key in ("max_deviation_position", "max_deviation_rotation", "duration",
                 "time_optimal_duration", "duration_ratio"):  # fmt: skip
         out[key] = _finite(getattr(d, key), ("diagnostics", key))
+    out["duration"] = round(out["duration"] * 1e9) / 1e9  # the last sample's time, in whole ns
     out["path_samples"] = int(d.path_samples)
     out["warnings"] = list(d.warnings)
     out["segment_speeds"] = [_segment_speed(s, ("diagnostics", "segment_speeds", i))
@@ -175,7 +177,9 @@ def trajectory_document(traj: Trajectory, layout: str = "columns") -> dict[str, 
     # The summary first (the module docstring): small values, then the per-sample arrays.
     out: dict[str, Any] = {"joint_names": list(traj.joint_names)}
     out["diagnostics"] = diagnostics_to_dict(traj)
-    out["waypoint_times"] = _finite_list(traj.waypoint_times, ("waypoint_times",))
+    # On the samples' nanosecond grid, so that the last waypoint time is the last sample's.
+    wt = _finite_array(traj.waypoint_times, ("waypoint_times",))
+    out["waypoint_times"] = (np.rint(wt * 1e9) / 1e9).tolist()
     out["waypoint_positions"] = _finite_list(traj.waypoint_positions, ("waypoint_positions",))
     out["branches"] = [int(b) for b in traj.branches]
     out["start"] = q[0].tolist() if q.shape[0] else None
