@@ -15,8 +15,8 @@ scrolling past thousands of samples.
 Numbers: every one is checked finite on the way out (a non-finite value is a bug, never
 serialised), and ``-0.0`` is written as ``0.0``. Sample times are whole nanoseconds: the
 planner's times rounded to 1 ns (``0.036``, not ``9 * 0.004 = 0.036000000000000004``), the
-resolution of ROS's ``builtin_interfaces/Duration``; ``waypoint_times`` and the diagnostics'
-``duration`` likewise.
+resolution of ROS's ``builtin_interfaces/Duration``; the diagnostics' ``duration`` likewise,
+and a waypoint time that is a sample time (the ends) is written as that sample's.
 """
 
 from __future__ import annotations
@@ -173,13 +173,17 @@ def trajectory_document(traj: Trajectory, layout: str = "columns") -> dict[str, 
     v = _finite_array(traj.velocities, ("velocities",))
     a = _finite_array(traj.accelerations, ("accelerations",))
     ns = sample_nanoseconds(t)
-    t = ns / 1e9  # the nearest float to each whole nanosecond: prints as "0.036"
+    t_exact, t = t, ns / 1e9  # the nearest float to each whole nanosecond: prints as "0.036"
     # The summary first (the module docstring): small values, then the per-sample arrays.
     out: dict[str, Any] = {"joint_names": list(traj.joint_names)}
     out["diagnostics"] = diagnostics_to_dict(traj)
-    # On the samples' nanosecond grid, so that the last waypoint time is the last sample's.
+    # A waypoint time that is a sample's time (the ends) is written as that sample's, so that
+    # they stay equal; the others are left as they are (a moment between samples, exact).
     wt = _finite_array(traj.waypoint_times, ("waypoint_times",))
-    out["waypoint_times"] = (np.rint(wt * 1e9) / 1e9).tolist()
+    at = np.clip(np.searchsorted(t_exact, wt), 0, max(t.size - 1, 0))
+    if t.size:
+        wt = np.where(t_exact[at] == wt, t[at], wt)
+    out["waypoint_times"] = wt.tolist()
     out["waypoint_positions"] = _finite_list(traj.waypoint_positions, ("waypoint_positions",))
     out["branches"] = [int(b) for b in traj.branches]
     out["start"] = q[0].tolist() if q.shape[0] else None
