@@ -32,7 +32,7 @@ import pytest
 from live_server import LiveServer, live_server
 
 import hiika
-from planner import parse_request, plan
+from planner import parse_request, plan, trajectory_to_dict
 from tests.planner.test_process_plan import (
     _fixed_line,
     _rng,
@@ -211,9 +211,14 @@ def test_the_service_plans_what_plan_plans_and_it_keeps_every_promise(
     args = parse_request(doc)
     traj = plan(args.robot, args.waypoints, start=args.start, options=args.options,
                 limits=args.limits, process=args.process)  # fmt: skip
-    for key, mine in (("time_from_start", traj.times), ("positions", traj.positions),
-                      ("velocities", traj.velocities), ("accelerations", traj.accelerations),
-                      ("waypoint_times", traj.waypoint_times), ("tool_speed", traj.tool_speeds),
+    # The response is the in-process plan's document (times written in whole nanoseconds).
+    mine_doc = trajectory_to_dict(traj)
+    assert np.max(np.abs(np.asarray(mine_doc["time_from_start"]) - traj.times)) <= 0.5e-9
+    for key, mine in (("time_from_start", mine_doc["time_from_start"]),
+                      ("positions", traj.positions), ("velocities", traj.velocities),
+                      ("accelerations", traj.accelerations),
+                      ("waypoint_times", mine_doc["waypoint_times"]),
+                      ("tool_speed", traj.tool_speeds),
                       ("waypoint_rotations", traj.waypoint_rolls),
                       ("blend_deviations", traj.blend_deviations)):  # fmt: skip
         theirs = np.asarray(body[key])
