@@ -55,7 +55,7 @@ def test_papers_algorithm_accepts_within_epsilon_and_gamma(robot, q):
     assert np.max(dr) > 1e-9
 
 
-# ---- the reference data of the paper (/work/shared/reference/paper-arm.json, copied here) ----
+# ---- the reference data of the paper (the paper arm's reference file, copied here) ----
 # Table 5 as the reference file gives it: HIIKA's and NIKA's solutions of pose-1 and pose-2
 # (4 decimals). The paper's pose-2 HIIKA rows 1-2 repeat pose-1 solutions (a slip of the
 # table: they map to pose-1, 4 mm apart), so pose-2 is its NIKA rows and HIIKA rows 3-4.
