@@ -48,7 +48,7 @@ from .ik_along_path import (
     solve_along_path,
 )
 from .ladder import Ladder, compact, expand_candidates
-from .path import SampledPath
+from .path import SampledPath, rot_z
 from .selection import (
     NoSolution,
     OutsideLimits,
@@ -142,15 +142,6 @@ class RollGrid:
     smoothing: float = 100.0
 
 
-def _rot_z(roll: FloatArray) -> FloatArray:
-    """RotZ(roll) as 4x4 matrices, shape (k, 4, 4), as :attr:`SampledPath.targets` builds it."""
-    c, s = np.cos(roll), np.sin(roll)
-    rz = np.zeros((roll.shape[0], 4, 4))
-    rz[:, 0, 0], rz[:, 0, 1], rz[:, 1, 0], rz[:, 1, 1] = c, -s, s, c
-    rz[:, 2, 2] = rz[:, 3, 3] = 1.0
-    return rz
-
-
 def sample_tolerance(path: SampledPath, tolerance: ArrayLike) -> FloatArray:
     """The tolerance of each sample from the request waypoints' tolerances.
 
@@ -226,7 +217,7 @@ class ToolRoll:
 
     def targets(self, samples: NDArray[np.int64], values: FloatArray) -> FloatArray:
         """``poses[samples] @ RotZ(values)``, shape (N, 4, 4) [m]."""
-        return self.path.poses[samples] @ _rot_z(np.asarray(values, dtype=np.float64))
+        return self.path.poses[samples] @ rot_z(values)
 
     def solve(self, samples: NDArray[np.int64], values: FloatArray,
               group: NDArray[np.int64]) -> PathIK:  # fmt: skip

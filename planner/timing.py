@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from planner import topp
 from planner.budget import DEFAULT_BUDGET, Budget, admit_output, admit_timing
@@ -294,52 +294,51 @@ def _with_points(grid: FloatArray, points: FloatArray) -> FloatArray:
     return np.union1d(grid, new) if new.size else grid
 
 
+def _dropped_parameters(
+    qs: FloatArray, keep: np.ndarray, index: np.ndarray, path: QuinticPath
+) -> tuple[NDArray[np.int64], FloatArray]:
+    """The waypoints of qs (m, dof) that are not passed exactly, and their path parameters.
+
+    ``keep`` (m,) marks the exact waypoints, ``index`` maps each exact one to its knot of
+    ``path``; a dropped waypoint sits at its fraction of chord length between the exact
+    neighbours, on the path between their knots.
+    """
+    kept = np.flatnonzero(keep)
+    dropped = np.flatnonzero(~keep)
+    if dropped.size == 0:
+        return dropped, np.zeros(0)
+    chord = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(qs, axis=0), axis=1))])
+    right = np.searchsorted(kept, dropped)
+    a, b = kept[right - 1], kept[right]
+    span = chord[b] - chord[a]
+    frac = np.where(span > 0.0, (chord[dropped] - chord[a]) / np.where(span > 0, span, 1),
+                    0.0)  # fmt: skip
+    s_a, s_b = path.s[index[right - 1]], path.s[index[right]]
+    return dropped, s_a + frac * (s_b - s_a)
+
+
 def _waypoint_path_parameters(
     qs: FloatArray, keep: np.ndarray, index: np.ndarray, path: QuinticPath
 ) -> FloatArray:
-    """The path parameter of each waypoint qs (m, dof), shape (m,), non-decreasing.
-
-    An exact waypoint sits at its knot; one that is not passed at its fraction of chord length
-    between the exact neighbours, as :func:`_waypoint_times` places it in time.
-    """
-    kept = np.flatnonzero(keep)
+    """The path parameter of each waypoint qs (m, dof), shape (m,), non-decreasing: an exact
+    waypoint at its knot, the others as :func:`_dropped_parameters` places them."""
     s = np.empty(qs.shape[0])
-    s[kept] = path.s[index]
-    if kept.size < qs.shape[0]:
-        chord = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(qs, axis=0), axis=1))])
-        dropped = np.flatnonzero(~keep)
-        right = np.searchsorted(kept, dropped)
-        a, b = kept[right - 1], kept[right]
-        span = chord[b] - chord[a]
-        frac = np.where(span > 0.0, (chord[dropped] - chord[a]) / np.where(span > 0, span, 1),
-                        0.0)  # fmt: skip
-        s_a, s_b = path.s[index[right - 1]], path.s[index[right]]
-        s[dropped] = s_a + frac * (s_b - s_a)
+    s[np.flatnonzero(keep)] = path.s[index]
+    dropped, s_dropped = _dropped_parameters(qs, keep, index, path)
+    s[dropped] = s_dropped
     return np.maximum.accumulate(s)
 
 
 def _waypoint_times(
     qs: FloatArray, keep: np.ndarray, index: np.ndarray, path: QuinticPath, law: PathTimeLaw
 ) -> FloatArray:
-    """When each waypoint qs (m, dof) is passed, shape (m,) [s].
-
-    ``keep`` (m,) marks the exact waypoints, ``index`` maps each exact one to its knot of
-    ``path``. A waypoint that is not passed gets the time at its fraction of chord length
-    between the exact neighbours, on the path between their knots.
-    """
-    kept = np.flatnonzero(keep)
+    """When each waypoint qs (m, dof) is passed, shape (m,) [s]: an exact one at its knot's
+    time, the others when the law reaches their path parameter (:func:`_dropped_parameters`)."""
     waypoint_times = np.empty(qs.shape[0])
-    waypoint_times[kept] = law.knot_times[index]
-    if kept.size < qs.shape[0]:
-        chord = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(qs, axis=0), axis=1))])
-        dropped = np.flatnonzero(~keep)
-        right = np.searchsorted(kept, dropped)
-        a, b = kept[right - 1], kept[right]
-        span = chord[b] - chord[a]
-        frac = np.where(span > 0.0, (chord[dropped] - chord[a]) / np.where(span > 0, span, 1),
-                        0.0)  # fmt: skip
-        s_a, s_b = path.s[index[right - 1]], path.s[index[right]]
-        waypoint_times[dropped] = law.time_at(s_a + frac * (s_b - s_a))
+    waypoint_times[np.flatnonzero(keep)] = law.knot_times[index]
+    dropped, s_dropped = _dropped_parameters(qs, keep, index, path)
+    if dropped.size:
+        waypoint_times[dropped] = law.time_at(s_dropped)
     return waypoint_times
 
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import re
-import threading
 import time
 from typing import Any
 
@@ -29,6 +28,7 @@ from planner import (
     parse_request,
     plan,
 )
+from tests.tick_clock import TickClock
 
 #: Path step of the heavy request [m]: the shipped circle sampled this finely has a few thousand
 #: samples, so that every stage takes long enough to be hit by a deadline.
@@ -67,24 +67,6 @@ def _plan_in_process(doc: dict[str, Any], deadline: float | None) -> str | None:
     return None
 
 
-class _TickClock:
-    """``time.monotonic`` that advances by 1 at each reading of the thread that made it.
-
-    Other threads (the session client's event loop, say) keep reading the real clock.
-    """
-
-    def __init__(self) -> None:
-        self.now = 0.0
-        self._thread = threading.get_ident()
-        self._real = time.monotonic
-
-    def __call__(self) -> float:
-        if threading.get_ident() != self._thread:
-            return self._real()
-        self.now += 1.0
-        return self.now
-
-
 #: The deadline checks of a plan, in order: one after each stage's work; the precision check's
 #: rounds (bisection: IK of the inserted samples, selection again) check after each part; the
 #: jerk stage after each pass of its time warp and at its end (TOPP-RA and the jerk stage run
@@ -99,7 +81,7 @@ def test_every_stage_checks_the_deadline_in_pipeline_order(
 ) -> None:
     """With a deadline of n ticks the plan stops at its (n + 1)-th deadline check: n = 0, 1, ...
     walks through every check the plan makes, in order, until the plan finishes."""
-    clock = _TickClock()
+    clock = TickClock()
     monkeypatch.setattr(time, "monotonic", clock)
     named: list[str] = []
     for n in range(200):

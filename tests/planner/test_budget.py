@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import importlib
 import json
-import threading
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -31,6 +30,7 @@ from planner.ik_along_path import PathIK, select_branches
 from planner.joint_path import build_path
 from planner.path import sample_path
 from planner.topp import max_path_speed_squared
+from tests.tick_clock import TickClock
 
 ROOT = Path(__file__).resolve().parents[2]
 #: The module (``planner.plan`` is the function, re-exported over it).
@@ -160,24 +160,9 @@ def test_of_memory_gives_each_quantity_the_whole_allowance() -> None:
 
 
 # --------------------------------------------------------------------------------- deadlines
-class _TickClock:
-    """``time.monotonic`` advancing by 1 at each reading of the test's thread."""
-
-    def __init__(self) -> None:
-        self.now = 0.0
-        self._thread = threading.get_ident()
-        self._real = time.monotonic
-
-    def __call__(self) -> float:
-        if threading.get_ident() != self._thread:
-            return self._real()
-        self.now += 1.0
-        return self.now
-
-
 @pytest.fixture
-def ticks(monkeypatch: pytest.MonkeyPatch) -> _TickClock:
-    clock = _TickClock()
+def ticks(monkeypatch: pytest.MonkeyPatch) -> TickClock:
+    clock = TickClock()
     monkeypatch.setattr(time, "monotonic", clock)
     return clock
 
@@ -200,7 +185,7 @@ def _line_path(n: int) -> tuple[np.ndarray, Any]:
     return qs, lim
 
 
-def test_a_deadline_inside_toppras_passes_names_toppra(ticks: _TickClock) -> None:
+def test_a_deadline_inside_toppras_passes_names_toppra(ticks: TickClock) -> None:
     qs, lim = _line_path(50)
     path = build_path(qs, lim, lambda k: k)
     grid = np.linspace(0.0, path.s[-1], 3001)
@@ -211,7 +196,7 @@ def test_a_deadline_inside_toppras_passes_names_toppra(ticks: _TickClock) -> Non
 
 
 def test_a_deadline_between_ik_batches_names_ik(
-    ticks: _TickClock, monkeypatch: pytest.MonkeyPatch
+    ticks: TickClock, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.setattr(ik_along_path, "IK_CHUNK", 4)
     robot = load_robot("paper-arm")
@@ -223,7 +208,7 @@ def test_a_deadline_between_ik_batches_names_ik(
     assert _raised_in(info.tb)[-2:] == ["solve", "check_deadline"]
 
 
-def test_a_deadline_inside_the_paper_scan_stops_it(ticks: _TickClock) -> None:
+def test_a_deadline_inside_the_paper_scan_stops_it(ticks: TickClock) -> None:
     robot = load_robot("paper-arm")
     qs, _ = _line_path(3)
     with pytest.raises(DeadlinePassed):
@@ -234,7 +219,7 @@ def test_a_deadline_inside_the_paper_scan_stops_it(ticks: _TickClock) -> None:
             raise
 
 
-def test_a_deadline_between_the_dps_chunks_names_selection(ticks: _TickClock) -> None:
+def test_a_deadline_between_the_dps_chunks_names_selection(ticks: TickClock) -> None:
     robot = load_robot("paper-arm")
     qs, lim = _line_path(2500)  # more rungs than one chunk of the DP
     poses = forward_kinematics(robot, qs)
@@ -248,7 +233,7 @@ def test_a_deadline_between_the_dps_chunks_names_selection(ticks: _TickClock) ->
 
 
 def test_a_deadline_while_sampling_a_long_blended_path_names_sampling(
-    ticks: _TickClock,
+    ticks: TickClock,
 ) -> None:
     robot = load_robot("paper-arm")
     qs, _ = _line_path(600)

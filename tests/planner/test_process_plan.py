@@ -47,6 +47,7 @@ from planner import (
     plan,
 )
 from tests.arms import arm
+from tests.planner.test_redundancy import _random_rotation, _rot_z
 from tests.process_checks import check_process_plan
 from tests.trajectory_checks import PRECISION, ArmLimits, arm_limits, draw_path, sigma_min
 
@@ -73,20 +74,6 @@ AT_LIMIT = 0.95  # a joint limit that holds the speed is used to >= 95 % there
 def _rng(*key: Any) -> np.random.Generator:
     """A generator seeded by the test's own key (stable across runs and orders)."""
     return np.random.default_rng(zlib.crc32(repr(key).encode()))
-
-
-def _random_rotation(rng: np.random.Generator) -> np.ndarray:
-    Q, R = np.linalg.qr(rng.normal(size=(3, 3)))
-    Q = Q * np.sign(np.diag(R))
-    if np.linalg.det(Q) < 0:
-        Q[:, 0] = -Q[:, 0]
-    return Q
-
-
-def _rot_z(a: float) -> np.ndarray:
-    T = np.eye(4)
-    T[:2, :2] = [[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]]
-    return T
 
 
 def _across(rng: np.random.Generator, z: np.ndarray) -> np.ndarray:
