@@ -20,7 +20,7 @@ arrays, not documents) with these same models (:func:`check_options`).
 
 Request layout (SI units; see the models for every field)::
 
-    {"robot": "paper-arm" | {inline model},
+    {"robot": "paper-arm" | {inline model}, ["joint_names": [6 names]],
      ["start": {"positions": [6], ["velocities": [6]], ["accelerations": [6]]}],
      "waypoints": [{"position": {"x", "y", "z"}, "orientation": {"w", "x", "y", "z"},
                     ["blend_radius"], ["speed"], ["orientation_tolerance": {"about_tool_z"}]},
@@ -34,13 +34,14 @@ Request layout (SI units; see the models for every field)::
      ["limits": {"velocity": [6], "acceleration": [6], "jerk": [6],
                  "velocity_scale", "acceleration_scale", "jerk_scale"}],
      ["sample_period": 0.004], ["ik_method": "hiika"],
-     ["layout": "columns" | "points"], ["deadline_s": 10.0]}   (the last two: for the service)
+     ["layout": "columns" | "points" | "ros"], ["deadline_s": 10.0]}   (the last two: for
+                                                                          the service)
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Annotated, Any, Literal
 
 import numpy as np
@@ -74,6 +75,7 @@ from .process_request import (
 from .robot_model import (
     DHTable,
     Flange,
+    JointNames,
     RobotLimits,
     RobotModel,
     RobotRef,
@@ -85,7 +87,7 @@ from .types import ErrorItem, FloatArray, InvalidRequest, Limits, PlanOptions, f
 
 __all__ = [  # this module's names, and those of the modules it is built from that callers use
     "IK_METHODS", "QUATERNION_NORM_TOLERANCE", "SAMPLE_PERIOD_RANGE", "BranchOptions", "DHTable",
-    "DocumentModel", "Flange", "IKMethod", "Interpolation", "Matrix4", "Orientation",
+    "DocumentModel", "Flange", "IKMethod", "Interpolation", "JointNames", "Matrix4", "Orientation",
     "OrientationTolerance", "PlanArguments", "PlanLimits", "PlanRequest", "Pose", "Position",
     "RobotLimits", "RobotModel", "RobotRef", "StartState", "ToolLimitsModel", "Vec6",
     "Waypoint", "check_options", "invalid_request", "matrix_to_quaternion", "parse_request",
@@ -256,6 +258,13 @@ class PlanRequest(DocumentModel):
     """A Cartesian path to plan: the document of ``examples/*.json``, the CLI and the service."""
 
     robot: RobotRef = "paper-arm"
+    joint_names: JointNames | None = Field(
+        default=None,
+        description="Six distinct joint names, in joint order, each 1 to 64 characters, as the "
+        "controller knows them: they name the joints of the trajectory in every layout "
+        "(joint_names; ros: trajectory.joint_names), overriding the robot's, a preset's "
+        "(joint_1 ... joint_6) or an inline model's own joint_names. Absent: the robot's.",
+    )
     start: StartState | None = Field(
         default=None,
         description="Start state [rad, rad/s, rad/s^2]; when absent, the path's first "
@@ -289,7 +298,8 @@ class PlanRequest(DocumentModel):
     ik_method: IKMethodField = "hiika"
     layout: Layout = Field(
         default="columns",
-        description="Response layout: column arrays, or JointTrajectory-shaped points.",
+        description="Response layout: column arrays, JointTrajectory-shaped points, or "
+        '"ros": a ROS 2 trajectory_msgs/msg/JointTrajectory as rosbridge carries it.',
     )
     deadline_s: Annotated[float, Field(gt=MIN_DEADLINE_S, le=MAX_DEADLINE_S)] | None = Field(
         default=None,
@@ -366,7 +376,8 @@ class PlanArguments:
     """The arguments of :func:`planner.plan` of a request.
 
     Attributes:
-        robot: The arm (a preset or the inline model).
+        robot: The arm (a preset or the inline model), named by the request's
+            ``joint_names`` when it gives them.
         waypoints: Tool poses in the world frame, shape (m, 4, 4) [m].
         start: The start state (positions [rad], velocities [rad/s], accelerations
             [rad/s^2], each (6,)), or None.
@@ -388,10 +399,15 @@ class PlanArguments:
 def plan_arguments(req: PlanRequest) -> PlanArguments:
     """The arguments of :func:`planner.plan` of a validated request.
 
+    The request's ``joint_names``, when given, replace the robot's (a preset's or an inline
+    model's) in the returned arm, so that every trajectory of it carries them.
+
     Raises:
         InvalidRequest: an inline robot outside the HIIKA family (see :func:`resolve_robot`).
     """
     robot = resolve_robot(req.robot)
+    if req.joint_names is not None:  # the Robot is frozen: a copy with the request's names
+        robot = replace(robot, joint_names=tuple(req.joint_names))
     i, b, lim = req.interpolation, req.branch, req.limits
     options = PlanOptions(
         max_step_translation=i.max_step_translation, max_step_rotation=i.max_step_rotation,

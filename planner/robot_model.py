@@ -11,14 +11,50 @@ from __future__ import annotations
 from functools import lru_cache
 from typing import Annotated, Any
 
-from pydantic import Field, GetCoreSchemaHandler, GetPydanticSchema, ValidatorFunctionWrapHandler
-from pydantic_core import CoreSchema, core_schema
+from pydantic import (
+    Field,
+    GetCoreSchemaHandler,
+    GetPydanticSchema,
+    ValidationError,
+    ValidatorFunctionWrapHandler,
+    WrapValidator,
+)
+from pydantic_core import CoreSchema, InitErrorDetails, core_schema
 
 from hiika import HiikaError, InvalidRobot, Robot, UnknownRobot, load_robot, robot_from_dict
 from hiika import robot_names as _robot_names
 
 from .poses import Angle, DocumentModel, Length, Matrix4, PositiveVec6, document_error
 from .types import InvalidRequest, Loc
+
+#: Longest joint name (a ROS name: a controller's joint, a URDF joint).
+MAX_JOINT_NAME_LENGTH = 64
+
+
+def _distinct_names(value: Any, handler: ValidatorFunctionWrapHandler) -> list[str]:
+    # A controller matches a trajectory's joints by name: a name given twice leaves one joint
+    # without a command. Each repetition is located at its own index, ("joint_names", k).
+    names: list[str] = handler(value)
+    errors = [
+        InitErrorDetails(
+            type=document_error("duplicate_joint_name",
+                                "joint name {name!r} is given twice (first at index {first}); "
+                                "the six names must differ", name=name, first=names.index(name)),
+            loc=(k,), input=name,
+        )
+        for k, name in enumerate(names) if name in names[:k]
+    ]  # fmt: skip
+    if errors:
+        raise ValidationError.from_exception_data("joint_names", errors)
+    return names
+
+
+JointNames = Annotated[
+    list[Annotated[str, Field(min_length=1, max_length=MAX_JOINT_NAME_LENGTH)]],
+    Field(min_length=6, max_length=6, json_schema_extra={"uniqueItems": True}),
+    WrapValidator(_distinct_names),
+]
+"""Six distinct, non-empty joint names of at most 64 characters each, in joint order."""
 
 
 class DHTable(DocumentModel):
@@ -73,11 +109,11 @@ class RobotModel(DocumentModel):
     description: Annotated[str, Field(max_length=1000)] = Field(
         default="", description="Free text about the arm."
     )
-    joint_names: Annotated[
-        list[Annotated[str, Field(min_length=1, max_length=64)]], Field(min_length=6, max_length=6)
-    ] | None = Field(
+    joint_names: JointNames | None = Field(
         default=None,
-        description="Six joint names for the trajectory (default joint_1 ... joint_6).",
+        description="Six distinct joint names of the arm, in joint order, each 1 to "
+        f"{MAX_JOINT_NAME_LENGTH} characters (default joint_1 ... joint_6); a request's "
+        "top-level joint_names, when given, wins over these.",
     )
     dh: DHTable = Field(description="The DH table (modified convention) [m, rad].")
     flange: Flange = Field(description="Frame 6 to the flange [m, rad].")
@@ -108,11 +144,24 @@ def _preset_or_model(value: Any, handler: ValidatorFunctionWrapHandler) -> str |
     return handler(value)  # type: ignore[no-any-return]
 
 
+def _preset_name_schema() -> CoreSchema:
+    """A preset name, documented as ``{"type": "string", "enum": [...]}``.
+
+    An enum even with one preset: pydantic writes a one-value literal as ``const``, which
+    client generators handle less well than an enum (openapi-python-client 0.29 among them);
+    an enum of the names is what a client developer expects of a closed set of strings.
+    """
+    names = list(_preset_names())
+
+    def js(_schema: CoreSchema, _handler: Any) -> dict[str, Any]:
+        return {"type": "string", "enum": names}
+
+    return core_schema.literal_schema(names, metadata={"pydantic_js_functions": [js]})
+
+
 def _robot_ref_schema(source: Any, handler: GetCoreSchemaHandler) -> CoreSchema:
     model = handler.generate_schema(RobotModel)
-    either = core_schema.union_schema([
-        core_schema.literal_schema(list(_preset_names())), handler.generate_schema(RobotModel)
-    ])  # fmt: skip
+    either = core_schema.union_schema([_preset_name_schema(), handler.generate_schema(RobotModel)])
     return core_schema.no_info_wrap_validator_function(
         _preset_or_model, model, json_schema_input_schema=either,
         serialization=core_schema.plain_serializer_function_ser_schema(
