@@ -3,16 +3,20 @@
 The document is fetched from a real server on loopback (with a bearer token configured), checked
 with openapi-spec-validator, turned into a client package, imported, and every operation is
 called with it; each response must parse into its typed model (a crash in a generated
-``from_dict``, such as a DH ``d`` shadowing the generator's dict ``d``, fails here).
+``from_dict``, such as a DH ``d`` shadowing the generator's dict ``d``, fails here). A plan is
+also sent with an inline robot built from the generated models (the paper arm's data, from its
+preset file) and with a request's own joint names.
 """
 
 from __future__ import annotations
 
 import importlib
 import json
+import math
 import os
 import subprocess
 import sys
+import tomllib
 from collections.abc import Iterator
 from pathlib import Path
 from types import ModuleType
@@ -29,6 +33,8 @@ pytestmark = pytest.mark.system
 
 TOKEN = "generated-client-token"
 GENERATOR = Path(sys.executable).with_name("openapi-python-client")
+PRESET = Path(__file__).resolve().parents[2] / "hiika" / "robots" / "paper-arm.toml"
+NAMES = ["shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3"]
 
 
 @pytest.fixture(scope="module")
@@ -119,7 +125,8 @@ def test_every_operation_parses_into_its_model(
     assert isinstance(ik, m.IKResponse)
 
     plan = _api(pkg, "planning", "plan")
-    for layout, model in (("columns", m.PlanColumns), ("points", m.PlanPoints)):
+    for layout, model in (("columns", m.PlanColumns), ("points", m.PlanPoints),
+                          ("ros", m.PlanRos)):  # fmt: skip
         body = m.PlanRequest.from_dict({**request.to_dict(), "layout": layout})
         result = plan.sync(client=client, body=body)
         assert isinstance(result, model), (layout, result)
@@ -136,3 +143,72 @@ def test_without_the_token_a_problem(pkg: ModuleType, server: LiveServer) -> Non
     anonymous = pkg.Client(base_url=server.base, timeout=30.0)
     answer = _api(pkg, "robots", "list_robots").sync(client=anonymous)
     assert isinstance(answer, m.Problem) and answer.status == 401
+
+
+def _inline_paper_arm(m: Any, joint_names: list[str]) -> Any:
+    """The paper arm as the generated ``RobotModel``, from its preset file (degrees converted)."""
+    arm = tomllib.loads(PRESET.read_text())
+    dh, fl, lim = arm["dh"], arm["flange"], arm["limits"]
+    return m.RobotModel(
+        name="inline-paper-arm",
+        joint_names=joint_names,
+        # The DH table is documented as a closed map of its columns (api.app._d_last).
+        dh=m.DHTable.from_dict({
+            "a": dh["a"], "alpha": [math.radians(x) for x in dh["alpha_deg"]], "d": dh["d"],
+            "theta_offset": [math.radians(x) for x in dh["theta_offset_deg"]]}),
+        flange=m.Flange(a=fl["a"], alpha=math.radians(fl["alpha_deg"]),
+                        theta=math.radians(fl["theta_deg"]), d=fl["d"]),
+        limits=m.RobotLimits(
+            position=[[math.radians(lo), math.radians(hi)] for lo, hi in lim["position_deg"]],
+            velocity=lim["velocity"], acceleration=lim["acceleration"], jerk=lim["jerk"]),
+    )  # fmt: skip
+
+
+def _names(result: Any) -> list[list[str]]:
+    """Every list of joint names a typed plan result carries."""
+    names = [result.joint_names]
+    if hasattr(result, "trajectory"):
+        names.append(result.trajectory.joint_names)
+    return names
+
+
+def test_an_inline_robot_and_named_joints(
+    pkg: ModuleType, server: LiveServer, document: dict[str, Any]
+) -> None:
+    m, client = _models(pkg), _authed(pkg, server)
+    plan = _api(pkg, "planning", "plan")
+    example = _example(document, "/v1/plan")
+    preset = plan.sync(client=client, body=m.PlanRequest.from_dict(
+        {**example, "robot": "paper-arm", "layout": "columns"}))  # fmt: skip
+    assert isinstance(preset, m.PlanColumns), preset
+    assert preset.joint_names == [f"joint_{i}" for i in range(1, 7)]
+
+    # An inline robot with its own names, typed end to end: the same arm, so the same plan.
+    own = [f"axis_{i}" for i in range(1, 7)]
+    body = m.PlanRequest.from_dict({**example, "layout": "columns"})
+    body.robot = _inline_paper_arm(m, own)
+    assert body.to_dict()["robot"]["dh"]["d"] == tomllib.loads(PRESET.read_text())["dh"]["d"]
+    inline = plan.sync(client=client, body=body)
+    assert isinstance(inline, m.PlanColumns), inline
+    assert inline.joint_names == own
+    assert len(inline.positions) == len(preset.positions)
+    for row, ref in zip(inline.positions, preset.positions, strict=True):
+        assert max(abs(x - y) for x, y in zip(row, ref, strict=True)) <= 1e-9
+
+    # A request's names win over the inline model's, in every layout.
+    for layout, model in (("columns", m.PlanColumns), ("points", m.PlanPoints),
+                          ("ros", m.PlanRos)):  # fmt: skip
+        body = m.PlanRequest.from_dict({**example, "layout": layout})
+        body.robot, body.joint_names = _inline_paper_arm(m, own), NAMES
+        result = plan.sync(client=client, body=body)
+        assert isinstance(result, model), (layout, result)
+        assert _names(result) == [NAMES] * len(_names(result)), layout
+
+    # And over a preset's; a repeated name is a typed problem located at its index.
+    body = m.PlanRequest.from_dict({**example, "layout": "ros", "joint_names": NAMES})
+    result = plan.sync(client=client, body=body)
+    assert isinstance(result, m.PlanRos) and _names(result) == [NAMES, NAMES]
+    body = m.PlanRequest.from_dict({**example, "joint_names": [*NAMES[:5], NAMES[1]]})
+    problem = plan.sync(client=client, body=body)
+    assert isinstance(problem, m.Problem) and problem.status == 422, problem
+    assert [e.loc for e in problem.errors] == [["body", "joint_names", 5]]
