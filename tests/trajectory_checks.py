@@ -31,6 +31,7 @@ in-process and over HTTP.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -493,6 +494,61 @@ def check_samples(
     return F
 
 
+#: The keys of a ROS 2 trajectory_msgs/msg/JointTrajectory and of its points (the message
+#: definitions of ROS 2 Humble and Jazzy, as rosbridge writes them in JSON).
+ROS_MESSAGE_KEYS = {"header", "joint_names", "points"}
+ROS_POINT_KEYS = {"positions", "velocities", "accelerations", "effort", "time_from_start"}
+_NS = 1_000_000_000
+
+
+def document_layout(body: dict[str, Any]) -> str:
+    """The layout of a plan document, from its keys: "ros", "points" or "columns"."""
+    if "trajectory" in body:
+        return "ros"
+    return "points" if "points" in body else "columns"
+
+
+def _is_int(x: Any) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool)
+
+
+def _ros_samples(F: Findings, msg: Any) -> tuple[np.ndarray, ...] | None:
+    """The samples of a JointTrajectory message (times [s], q, v, a), its form checked; None
+    when they cannot be read."""
+    if not isinstance(msg, dict) or set(msg) != ROS_MESSAGE_KEYS:
+        keys = sorted(msg) if isinstance(msg, dict) else msg
+        F.expect("samples", False, f"trajectory keys {keys!r}, not {sorted(ROS_MESSAGE_KEYS)}")
+        return None
+    # A trajectory stamped 0 starts on receipt; joint space has no frame.
+    F.expect("samples", msg["header"] == {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""},
+             f"header {msg['header']!r}")  # fmt: skip
+    pts = msg["points"]
+    if not isinstance(pts, list) or not all(isinstance(p, dict) and set(p) == ROS_POINT_KEYS
+                                            for p in pts):  # fmt: skip
+        bad = [i for i, p in enumerate(pts) if not isinstance(p, dict)
+               or set(p) != ROS_POINT_KEYS][:1] if isinstance(pts, list) else "list"  # fmt: skip
+        F.expect("samples", False, f"points {bad} not JointTrajectoryPoints "
+                                   f"(keys {sorted(ROS_POINT_KEYS)})")  # fmt: skip
+        return None
+    F.expect("samples", all(p["effort"] == [] for p in pts), "a point has efforts (none planned)")
+    ns: list[int] = []
+    for i, p in enumerate(pts):
+        d = p["time_from_start"]
+        ok = (isinstance(d, dict) and set(d) == {"sec", "nanosec"} and _is_int(d["sec"])
+              and _is_int(d["nanosec"]) and d["sec"] >= 0 and 0 <= d["nanosec"] < _NS)
+        F.expect("samples", ok, f"point {i}: time_from_start {d!r} is no Duration "
+                                f"(sec >= 0, 0 <= nanosec < 1e9, integers)")  # fmt: skip
+        if not ok:
+            return None
+        ns.append(d["sec"] * _NS + d["nanosec"])
+    F.expect("samples", all(b > a for a, b in zip(ns, ns[1:], strict=False)),
+             "time_from_start not strictly increasing")  # fmt: skip
+    t = np.array(ns, dtype=np.float64) / 1e9  # as the other layouts write them (whole ns)
+    q, v, a = (np.array([p[k] for p in pts], dtype=np.float64).reshape(-1, 6)
+               for k in ("positions", "velocities", "accelerations"))  # fmt: skip
+    return t, q, v, a
+
+
 def check_document(
     robot: hiika.Robot,
     waypoints: np.ndarray,
@@ -503,10 +559,42 @@ def check_document(
     start: np.ndarray | None = None,
     precision: float = PRECISION,
     precision_rotation: float = PRECISION_ROTATION,
+    layout: str | None = None,
+    joint_names: Sequence[str] | None = None,
 ) -> Findings:
     """:func:`check_samples` on a plan document (the CLI's output, the service's response) in
-    either layout: ``columns`` (``time_from_start``, ``positions``, ...) or ``points``."""
-    if "points" in body:
+    any layout: ``columns`` (``time_from_start``, ``positions``, ...), ``points`` (a list of
+    ``{"positions", ..., "time_from_start"}``) or ``ros`` (``trajectory``: a
+    trajectory_msgs/msg/JointTrajectory, ``time_from_start`` as ``{"sec", "nanosec"}``, its
+    header, empty efforts and its joint names checked too).
+
+    Args:
+        layout: The layout the document must have (any when None).
+        joint_names: The names it must carry (its ``joint_names``, and the message's in the
+            ros layout); the robot's when None.
+    """
+    F = Findings()
+    found = document_layout(body)
+    if layout is not None:
+        F.expect("samples", found == layout and body.get("layout", layout) == layout,
+                 f"a {found} document (layout {body.get('layout')!r}), not {layout}")  # fmt: skip
+    names = list(robot.joint_names if joint_names is None else joint_names)
+    F.expect("samples", body.get("joint_names") == names,
+             f"joint_names {body.get('joint_names')!r}, not {names}")  # fmt: skip
+    samples = ("time_from_start", "positions", "velocities", "accelerations")
+    others = {"columns": {"points", "trajectory"}, "points": {"trajectory", *samples},
+              "ros": {"points", *samples}}[found]  # fmt: skip
+    F.expect("samples", not others & set(body), f"a {found} document also has "
+                                                f"{sorted(others & set(body))}")  # fmt: skip
+    if found == "ros":
+        msg = body["trajectory"]
+        read = _ros_samples(F, msg)
+        if read is None:
+            return F
+        F.expect("samples", isinstance(msg, dict) and msg["joint_names"] == names,
+                 f"trajectory.joint_names {msg['joint_names']!r}, not {names}")  # fmt: skip
+        t, q, v, a = read
+    elif found == "points":
         pts = body["points"]
         t = np.array([p["time_from_start"] for p in pts], dtype=np.float64)
         q, v, a = (np.array([p[k] for p in pts], dtype=np.float64).reshape(-1, 6)
@@ -530,6 +618,7 @@ def check_document(
         start=start,
         precision=precision,
         precision_rotation=precision_rotation,
+        findings=F,
     )
 
 

@@ -2,12 +2,14 @@
 
 ``python -m api`` on loopback; each request is a seeded random reachable path (lines, arcs,
 polylines, a rotation in place) for a preset arm or an inline one (``tests/arms.py``), with and
-without a start off the path, scaled and overridden limits, a tighter precision, both layouts.
+without a start off the path, scaled and overridden limits, a tighter precision, a request's own
+joint names, and the three layouts (columns, points, ros) rotated over the cases.
 The response is judged from its JSON alone by ``tests/trajectory_checks.check_document``: no
 evaluator here, so the limits are checked at the samples and as exact mean values between them,
 the returned velocities and accelerations against the positions by quadrature rules with their
 error bounds at the known sample period, the waypoints by FK of the returned joint vectors and by
-Taylor steps from the nearest sample, the path by FK of every sample.
+Taylor steps from the nearest sample, the path by FK of every sample; in the ros layout also the
+message's form (header, ``{sec, nanosec}`` times, empty efforts, joint names).
 """
 
 from __future__ import annotations
@@ -50,21 +52,25 @@ class Case:
     override: bool = False
     tight: bool = False
     period: float = 0.004
+    names: bool = False  # the request names its joints
 
     @property
     def id(self) -> str:
-        flags = [k for k in ("start", "scaled", "override", "tight") if getattr(self, k)]
+        flags = [k for k in ("start", "scaled", "override", "tight", "names") if getattr(self, k)]
         how = "inline" if self.inline else "preset"
         return "-".join([self.arm, how, self.kind, self.layout, *flags])
 
 
 CASES = [
     Case("paper-arm", False, "polyline", "columns", start=True),
-    Case("paper-arm", False, "arc", "points", scaled=True, period=0.002),
+    Case("paper-arm", False, "arc", "ros", scaled=True, period=0.002, names=True),
     Case("ceiling-short", True, "polyline-spin", "points", start=True, override=True),
-    Case("long-wide", True, "line", "columns", scaled=True, tight=True, period=0.008),
-    Case("offset-base-tool", True, "arc", "columns", start=True, scaled=True),
+    Case("long-wide", True, "line", "ros", scaled=True, tight=True, period=0.008),
+    Case("offset-base-tool", True, "arc", "points", start=True, scaled=True, names=True),
 ]
+#: The joint names of the cases that name them (as a controller's: not the arms' own).
+NAMES = ["base_yaw", "shoulder", "elbow", "forearm_roll", "wrist_pitch", "flange_roll"]
+LAYOUTS = ("columns", "points", "ros")
 
 
 def inline_arm(name: str) -> dict[str, Any]:
@@ -110,6 +116,8 @@ def request_of(case: Case, attempt: int) -> tuple[dict[str, Any], hiika.Robot]:
         doc["limits"] = {k: (float(v) if np.isscalar(v) else v) for k, v in limits.items()}
     if case.tight:
         doc["interpolation"] = {"precision": 5e-4, "precision_rotation": 5e-3}
+    if case.names:
+        doc["joint_names"] = NAMES
     return doc, robot
 
 
@@ -154,14 +162,32 @@ def _check(doc: dict[str, Any], robot: hiika.Robot, body: dict[str, Any]) -> Any
         start=None if start is None else np.array(start),
         precision=interp.get("precision", PRECISION),
         precision_rotation=interp.get("precision_rotation", PRECISION_ROTATION),
+        layout=doc["layout"],
+        joint_names=doc.get("joint_names"),
     )
+
+
+def _samples(body: dict[str, Any]) -> dict[str, Any]:
+    """Times [ns] and the (n, 6) sample arrays of a response, whatever its layout."""
+    if "trajectory" in body:
+        pts = body["trajectory"]["points"]
+        ns = [p["time_from_start"]["sec"] * 10**9 + p["time_from_start"]["nanosec"] for p in pts]
+    elif "points" in body:
+        pts = body["points"]
+        ns = [round(p["time_from_start"] * 1e9) for p in pts]
+    else:
+        return {"ns": [round(t * 1e9) for t in body["time_from_start"]],
+                **{k: body[k] for k in ("positions", "velocities", "accelerations")}}  # fmt: skip
+    return {"ns": ns, **{k: [p[k] for p in pts] for k in ("positions", "velocities",
+                                                          "accelerations")}}  # fmt: skip
 
 
 @pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
 def test_the_services_plan_keeps_every_promise(answered: dict[str, Any], case: Case) -> None:
     doc, robot, body, refusals = answered[case.id]
     assert body is not None, f"every draw of {case.id} was refused: {refusals}"
-    assert body["layout"] == case.layout and ("points" in body) == (case.layout == "points")
+    assert body["layout"] == case.layout
+    assert body["joint_names"] == (NAMES if case.names else list(robot.joint_names))
     findings = _check(doc, robot, body)
     findings.raise_failures()
     # The reported diagnostics agree with the independent values on the same samples.
@@ -183,23 +209,22 @@ def test_refusals_are_few_and_name_the_waypoint(answered: dict[str, Any]) -> Non
         assert any(loc[:2] == ["body", "waypoints"] and len(loc) == 3 for loc in locs), problem
 
 
-def test_both_layouts_carry_the_same_samples(server: LiveServer,
-                                             answered: dict[str, Any]) -> None:  # fmt: skip
-    """The same request in the other layout: the same trajectory, checked again."""
+def test_every_layout_carries_the_same_samples(server: LiveServer,
+                                               answered: dict[str, Any]) -> None:  # fmt: skip
+    """The same request in the other two layouts: the same trajectory, checked again."""
     case = CASES[2]
     doc, robot, body, _ = answered[case.id]
     assert body is not None
-    other = {**doc, "layout": "columns" if case.layout == "points" else "points"}
-    resp = httpx.post(f"{server.base}/v1/plan", json=other, timeout=60)
-    assert resp.status_code == 200, resp.text
-    twin = resp.json()
-    _check(other, robot, twin).raise_failures()
-    cols, pts = (body, twin) if "points" in twin else (twin, body)
-    np.testing.assert_array_equal(cols["time_from_start"],
-                                  [p["time_from_start"] for p in pts["points"]])  # fmt: skip
-    for key in ("positions", "velocities", "accelerations"):
-        np.testing.assert_array_equal(cols[key], [p[key] for p in pts["points"]])
-    assert cols["waypoint_times"] == pts["waypoint_times"]
+    for layout in LAYOUTS:
+        if layout == case.layout:
+            continue
+        other = {**doc, "layout": layout}
+        resp = httpx.post(f"{server.base}/v1/plan", json=other, timeout=60)
+        assert resp.status_code == 200, resp.text
+        twin = resp.json()
+        _check(other, robot, twin).raise_failures()
+        assert _samples(twin) == _samples(body), layout
+        assert twin["waypoint_times"] == body["waypoint_times"], layout
 
 
 def test_a_broken_response_is_caught(answered: dict[str, Any]) -> None:
@@ -213,3 +238,33 @@ def test_a_broken_response_is_caught(answered: dict[str, Any]) -> None:
     late = {**body, "waypoint_times": [min(t + doc["sample_period"], body["time_from_start"][-1])
                                        for t in body["waypoint_times"]]}  # fmt: skip
     assert _check(doc, robot, late).broken("waypoints")
+
+
+def _with_points(body: dict[str, Any], change: Any) -> dict[str, Any]:
+    """A copy of a ros-layout body with ``change(point)`` applied to each of its points."""
+    msg = body["trajectory"]
+    return {**body, "trajectory": {**msg, "points": [change(dict(p)) for p in msg["points"]]}}
+
+
+def test_a_broken_ros_response_is_caught(answered: dict[str, Any]) -> None:
+    """The ros layout's checks can fail too: velocities 1 % off, a time in float seconds, a
+    nanosecond field of a whole second, efforts, a header stamped, the wrong names."""
+    case = next(c for c in CASES if c.layout == "ros")
+    doc, robot, body, _ = answered[case.id]
+    assert body is not None
+    assert not _check(doc, robot, body).failures  # a sound response to start from
+    fast = _with_points(body, lambda p: {**p, "velocities": [x * 1.01 for x in p["velocities"]]})
+    assert _check(doc, robot, fast).broken("derivatives")
+    for broken in (
+        _with_points(body, lambda p: {**p, "time_from_start": p["time_from_start"]["sec"]
+                                      + p["time_from_start"]["nanosec"] / 1e9}),
+        _with_points(body, lambda p: {**p, "time_from_start": {  # the same time, denormal
+            "sec": p["time_from_start"]["sec"] - 1,
+            "nanosec": p["time_from_start"]["nanosec"] + 10**9}}),
+        _with_points(body, lambda p: {**p, "effort": [0.0] * 6}),
+        {**body, "trajectory": {**body["trajectory"], "header": {
+            "stamp": {"sec": 1, "nanosec": 0}, "frame_id": ""}}},
+        {**body, "trajectory": {**body["trajectory"], "joint_names": NAMES[::-1]}},
+        {**body, "joint_names": [f"joint_{i}" for i in range(1, 7)]},
+    ):  # fmt: skip
+        assert _check(doc, robot, broken).broken("samples")
