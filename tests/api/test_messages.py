@@ -38,11 +38,23 @@ def _plan_with_norm(i: int, norm: float) -> dict[str, Any]:
     return doc
 
 
+INLINE = {"dh": {"a": [0.0] * 6, "alpha": [0.0, math.pi / 2, -math.pi / 2, -math.pi / 2,
+                                            math.pi / 2, -math.pi / 2],
+                 "d": [0.0, 0.0, 0.2551, 0.0, 0.2828, 0.0]},
+          "flange": {"a": 0.1415, "alpha": math.pi / 2, "theta": math.pi},
+          "limits": {"position": [[0.0, 3.0]] * 6, "velocity": [1.0] * 6,
+                     "acceleration": [1.0] * 6, "jerk": [1.0] * 6}}  # fmt: skip
 ZERO = {"position": POSE_A["position"], "orientation": {"w": 0.0, "x": 0.0, "y": 0.0, "z": 0.0}}
 
 #: error type -> requests that break the rule: (path, body, loc, where, words the message
 #: must hold: the value sent and the bound).
 TRIGGERS: dict[str, list[tuple[str, dict[str, Any], list[Any], str, list[str]]]] = {
+    "duplicate_joint_name": [
+        ("/v1/plan", {**TWO_POINTS, "joint_names": ["a", "b", "c", "b", "e", "f"]},
+         ["body", "joint_names", 3], "joint_names[3]", ["'b'", "index 1"]),
+        ("/v1/plan", {**TWO_POINTS, "robot": {**INLINE, "joint_names": list("abcdea")}},
+         ["body", "robot", "joint_names", 5], "robot.joint_names[5]", ["'a'", "index 0"]),
+    ],
     "quaternion_norm": [
         ("/v1/plan", _plan_with_norm(1, 0.5), ["body", "waypoints", 1, "orientation"],
          "waypoints[1].orientation", ["norm is 0.5;", f"within {TOL} of 1"]),
