@@ -43,7 +43,9 @@ def _problem_openapi(app: FastAPI) -> dict[str, Any]:
     """The OpenAPI schema, with every 4xx/5xx response under the problem media type.
 
     Also: FastAPI's automatic 422 is dropped from operations without a body (a string path
-    parameter cannot fail validation), and every response declares ``X-Request-ID``.
+    parameter cannot fail validation), and with it FastAPI's validation error components,
+    which nothing returns (:func:`_drop_unreferenced`); every response declares
+    ``X-Request-ID``.
     """
     if app.openapi_schema is None:
         schema = get_openapi(
@@ -58,10 +60,43 @@ def _problem_openapi(app: FastAPI) -> dict[str, Any]:
                     content = resp.get("content", {})
                     if code[0] in "45" and "application/json" in content:
                         resp["content"] = {PROBLEM_MEDIA_TYPE: content["application/json"]}
+        _drop_unreferenced(schema, FASTAPI_VALIDATION_SCHEMAS)
         for component in schema.get("components", {}).get("schemas", {}).values():
             _d_last(component)
         app.openapi_schema = schema
     return app.openapi_schema
+
+
+#: FastAPI's own components of its automatic 422 response: never returned here (a validation
+#: error is an ``application/problem+json`` :class:`api.schemas.Problem`).
+FASTAPI_VALIDATION_SCHEMAS = ("HTTPValidationError", "ValidationError")
+
+
+def _refs(node: Any) -> set[str]:
+    """The component names ``node`` refers to (``#/components/schemas/NAME``)."""
+    if isinstance(node, dict):
+        ref = node.get("$ref")
+        own = {ref.rsplit("/", 1)[-1]} if isinstance(ref, str) else set()
+        return own.union(*(_refs(v) for v in node.values()))
+    if isinstance(node, list):
+        return set().union(*(_refs(v) for v in node))
+    return set()
+
+
+def _drop_unreferenced(schema: dict[str, Any], names: tuple[str, ...]) -> None:
+    """Remove the components ``names`` that nothing else in the document refers to."""
+    components = schema.get("components", {}).get("schemas", {})
+    removed = True
+    while removed:
+        removed = False
+        for name in names:
+            if name not in components:
+                continue
+            rest = {k: v for k, v in schema.items() if k != "components"}
+            others = {k: v for k, v in components.items() if k != name}
+            if name not in _refs(rest) | _refs(others):
+                del components[name]
+                removed = True
 
 
 def _d_last(component: dict[str, Any]) -> None:
@@ -84,7 +119,8 @@ def _d_last(component: dict[str, Any]) -> None:
         component["properties"] = {**{k: v for k, v in props.items() if k != "d"}, "d": props["d"]}
         return
     component.pop("properties")
-    lines = [f"`{name}`: {prop.get('description', '')}" for name, prop in props.items()]
+    lines = [f"`{name}`: {prop.get('description', '').rstrip('.')}"
+             for name, prop in props.items()]  # fmt: skip
     defaults = [f"`{name}` defaults to {json.dumps(prop['default'])}"
                 for name, prop in props.items() if "default" in prop]  # fmt: skip
     component["propertyNames"] = {"enum": list(props)}
@@ -92,7 +128,8 @@ def _d_last(component: dict[str, Any]) -> None:
     kinds = [v for i, v in enumerate(props.values()) if v not in list(props.values())[:i]]
     component["additionalProperties"] = kinds[0] if len(kinds) == 1 else {"anyOf": kinds}
     component["description"] = " ".join(
-        [component.get("description", ""), "Keys:", "; ".join(lines), *(d + "." for d in defaults)]
+        [component.get("description", ""), "Keys:", "; ".join(lines) + ".",
+         *(d + "." for d in defaults)]
     )
 
 

@@ -18,7 +18,8 @@ class Metrics:
         rejected: Jobs refused with 503 because the queue was full.
         stage_seconds: Planning stage wall time by stage [s]: the keys of the plan's
             ``diagnostics.stage_times`` ("sampling", "ik", "selection", "precision",
-            "toppra", "jerk", "approach", "output").
+            "toppra", "jerk", "approach", "output"), the properties of
+            :class:`api.schemas.StageTimes`.
         plan_outcomes: Plans by outcome (``ok`` or the failure's reason code).
     """
 

@@ -7,12 +7,16 @@ error and must match the documented status codes, media types, headers and schem
 
 from __future__ import annotations
 
+import re
 import time
+from collections.abc import Iterator
+from typing import Any
 
 import hypothesis
 import pytest
 import schemathesis
 from api_helpers import make_settings
+from openapi_spec_validator import validate
 from schemathesis.python import asgi
 from schemathesis.specs.openapi import checks as openapi_checks
 
@@ -190,3 +194,132 @@ def test_the_worker_writes_the_process_outputs_through_the_response_model(layout
     body, why = worker._dump_plan(
         _process_document(layout, tool_speeds=np.array([0.0, -0.03, 0.0])), layout)
     assert not body and "tool_speed" in why
+
+
+# ------------------------------------------------- every property described, with its unit (#13)
+#: The unit symbols a description may use in brackets: SI base and derived units, ns for ROS
+#: times, N for efforts, "1" for a dimensionless number, and the exponents of s^2 and s^3.
+UNIT_SYMBOLS = {"m", "rad", "s", "ns", "N", "1", "2", "3"}
+UNIT = re.compile(r"\[([^\[\]]*)\]")
+
+
+def _is_unit(text: str) -> bool:
+    """Whether a bracketed text is a unit list: ``m/s``, ``rad/s^2``, ``m, rad``, ``1``."""
+    symbols = [t for t in re.split(r"[ ,/^*]+", text) if t]
+    return bool(symbols) and all(t in UNIT_SYMBOLS for t in symbols)
+
+
+def _says_unit(description: str) -> bool:
+    return any(_is_unit(group) for group in UNIT.findall(description))
+
+
+@pytest.mark.parametrize(
+    "text, unit",
+    [("Speed [m/s].", True), ("[rad/s^2]", True), ("[m, rad]", True), ("Ratio [1].", True),
+     ("[N m]", True), ("rows [R p; 0 0 0 1]", False), ("[lo, hi]", False), ("[0, 1e9)", False),
+     ("in metres", False), ("[]", False), ("[kg]", False)],
+)  # fmt: skip
+def test_the_unit_check_tells_units_from_other_brackets(text: str, unit: bool):
+    assert _says_unit(text) is unit
+
+
+def _is_number(prop: dict[str, Any]) -> bool:
+    """A number, an array (of arrays...) of numbers, or either of them or null."""
+    if "anyOf" in prop:
+        return any(_is_number(p) for p in prop["anyOf"])
+    if prop.get("type") == "array":
+        return _is_number(prop.get("items", {}))
+    return prop.get("type") == "number"
+
+
+def _properties(node: Any, where: str) -> Iterator[tuple[str, dict[str, Any]]]:
+    """Every property of every object under ``node``, inline ones included, as (path, schema);
+    the columns of a closed map (``patternProperties`` ``^name$``) count as properties."""
+    if isinstance(node, dict):
+        for name, prop in node.get("properties", {}).items():
+            yield f"{where}.{name}", prop
+        for pattern, prop in node.get("patternProperties", {}).items():
+            yield f"{where}.{pattern.strip('^$')}", prop
+        for key, value in node.items():
+            yield from _properties(value, f"{where}/{key}")
+    elif isinstance(node, list):
+        for i, value in enumerate(node):
+            yield from _properties(value, f"{where}/{i}")
+
+
+def _documents() -> list[dict[str, Any]]:
+    """The document as served without and with a bearer token configured."""
+    return [create_app(make_settings()).openapi(),
+            create_app(make_settings(auth_token="t0ken")).openapi()]  # fmt: skip
+
+
+@pytest.mark.parametrize("doc", _documents(), ids=["open", "token"])
+def test_every_property_of_every_schema_is_described(doc: dict[str, Any]):
+    props = list(_properties(doc["components"]["schemas"], "schemas"))
+    assert len(props) > 200  # the walk reaches the schemas' properties
+    missing = [path for path, prop in props if not prop.get("description", "").strip()]
+    assert missing == []
+
+
+@pytest.mark.parametrize("doc", _documents(), ids=["open", "token"])
+def test_every_number_says_its_unit(doc: dict[str, Any]):
+    numbers = [(path, prop) for path, prop in _properties(doc["components"]["schemas"],
+                                                          "schemas") if _is_number(prop)]
+    assert len(numbers) > 80
+    assert [path for path, prop in numbers if not _says_unit(prop.get("description", ""))] == []
+
+
+def _referenced(node: Any) -> set[str]:
+    if isinstance(node, dict):
+        out = {node["$ref"].split("/")[-1]} if isinstance(node.get("$ref"), str) else set()
+        for value in node.values():
+            out |= _referenced(value)
+        return out
+    if isinstance(node, list):
+        return set().union(*(_referenced(v) for v in node)) if node else set()
+    return set()
+
+
+@pytest.mark.parametrize("doc", _documents(), ids=["open", "token"])
+def test_no_component_is_unreferenced(doc: dict[str, Any]):
+    schemas = doc["components"]["schemas"]
+    # Reachable from the paths, through the components they refer to.
+    reached, todo = set(), _referenced(doc["paths"])
+    while todo:
+        name = todo.pop()
+        reached.add(name)
+        todo |= _referenced(schemas[name]) - reached
+    assert set(schemas) - reached == set()
+    assert "HTTPValidationError" not in schemas and "ValidationError" not in schemas
+
+
+@pytest.mark.parametrize("doc", _documents(), ids=["open", "token"])
+def test_the_document_validates(doc: dict[str, Any]):
+    validate(doc)  # openapi-spec-validator: raises on an invalid document
+
+
+def test_stage_times_are_the_plans_stages(client: Any):
+    """A real plan, from an off-path start (so the approach stage runs), reports every stage
+    the document lists, and the document lists no other."""
+    body = client.get("/v1/examples/square").json()
+    home = client.get(f"/v1/robots/{body['robot']}").json()["home"]
+    resp = client.post("/v1/plan", json={**body, "start": {"positions": home}})
+    assert resp.status_code == 200, resp.text
+    times = resp.json()["diagnostics"]["stage_times"]
+    component = _component("StageTimes")
+    assert set(times) == set(component["properties"])
+    assert component["additionalProperties"] is False
+    assert times["approach"] > 0.0 and times["ik"] > 0.0
+    for name, prop in component["properties"].items():
+        assert prop["type"] == "number" and "default" not in prop, name
+
+
+def test_stage_times_refuse_an_unknown_stage_and_a_null():
+    from pydantic import ValidationError
+
+    from api.schemas import StageTimes
+
+    assert StageTimes.model_validate({"ik": 0.5}).ik == 0.5  # a stage may be left out
+    for bad in ({"ik": 0.5, "warmup": 0.1}, {"ik": None}, {"ik": -1.0}):
+        with pytest.raises(ValidationError):
+            StageTimes.model_validate(bad)
