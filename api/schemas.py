@@ -84,7 +84,8 @@ class RobotInfo(ApiModel):
                       "GET /v1/robots/{name} take it.")  # fmt: skip
     description: str = Field(description="Free text: the arm, and the source of its values.")
     joint_names: list[str] = Field(
-        description="The six joint names a plan's `joint_names` (and ROS trajectory) carry."
+        description="The six joint names a plan's `joint_names` (and ROS trajectory) carry "
+        "unless the request names its own."
     )
     dh: RobotDHOut = Field(description="The DH table (modified convention) [m, rad].")
     T_6_flange: Matrix4
@@ -377,7 +378,8 @@ class PlanResult(ApiModel):
     """What every plan response holds besides the samples."""
 
     joint_names: Annotated[list[str], Field(min_length=6, max_length=6)] = Field(
-        description="The joints the positions are for, in order: the robot's `joint_names`."
+        description="The joints the positions are for, in order: the request's `joint_names` "
+        "when given, else the robot's."
     )
     waypoint_times: list[NonNegative] = Field(description="When each waypoint is passed [s].")
     waypoint_positions: list[Vec6] = Field(description="Joint vector at each waypoint [rad].")
@@ -466,7 +468,8 @@ class JointTrajectoryMessage(ApiModel):
 
     header: RosHeader = Field(description="Stamp zero, no frame.")
     joint_names: Annotated[list[str], Field(min_length=6, max_length=6)] = Field(
-        description="The joints the positions are for, in order."
+        description="The joints the positions are for, in order: the request's `joint_names` "
+        "when given, else the robot's."
     )
     points: Annotated[list[RosTrajectoryPoint], Field(min_length=1)] = Field(
         description="The samples, in time order [rad, rad/s, rad/s^2]."
