@@ -17,7 +17,7 @@ from .docs import install_docs
 from .errors import PROBLEM_MEDIA_TYPE, install_handlers
 from .metrics import Metrics
 from .middleware import ProblemCORSMiddleware, RequestGuard
-from .pool import WorkerPool
+from .pool import PRIME_KERNELS, WorkerPool
 from .routes import UNAUTHORIZED, ops, preset_list, require_token, v1
 from .settings import Settings, get_settings
 from .web import STATIC_DIR, install_web
@@ -147,7 +147,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         pool = WorkerPool(settings.workers, settings.queue_limit, settings.retry_after_s, metrics,
                           memory_mb=settings.worker_memory_mb)  # fmt: skip
         app.state.pool = pool
-        await pool.start(worker.warm)
+        await pool.start(worker.warm, prime=PRIME_KERNELS)
         log.info("started", extra={"workers": settings.workers, "capacity": pool.capacity})
         try:
             yield

@@ -38,6 +38,7 @@ import logging
 import multiprocessing
 import os
 import signal
+import sys
 import threading
 from collections.abc import AsyncIterator, Callable
 from concurrent.futures.process import BrokenProcessPool
@@ -61,6 +62,10 @@ _PEBBLE_WORKER = "pebble_pool_worker"
 #: container's. Spawned children read these when they import numpy.
 _ONE_THREAD = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
+
+#: The command that fills numba's cache of the IK kernels before the workers start (a short-lived
+#: process whose compiler memory goes with it): see :meth:`WorkerPool.start`.
+PRIME_KERNELS = (sys.executable, "-c", "import hiika; hiika.warm_up()")
 
 #: How often the pool looks for a broken pebble pool to replace [s].
 _WATCH_PERIOD_S = 0.2
@@ -152,20 +157,44 @@ class WorkerPool:
         )
         _ = self._pool.active  # pebble starts its processes on first use: start them now
 
-    async def start(self, warm: Callable[[int], object]) -> None:
+    async def start(self, warm: Callable[[int], object],
+                    prime: tuple[str, ...] = ()) -> None:  # fmt: skip
         """Create the processes; each warms itself up before it takes a job.
 
         Args:
             warm: A picklable function run once in each new worker with the memory limit
                 [MiB]: imports the heavy modules, loads the compiled kernels, sets the limit.
+            prime: A command run to its end before the workers start (in the background:
+                the service answers 503 "starting" meanwhile): :data:`PRIME_KERNELS` fills
+                numba's cache, so that every worker loads the kernels from it, and none
+                compiles them. A worker that compiled keeps some 230 MiB more address space
+                (LLVM's), most of its limit, for good.
         """
         for name in _ONE_THREAD:
             os.environ.setdefault(name, "1")
         self._warm = warm
-        self._new_pool()
-        self._watchdog = asyncio.create_task(self._watch())
+        if not prime:
+            self._new_pool()
+        self._watchdog = asyncio.create_task(self._watch(prime))
 
-    async def _watch(self) -> None:
+    async def _prime(self, command: tuple[str, ...]) -> None:
+        proc = await asyncio.create_subprocess_exec(*command)
+        try:
+            code = await proc.wait()
+        except asyncio.CancelledError:
+            proc.kill()
+            await proc.wait()
+            raise
+        if code:
+            log.error("priming the kernel cache failed; the workers compile the kernels "
+                      "themselves", extra={"exitcode": code})  # fmt: skip
+
+    async def _watch(self, prime: tuple[str, ...]) -> None:
+        if prime:
+            await self._prime(prime)
+            if self.draining:
+                return
+            self._new_pool()
         # A pool pebble marked broken keeps its surviving processes until it is replaced:
         # replace it now rather than at the next request or readiness probe.
         while not self.draining:

@@ -256,3 +256,28 @@ def test_healthz_answers_while_20_clients_post_large_bodies(server: LiveServer) 
     assert len(latencies) > 50
     assert set(statuses) <= {422, 503} and 422 in statuses, sorted(set(statuses))
     assert float(np.percentile(latencies, 99)) < 0.100, np.percentile(latencies, [50, 99])
+
+
+# ------------------------------------------------------------------------------ cold start
+def _vm_size_mib(pid: int) -> float:
+    for line in (Path("/proc") / str(pid) / "status").read_text().splitlines():
+        if line.startswith("VmSize:"):
+            return int(line.split()[1]) / 1024
+    raise AssertionError(f"no VmSize for pid {pid}")
+
+
+def test_a_cold_start_leaves_the_workers_their_memory(tmp_path: Path) -> None:
+    """With an empty kernel cache (a fresh checkout), the kernels are compiled before the
+    workers start, not in them: a worker that compiles keeps LLVM's address space, most of its
+    768 MiB limit, and would answer every plan "out of memory" while /readyz says ready."""
+    log = tmp_path / "server.log"
+    cache = tmp_path / "numba-cache"
+    with live_server(log, HIIKA_WORKERS="1", HIIKA_WORKER_MEMORY_MB=str(MEMORY_MB),
+                     NUMBA_CACHE_DIR=str(cache)) as s:  # fmt: skip
+        assert any(cache.rglob("*.nbi")), "the cache was not filled"
+        (pid,) = pool_workers(s.proc.pid)
+        used = _vm_size_mib(pid)
+        r = httpx.post(f"{s.base}/v1/plan", json=_quick_plan(s.base), timeout=60)
+        assert r.status_code == 200, r.text
+        assert used < 0.8 * MEMORY_MB, f"a warm worker maps {used:.0f} MiB of {MEMORY_MB}"
+    assert "near its limit" not in log.read_text()
