@@ -60,7 +60,6 @@ class DocumentModel(BaseModel):
 
 Vec6 = Annotated[list[float], Field(min_length=6, max_length=6)]
 """Exactly six finite numbers, one per joint."""
-PositiveVec6 = Annotated[list[Annotated[float, Field(gt=0)]], Field(min_length=6, max_length=6)]
 Matrix4 = Annotated[
     list[Annotated[list[float], Field(min_length=4, max_length=4)]],
     Field(

@@ -73,12 +73,18 @@ from .process_request import (
     start_of,
 )
 from .robot_model import (
+    ACCELERATION_RANGE,
+    JERK_RANGE,
+    VELOCITY_RANGE,
+    AccelerationVec6,
     DHTable,
     Flange,
+    JerkVec6,
     JointNames,
     RobotLimits,
     RobotModel,
     RobotRef,
+    VelocityVec6,
     resolve_robot,
     robot_error_loc,
 )
@@ -116,13 +122,6 @@ MIN_PRECISION_ROTATION = 1e-5
 #: Smallest scale factor on a limit: 0.1 % of an arm's speed is a crawl (1 mm/s at 1 m/s);
 #: slower motions last longer than a plan may (planner.budget).
 MIN_SCALE = 1e-3
-#: Ranges (low, high] of a limit override, per joint [rad/s, rad/s^2, rad/s^3]: from a crawl
-#: to beyond any arm built (industrial arms: a few rad/s, tens of rad/s^2, thousands of
-#: rad/s^3).
-VELOCITY_RANGE = (1e-3, 1e2)
-ACCELERATION_RANGE = (1e-2, 1e4)
-JERK_RANGE = (1e-1, 1e6)
-
 #: Largest jump threshold [rad]: a full turn allows any step.
 MAX_JUMP_THRESHOLD = 2.0 * math.pi
 #: Largest weight of the "l2" branch cost.
@@ -194,20 +193,6 @@ class BranchOptions(DocumentModel):
 
 
 Scale = Annotated[float, Field(ge=MIN_SCALE, le=1.0)]
-
-
-VelocityVec6 = Annotated[
-    list[Annotated[float, Field(gt=VELOCITY_RANGE[0], le=VELOCITY_RANGE[1])]],
-    Field(min_length=6, max_length=6),
-]
-AccelerationVec6 = Annotated[
-    list[Annotated[float, Field(gt=ACCELERATION_RANGE[0], le=ACCELERATION_RANGE[1])]],
-    Field(min_length=6, max_length=6),
-]
-JerkVec6 = Annotated[
-    list[Annotated[float, Field(gt=JERK_RANGE[0], le=JERK_RANGE[1])]],
-    Field(min_length=6, max_length=6),
-]
 
 
 class PlanLimits(DocumentModel):

@@ -24,7 +24,7 @@ from pydantic_core import CoreSchema, InitErrorDetails, core_schema
 from hiika import HiikaError, InvalidRobot, Robot, UnknownRobot, load_robot, robot_from_dict
 from hiika import robot_names as _robot_names
 
-from .poses import Angle, DocumentModel, Length, Matrix4, PositiveVec6, document_error
+from .poses import Angle, DocumentModel, Length, Matrix4, document_error
 from .types import InvalidRequest, Loc
 
 #: Longest joint name (a ROS name: a controller's joint, a URDF joint).
@@ -55,6 +55,28 @@ JointNames = Annotated[
     WrapValidator(_distinct_names),
 ]
 """Six distinct, non-empty joint names of at most 64 characters each, in joint order."""
+
+
+#: Ranges (low, high] of a joint limit, an inline model's or a request's override, per joint
+#: [rad/s, rad/s^2, rad/s^3]: from a crawl to beyond any arm built (industrial arms: a few
+#: rad/s, tens of rad/s^2, thousands of rad/s^3).
+VELOCITY_RANGE = (1e-3, 1e2)
+ACCELERATION_RANGE = (1e-2, 1e4)
+JERK_RANGE = (1e-1, 1e6)
+
+
+VelocityVec6 = Annotated[
+    list[Annotated[float, Field(gt=VELOCITY_RANGE[0], le=VELOCITY_RANGE[1])]],
+    Field(min_length=6, max_length=6),
+]
+AccelerationVec6 = Annotated[
+    list[Annotated[float, Field(gt=ACCELERATION_RANGE[0], le=ACCELERATION_RANGE[1])]],
+    Field(min_length=6, max_length=6),
+]
+JerkVec6 = Annotated[
+    list[Annotated[float, Field(gt=JERK_RANGE[0], le=JERK_RANGE[1])]],
+    Field(min_length=6, max_length=6),
+]
 
 
 class DHTable(DocumentModel):
@@ -95,9 +117,18 @@ class RobotLimits(DocumentModel):
     position: Annotated[list[JointRange], Field(min_length=6, max_length=6)] = Field(
         description="Position range [lo, hi] of each joint [rad]; a range may exceed 2*pi."
     )
-    velocity: PositiveVec6 = Field(description="Velocity limit of each joint [rad/s].")
-    acceleration: PositiveVec6 = Field(description="Acceleration limit of each joint [rad/s^2].")
-    jerk: PositiveVec6 = Field(description="Jerk limit of each joint [rad/s^3].")
+    velocity: VelocityVec6 = Field(
+        description=f"Velocity limit of each joint [rad/s], in ({VELOCITY_RANGE[0]:g}, "
+        f"{VELOCITY_RANGE[1]:g}]."
+    )
+    acceleration: AccelerationVec6 = Field(
+        description=f"Acceleration limit of each joint [rad/s^2], in "
+        f"({ACCELERATION_RANGE[0]:g}, {ACCELERATION_RANGE[1]:g}]."
+    )
+    jerk: JerkVec6 = Field(
+        description=f"Jerk limit of each joint [rad/s^3], in ({JERK_RANGE[0]:g}, "
+        f"{JERK_RANGE[1]:g}]."
+    )
 
 
 class RobotModel(DocumentModel):
