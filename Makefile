@@ -8,19 +8,33 @@ STAMP := $(VENV)/.installed
 HOST ?= 127.0.0.1
 PORT ?= 8000
 
-.PHONY: install test lint demo serve bench bench-ik bench-plan bench-api load-test examples examples-bundle lint-deploy clean
+.PHONY: install lock test lint demo serve bench bench-ik bench-plan bench-api load-test examples examples-bundle lint-deploy clean
 DURATION ?= 60
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 
-$(STAMP): pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e '.[dev]'
+# Exact versions with hashes (requirements/*.lock, made by `make lock`): the runtime's (the
+# image installs it), the runtime's and the tools' (dev), and the project's own build backend.
+# They are resolved for the image's Python, 3.11 on linux x86_64.
+$(STAMP): requirements/dev.lock requirements/build.lock pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install -q --require-hashes -r requirements/build.lock
+	$(BIN)/python -m pip install -q --require-hashes -r requirements/dev.lock
+	$(BIN)/python -m pip install -q --no-deps --no-build-isolation -e .
 	$(BIN)/python -c "import hiika; hiika.warm_up()"  # compile the IK kernels once (cached)
 	touch $(STAMP)
 
 install: $(STAMP)
+
+# Resolve pyproject.toml's ranges again to the newest versions and write the locks; the dev
+# lock keeps the runtime lock's versions, the build lock the dev lock's.
+UV_COMPILE = $(BIN)/uv pip compile --quiet --upgrade --generate-hashes --python-version 3.11 \
+	--python-platform x86_64-manylinux_2_28 --custom-compile-command "make lock"
+lock: $(STAMP)
+	$(UV_COMPILE) pyproject.toml -o requirements/runtime.lock
+	$(UV_COMPILE) pyproject.toml --extra dev -c requirements/runtime.lock -o requirements/dev.lock
+	$(BIN)/python -c "import tomllib; print(*tomllib.load(open('pyproject.toml', 'rb'))['build-system']['requires'], sep='\n')" \
+	| $(UV_COMPILE) - -c requirements/dev.lock -o requirements/build.lock
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
