@@ -7,30 +7,53 @@ ARG PYTHON_IMAGE=python:3.11-slim-bookworm
 
 # ---------------------------------------------------------------------------- build
 FROM ${PYTHON_IMAGE} AS build
+# NUMBA_CPU_NAME=generic: the kernels are compiled for the x86-64 baseline, not for the build
+# machine's CPU, so that numba's cache (keyed by CPU name and features) holds on any machine
+# that runs the image. The runtime stage sets the same value.
 ENV PIP_NO_CACHE_DIR=1 \
     PIP_DISABLE_PIP_VERSION_CHECK=1 \
-    PYTHONDONTWRITEBYTECODE=1
+    PYTHONDONTWRITEBYTECODE=1 \
+    NUMBA_CPU_NAME=generic
 RUN python -m venv /opt/venv
 ENV PATH=/opt/venv/bin:$PATH
 WORKDIR /src
 
-# Dependencies first, read from pyproject.toml alone: this layer is rebuilt only when the
-# dependencies change, not on every source edit.
-COPY pyproject.toml ./
-RUN python -c "import tomllib; deps = tomllib.load(open('pyproject.toml', 'rb'))['project']['dependencies']; open('/tmp/requirements.txt', 'w').write('\n'.join(deps) + '\n')" \
- && pip install -r /tmp/requirements.txt
+# Dependencies first, the exact versions and hashes of requirements/runtime.lock (made by
+# `make lock`), wheels only: this layer is rebuilt only when the lock changes.
+COPY requirements/runtime.lock requirements/build.lock ./requirements/
+RUN pip install --require-hashes --only-binary :all: -r requirements/runtime.lock
 
-# Then the source, installed as a regular (non-editable) package: the presets, the web page and
-# the example requests travel as package data.
-COPY README.md ./
+# Then the source, installed as a regular (non-editable) package with the locked build backend:
+# the presets, the web page and the example requests travel as package data. The build
+# backend and pip leave the venv afterwards (nothing imports them at run time).
+COPY pyproject.toml README.md ./
 COPY hiika ./hiika
 COPY planner ./planner
 COPY api ./api
-RUN pip install --no-deps . \
- && python -c "import api, hiika, planner; from api.examples import examples; assert examples(), 'example requests missing from the package'"
+RUN pip install --require-hashes --only-binary :all: -r requirements/build.lock \
+ && pip install --no-deps --no-build-isolation . \
+ && pip uninstall -y setuptools wheel \
+ && python -m pip uninstall -y pip \
+ && python -P -c "import api, hiika, planner; from api.examples import examples; assert examples(), 'example requests missing from the package'"
+
+# What the runtime does not run leaves the venv: the packages' test suites (72 MB: numpy,
+# scipy, numba, ...). pip has compiled every module's bytecode (kept: the root file system is
+# read-only at run time, so nothing could cache it there). Then the caches that each pool process
+# would otherwise fill at start, made by what it runs at start (api.worker.warm: the planner's
+# imports, which load matplotlib's pyplot through toppra, and hiika.warm_up): numba's compiled IK
+# kernels and matplotlib's font list, in /opt/warm, owned by root and read-only to the service.
+# (python -P: the installed packages, not /src's; numba keys its cache by the source's path.)
+RUN find /opt/venv/lib -depth -type d -name tests -path '*/site-packages/*' -exec rm -rf {} + \
+ && NUMBA_CACHE_DIR=/opt/warm/numba-cache MPLCONFIGDIR=/opt/warm/matplotlib \
+    python -P -c "from api.worker import warm; warm()" \
+ && chmod -R a+rX,go-w /opt/warm
 
 # ---------------------------------------------------------------------------- runtime
 FROM ${PYTHON_IMAGE} AS runtime
+# The caches are on /tmp (a tmpfs under compose): numba and matplotlib use a cache directory
+# only where they can write, so the entry point copies the image's (/opt/warm) there before
+# python starts. Same NUMBA_CPU_NAME as the build stage: the cache entries match, and no pool
+# process compiles.
 ENV PATH=/opt/venv/bin:$PATH \
     PYTHONDONTWRITEBYTECODE=1 \
     PYTHONUNBUFFERED=1 \
@@ -38,22 +61,27 @@ ENV PATH=/opt/venv/bin:$PATH \
     HIIKA_PORT=8000 \
     HIIKA_WORKERS=2 \
     HIIKA_LOG_JSON=true \
-    NUMBA_CACHE_DIR=/tmp/numba-cache
+    NUMBA_CPU_NAME=generic \
+    NUMBA_CACHE_DIR=/tmp/numba-cache \
+    MPLCONFIGDIR=/tmp/matplotlib \
+    MPLBACKEND=Agg
 RUN groupadd --system --gid 10001 hiika \
  && useradd --system --uid 10001 --gid hiika --no-create-home --home-dir /nonexistent \
     --shell /usr/sbin/nologin hiika
 COPY --from=build /opt/venv /opt/venv
+COPY --from=build /opt/warm /opt/warm
 WORKDIR /app
 USER 10001:10001
 EXPOSE 8000
 
-# The IK kernels are compiled by numba on first use (10-20 s on 2 cores, hence the start period)
-# and cached in NUMBA_CACHE_DIR: the root file system is read-only under compose, /tmp a tmpfs.
-# Each pool process warms up (so compiles, or loads the cache) before /readyz says ready.
-# Ready = every pool process has imported the planner (GET /readyz answers 200). Slim images
-# have no curl: urllib raises on a 503 or a refused connection, and python exits 1.
-HEALTHCHECK --interval=10s --timeout=3s --start-period=120s --retries=3 \
+# Ready = every pool process has imported the planner and loaded the compiled kernels (GET
+# /readyz answers 200), a few seconds after start. Slim images have no curl: urllib raises on a
+# 503 or a refused connection, and python exits 1.
+HEALTHCHECK --interval=10s --timeout=3s --start-period=30s --retries=3 \
   CMD ["python", "-c", "import os, urllib.request as u; u.urlopen('http://127.0.0.1:' + os.environ.get('HIIKA_PORT', '8000') + '/readyz', timeout=2)"]
 
-# Exec form: python is PID 1 and gets SIGTERM itself; uvicorn drains, then the pool shuts down.
+# The shell copies the caches, then execs python: python is PID 1 (or init's only child) and
+# gets SIGTERM itself; uvicorn drains, then the pool shuts down. Without a writable /tmp the
+# copy fails, and the service does not start (numba finds no cache directory it can write).
+ENTRYPOINT ["/bin/sh", "-c", "cp -R --preserve=timestamps /opt/warm/numba-cache/. \"$NUMBA_CACHE_DIR\" && cp -R --preserve=timestamps /opt/warm/matplotlib/. \"$MPLCONFIGDIR\" && exec \"$@\"", "--"]
 CMD ["python", "-m", "api"]
