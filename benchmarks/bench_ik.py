@@ -9,6 +9,12 @@ pose is among the solutions. Times are also given as a ratio to EAIK's single-po
 measured in the same run. A second table gives CPU time (time.process_time, robust on a shared
 machine): per pose for the batch and the single-pose loop, and per call for calls of 100 poses
 (the planner's typical call). Nothing here asserts anything about time.
+
+The kernels are compiled for the CPU numba is told of: the host's by default, or the one named by
+NUMBA_CPU_NAME (and NUMBA_CPU_FEATURES), which the header prints. The image compiles them for
+``generic`` so that its cache holds on any x86-64 machine; to measure what that costs, run this
+once per value, each with a fresh NUMBA_CACHE_DIR, e.g.
+``NUMBA_CPU_NAME=generic NUMBA_CACHE_DIR=$(mktemp -d) python benchmarks/bench_ik.py``.
 """
 
 from __future__ import annotations
@@ -18,7 +24,9 @@ import platform
 import time
 from importlib.metadata import version
 
+import numba
 import numpy as np
+from llvmlite import binding as llvm
 from machine import cpu_name  # noqa: E402
 
 import hiika
@@ -144,6 +152,10 @@ def main() -> None:
     print(f"# IK benchmark, {args.n} random poses of paper-arm (seed 2026)")
     print(f"# {cpu_name()}, {platform.machine()}, Python {platform.python_version()}, "
           f"numpy {np.__version__}, eaik {version('eaik')}")
+    features = numba.config.CPU_FEATURES
+    print(f"# numba {numba.__version__}, compiled for CPU "
+          f"{numba.config.CPU_NAME or 'host (' + llvm.get_host_cpu_name() + ')'}, features "
+          f"{'host' if features is None else repr(features)}")
     print("| method | calls | median us/pose | p95 us/pose | x EAIK single | solutions/pose "
           "| max pos err [m] | max ori err [rad] | recovered |")
     print("|---|---|---:|---:|---:|---:|---:|---:|---:|")

@@ -9,11 +9,13 @@ ARG PYTHON_IMAGE=python:3.11-slim-bookworm
 FROM ${PYTHON_IMAGE} AS build
 # NUMBA_CPU_NAME=generic: the kernels are compiled for the x86-64 baseline, not for the build
 # machine's CPU, so that numba's cache (keyed by CPU name and features) holds on any machine
-# that runs the image. The runtime stage sets the same value.
+# that runs the image. The runtime stage sets the same values, the cache directories included.
 ENV PIP_NO_CACHE_DIR=1 \
     PIP_DISABLE_PIP_VERSION_CHECK=1 \
     PYTHONDONTWRITEBYTECODE=1 \
-    NUMBA_CPU_NAME=generic
+    NUMBA_CPU_NAME=generic \
+    NUMBA_CACHE_DIR=/tmp/numba-cache \
+    MPLCONFIGDIR=/tmp/matplotlib
 RUN python -m venv /opt/venv
 ENV PATH=/opt/venv/bin:$PATH
 WORKDIR /src
@@ -41,11 +43,14 @@ RUN pip install --require-hashes --only-binary :all: -r requirements/build.lock 
 # read-only at run time, so nothing could cache it there). Then the caches that each pool process
 # would otherwise fill at start, made by what it runs at start (api.worker.warm: the planner's
 # imports, which load matplotlib's pyplot through toppra, and hiika.warm_up): numba's compiled IK
-# kernels and matplotlib's font list, in /opt/warm, owned by root and read-only to the service.
-# (python -P: the installed packages, not /src's; numba keys its cache by the source's path.)
+# kernels and matplotlib's font list, moved to /opt/warm, owned by root and read-only to the
+# service. (python -P: the installed packages, not /src's; numba keys its cache by the source's
+# path.)
 RUN find /opt/venv/lib -depth -type d -name tests -path '*/site-packages/*' -exec rm -rf {} + \
- && NUMBA_CACHE_DIR=/opt/warm/numba-cache MPLCONFIGDIR=/opt/warm/matplotlib \
-    python -P -c "from api.worker import warm; warm()" \
+ && python -P -c "from api.worker import warm; warm()" \
+ && mkdir /opt/warm \
+ && mv "$NUMBA_CACHE_DIR" /opt/warm/numba-cache \
+ && mv "$MPLCONFIGDIR" /opt/warm/matplotlib \
  && chmod -R a+rX,go-w /opt/warm
 
 # ---------------------------------------------------------------------------- runtime
