@@ -30,8 +30,23 @@ Exact, complete inverse kinematics (HIIKA) and jerk-limited Cartesian trajectory
 `{"position": {"x", "y", "z"}, "orientation": {"w", "x", "y", "z"}}` in the world frame; a
 quaternion whose norm is off by more than 1e-3 is rejected. Every error is
 `application/problem+json` (RFC 9457) with an `errors` list of `{loc, type, msg}`.
+
+Any request can also be answered, before it reaches an operation: 431 (request head over
+16 KiB), 408 (head or body too slow), 413 (a body, on any method, over the size limit) and 405
+with an `Allow` header naming the methods of that path (a method the path does not have; not
+listed under the operations, which OpenAPI describes by method). A 415 carries
+`Accept-Post: application/json`.
 """
 
+
+#: What the server's edge may answer to any request, before routing (api.server,
+#: api.middleware): declared on every operation.
+_EDGE = {
+    "408": "The request head or body did not arrive in time (HIIKA_HEADER_TIMEOUT_S, "
+           "HIIKA_BODY_TIMEOUT_S).",
+    "413": "Body larger than the configured limit (HIIKA_MAX_BODY_BYTES), on any method.",
+    "431": "Request head larger than 16 KiB.",
+}  # fmt: skip
 
 _REQUEST_ID = {"X-Request-ID": {
     "description": "The request's id: the client's X-Request-ID when it sent one, else a new one.",
@@ -55,7 +70,15 @@ def _problem_openapi(app: FastAPI) -> dict[str, Any]:
             for op in path_item.values():
                 if "requestBody" not in op:
                     op.get("responses", {}).pop("422", None)
-                for code, resp in op.get("responses", {}).items():
+                responses = op.setdefault("responses", {})
+                for code, text in _EDGE.items():
+                    responses.setdefault(code, {"description": text, "content": {
+                        "application/json": {"schema": {"$ref": "#/components/schemas/Problem"}}
+                    }})  # fmt: skip
+                if "415" in responses:
+                    responses["415"]["headers"] = {"Accept-Post": {
+                        "description": "`application/json`.", "schema": {"type": "string"}}}
+                for code, resp in responses.items():
                     resp["headers"] = {**resp.get("headers", {}), **_REQUEST_ID}
                     content = resp.get("content", {})
                     if code[0] in "45" and "application/json" in content:

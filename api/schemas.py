@@ -511,7 +511,8 @@ class ErrorItem(ApiModel):
     """One thing wrong with a request, located like FastAPI's validation errors."""
 
     loc: list[str | int] = Field(
-        description='Where: "body", "path", "header" or "server" first, then field names and '
+        description='Where: "body", "path", "header", "request" (the request head as a whole) '
+        'or "server" first, then field names and '
         '0-based indices into it, e.g. ["body", "waypoints", 3]; a waypoint index is the '
         "request's."
     )

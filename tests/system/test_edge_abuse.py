@@ -405,3 +405,34 @@ def test_the_server_log_names_the_cut_off_connections(server: LiveServer) -> Non
     msgs = {line["msg"] for line in lines}
     assert "request head not received in time" in msgs
     assert "request body not received in time" in msgs
+
+
+# --- the document declares what the edge answers ----------------------------------------------
+
+
+def test_every_operation_declares_what_the_edge_answers_it(server: LiveServer) -> None:
+    """Each operation of the served document, asked with a head over 16 KiB and with a body
+    over the limit, gets a status its own responses declare; a method a path does not have is
+    a 405 whose Allow names exactly the document's methods of that path."""
+    spec = httpx.get(f"{server.base}/openapi.json", timeout=10).json()
+    for template, item in spec["paths"].items():
+        path = template.replace("{name}", "paper-arm" if "robots" in template else "square")
+        for method, op in item.items():
+            declared = set(op["responses"])
+            big_head = httpx.request(method.upper(), f"{server.base}{path}", timeout=10,
+                                     headers={"X-Big": "a" * 20_000})  # fmt: skip
+            big_body = httpx.request(method.upper(), f"{server.base}{path}", timeout=30,
+                                     content=b" " * 2_100_000,
+                                     headers={"Content-Type": "application/json"})  # fmt: skip
+            for resp in (big_head, big_body):
+                assert str(resp.status_code) in declared, (method, template, resp.status_code)
+            assert (big_head.status_code, big_body.status_code) == (431, 413), (method, template)
+        other = next(m for m in ("DELETE", "PUT", "PATCH") if m.lower() not in item)
+        resp = httpx.request(other, f"{server.base}{path}", timeout=10)
+        assert resp.status_code == 405, (other, template)
+        allowed = {m.strip() for m in resp.headers["allow"].split(",")}
+        assert allowed - {"HEAD"} == {m.upper() for m in item}, (template, allowed)
+    media = httpx.post(f"{server.base}/v1/plan", content=b"x", timeout=10,
+                       headers={"Content-Type": "text/plain"})  # fmt: skip
+    assert media.status_code == 415 and media.headers["accept-post"] == "application/json"
+    assert "Accept-Post" in spec["paths"]["/v1/plan"]["post"]["responses"]["415"]["headers"]
