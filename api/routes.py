@@ -17,7 +17,7 @@ import secrets
 import time
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Body, Depends, Request, Response
+from fastapi import APIRouter, Body, Depends, Path, Request, Response
 from fastapi.exceptions import RequestValidationError
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
@@ -138,6 +138,12 @@ def _served_first(name: str) -> Exception:
     return RuntimeError(f"{name} is documentation only; its path is served by an earlier route")
 
 
+PresetName = Annotated[str, Path(description="A robot preset's name, as GET /v1/robots lists "
+                                               "them, e.g. paper-arm.")]  # fmt: skip
+ExampleName = Annotated[str, Path(description="An example's name, as GET /v1/examples lists "
+                                               "them, e.g. square.")]  # fmt: skip
+
+
 @v1.get("/robots", response_model=RobotList, tags=["robots"], operation_id="list_robots",
         summary="List the robot presets")
 def list_robots(request: Request) -> Any:
@@ -150,7 +156,7 @@ def list_robots(request: Request) -> Any:
     summary="Get one robot preset",
     responses={404: {"model": Problem, "description": "No preset of that name."}},
 )  # fmt: skip
-def get_robot(name: str, request: Request) -> Any:
+def get_robot(name: PresetName, request: Request) -> Any:
     """One robot preset."""
     for info in request.app.state.robots.robots:
         if info.name == name:
@@ -176,7 +182,7 @@ def list_examples() -> Any:
     summary="Get one example plan request",
     responses={404: {"model": Problem, "description": "No example of that name."}},
 )  # fmt: skip
-def get_example(name: str) -> Any:
+def get_example(name: ExampleName) -> Any:
     """One example plan request, as it is sent to ``POST /v1/plan``."""
     entry = examples().get(name)
     if entry is None:
@@ -313,5 +319,16 @@ async def metrics(request: Request) -> Response:
 def preset_list() -> RobotList:
     """Every preset as :class:`RobotInfo`, validated once at start-up."""
     return RobotList.model_validate(
-        {"robots": [load_robot(name).to_dict() for name in robot_names()]}
+        {"robots": [_no_negative_zero(load_robot(name).to_dict()) for name in robot_names()]}
     )
+
+
+def _no_negative_zero(value: Any) -> Any:
+    """``value`` with every float ``-0.0`` written as ``0.0`` (as the plan documents do)."""
+    if isinstance(value, float):
+        return value + 0.0  # -0.0 + 0.0 is +0.0
+    if isinstance(value, dict):
+        return {k: _no_negative_zero(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_no_negative_zero(v) for v in value]
+    return value

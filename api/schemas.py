@@ -107,12 +107,20 @@ IK_METHOD = ('The IK solver: "hiika" (exact, complete), "analytic" (closed form,
              'solutions) or "paper" (Algorithm 1 as printed, approximate).')  # fmt: skip
 
 
+#: A joint vector [rad], each value within hiika's own bound (``hiika.SEED_BOUND``, the bound of
+#: a robot model's joint limits), so that the schema refuses what the solver would (a seed),
+#: or what means nothing (FK of 1e308 rad), naming the joint (``["body", "seed", j]``).
+JointVec6 = Annotated[
+    list[Annotated[float, Field(ge=-SEED_BOUND, le=SEED_BOUND)]], Field(min_length=6, max_length=6)
+]
+
+
 class FKRequest(ApiModel):
     """Joint vectors in; tool poses out."""
 
     robot: RobotRef = "paper-arm"
-    positions: Annotated[list[Vec6], Field(min_length=1)] = Field(
-        description="Joint vectors, each six values [rad]."
+    positions: Annotated[list[JointVec6], Field(min_length=1)] = Field(
+        description=f"Joint vectors, each six values [rad] in [-{SEED_BOUND:g}, {SEED_BOUND:g}]."
     )
 
 
@@ -126,14 +134,6 @@ class FKResponse(ApiModel):
     )
 
 
-#: Largest seed magnitude per joint [rad] is hiika's own bound (``hiika.SEED_BOUND``, the bound of
-#: a robot model's joint limits), so that the schema refuses what the solver would, naming the
-#: joint (``["body", "seed", j]``).
-SeedVec6 = Annotated[
-    list[Annotated[float, Field(ge=-SEED_BOUND, le=SEED_BOUND)]], Field(min_length=6, max_length=6)
-]
-
-
 class IKRequest(ApiModel):
     """Poses in; every IK solution of each pose out."""
 
@@ -142,7 +142,7 @@ class IKRequest(ApiModel):
         description="Tool poses in the world frame [m] to solve, at least one."
     )
     method: IKMethod = Field(default="hiika", description=IK_METHOD)
-    seed: SeedVec6 | None = Field(
+    seed: JointVec6 | None = Field(
         default=None,
         description="A joint vector [rad] near the wanted solutions (for example the previous "
         "point of a path), each joint within +-1000 rad: HIIKA's first estimate of joint 1, "

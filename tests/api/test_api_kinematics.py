@@ -26,6 +26,12 @@ def test_robots_lists_the_paper_arm_with_its_tables(client: TestClient) -> None:
     assert len(arm["T_world_base"]) == 4
 
 
+def test_the_presets_are_written_without_negative_zeros(client: TestClient) -> None:
+    # T_6_flange of the paper arm is RotX(pi/2) RotZ(pi) ...: computed, it holds -0.0 entries.
+    text = client.get("/v1/robots").text
+    assert "-0.0," not in text and "-0.0]" not in text
+
+
 def test_one_robot_and_an_unknown_one(client: TestClient) -> None:
     resp = client.get("/v1/robots/paper-arm")
     assert resp.status_code == 200
@@ -80,6 +86,8 @@ def test_fk_inline_robot_outside_the_family_names_the_field(client: TestClient) 
         ([[0.0] * 5 + [False]], ["body", "positions", 0, 5], "float_type"),
         ([[0.0] * 5 + ["1.0"]], ["body", "positions", 0, 5], "float_type"),
         ([], ["body", "positions"], "too_short"),
+        ([[1e308] + [0.0] * 5], ["body", "positions", 0, 0], "less_than_equal"),
+        ([[0.0] * 3 + [-1000.5, 0.0, 0.0]], ["body", "positions", 0, 3], "greater_than_equal"),
     ],
 )
 def test_fk_rejects_bad_joint_vectors(
