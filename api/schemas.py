@@ -255,7 +255,9 @@ class StageTimes(ApiModel):
     sampling: NonNegative = _stage("of the Cartesian sampling between the waypoints")
     ik: NonNegative = _stage("of the IK of every path sample (with the choice of the rotation "
                              "about the tool axis where it is free)")  # fmt: skip
-    selection: NonNegative = _stage("of the branch selection (one solution per sample)")
+    selection: NonNegative = _stage("of the branch selection (one solution per sample); 0 "
+                                    "where the rotation about the tool axis is free: that "
+                                    "choice selects the branches too, in the ik stage")  # fmt: skip
     precision: NonNegative = _stage("of the precision check: the bisections (their IK and "
                                     "selection included) and the check of the timed samples "
                                     "against the path")  # fmt: skip
