@@ -22,7 +22,8 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
 
-from hiika import load_robot, robot_names
+from hiika import Robot, load_robot, robot_names
+from planner.robot_model import preset_model
 
 from . import worker
 from .errors import ProblemError, problem
@@ -319,8 +320,13 @@ async def metrics(request: Request) -> Response:
 def preset_list() -> RobotList:
     """Every preset as :class:`RobotInfo`, validated once at start-up."""
     return RobotList.model_validate(
-        {"robots": [_no_negative_zero(load_robot(name).to_dict()) for name in robot_names()]}
+        {"robots": [_no_negative_zero(_preset_info(load_robot(name))) for name in robot_names()]}
     )
+
+
+def _preset_info(robot: Robot) -> dict[str, Any]:
+    model = preset_model(robot)
+    return {**robot.to_dict(), "model": None if model is None else model.model_dump()}
 
 
 def _no_negative_zero(value: Any) -> Any:

@@ -93,6 +93,11 @@ class RobotInfo(ApiModel):
     T_flange_tool: Matrix4
     limits: RobotLimitsOut = Field(description="Joint limits [rad, rad/s, rad/s^2, rad/s^3].")
     home: Vec6 = Field(description="The home configuration [rad].")
+    model: RobotModel | None = Field(
+        description="This preset as an inline model: send it (edited, say with another tool on "
+        "T_flange_tool or other limits) as a request's `robot`; it plans as the preset does. "
+        "Null for a preset whose flange transform is no DH row."
+    )
 
 
 class RobotList(ApiModel):

@@ -247,3 +247,54 @@ def resolve_robot(ref: str | RobotModel) -> Robot:
         raise InvalidRequest(robot_error_loc(err), str(err)) from err
     except HiikaError as err:
         raise InvalidRequest(("robot",), str(err)) from err
+
+
+def flange_row(T: Any, tol: float = 1e-12) -> Flange | None:
+    """The DH row ``RotX(alpha) TransX(a) RotZ(theta) TransZ(d)`` whose transform is ``T``.
+
+    ``R = RotX(alpha) RotZ(theta)`` has ``R[0, 2] = 0``, ``R[0, 0] = cos theta``,
+    ``R[0, 1] = -sin theta``, ``R[1, 2] = -sin alpha``, ``R[2, 2] = cos alpha``; the origin is
+    ``(a, -sin(alpha) d, cos(alpha) d)``.
+
+    Args:
+        T: A rigid transform, shape (4, 4) [m].
+        tol: How far [m, 1] ``T`` may lie from the row's transform.
+
+    Returns:
+        The row, or None when no DH row is ``T`` within ``tol`` (a general transform).
+    """
+    import numpy as np
+
+    T = np.asarray(T, dtype=np.float64)
+    theta = float(np.arctan2(-T[0, 1], T[0, 0]))
+    alpha = float(np.arctan2(-T[1, 2], T[2, 2]))
+    a = float(T[0, 3])
+    d = float(-np.sin(alpha) * T[1, 3] + np.cos(alpha) * T[2, 3])
+    ca, sa, ct, st = np.cos(alpha), np.sin(alpha), np.cos(theta), np.sin(theta)
+    row = np.array([[ct, -st, 0.0, a], [ca * st, ca * ct, -sa, -sa * d],
+                    [sa * st, sa * ct, ca, ca * d], [0.0, 0.0, 0.0, 1.0]])  # fmt: skip
+    if not np.allclose(row, T, rtol=0.0, atol=tol):
+        return None
+    return Flange(a=a + 0.0, alpha=alpha + 0.0, theta=theta + 0.0, d=d + 0.0)
+
+
+def preset_model(robot: Robot) -> RobotModel | None:
+    """``robot`` as an inline model (``robot`` of a request): a preset to edit and send back.
+
+    Returns None for an arm whose flange transform is no DH row.
+    """
+    import numpy as np
+
+    flange = flange_row(robot.T_6_flange)
+    if flange is None:
+        return None
+    return RobotModel(
+        name=robot.name, description=robot.description, joint_names=list(robot.joint_names),
+        dh=DHTable(a=robot.dh_a.tolist(), alpha=robot.dh_alpha.tolist(), d=robot.dh_d.tolist(),
+                   theta_offset=robot.dh_theta_offset.tolist()),
+        flange=flange,
+        limits=RobotLimits(position=np.stack([robot.q_min, robot.q_max], axis=1).tolist(),
+                           velocity=robot.v_max.tolist(), acceleration=robot.a_max.tolist(),
+                           jerk=robot.j_max.tolist()),
+        T_world_base=robot.T_world_base.tolist(), T_flange_tool=robot.T_flange_tool.tolist(),
+    )  # fmt: skip

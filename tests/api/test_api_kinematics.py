@@ -176,3 +176,15 @@ def test_ik_missing_field(client: TestClient) -> None:
     pose = {"position": {"x": 0.3, "y": 0.0}, "orientation": POSE_A["orientation"]}
     assert_problem(client.post("/v1/ik", json={"poses": [pose]}), 422,
                    ["body", "poses", 0, "position", "z"], "missing")  # fmt: skip
+
+
+def test_a_preset_as_an_inline_model_plans_as_the_preset(client: TestClient) -> None:
+    model = client.get("/v1/robots/paper-arm").json()["model"]
+    square = client.get("/v1/examples/square").json()
+    by_name = client.post("/v1/plan", json=square)
+    inline = client.post("/v1/plan", json={**square, "robot": model})
+    assert by_name.status_code == inline.status_code == 200, inline.text
+    a, b = by_name.json(), inline.json()
+    assert a["joint_names"] == b["joint_names"]
+    assert np.array_equal(a["positions"], b["positions"])
+    assert a["time_from_start"] == b["time_from_start"]
