@@ -11,6 +11,7 @@ from __future__ import annotations
 from functools import lru_cache
 from typing import Annotated, Any
 
+import numpy as np
 from pydantic import (
     Field,
     GetCoreSchemaHandler,
@@ -263,8 +264,6 @@ def flange_row(T: Any, tol: float = 1e-12) -> Flange | None:
     Returns:
         The row, or None when no DH row is ``T`` within ``tol`` (a general transform).
     """
-    import numpy as np
-
     T = np.asarray(T, dtype=np.float64)
     theta = float(np.arctan2(-T[0, 1], T[0, 0]))
     alpha = float(np.arctan2(-T[1, 2], T[2, 2]))
@@ -283,8 +282,6 @@ def preset_model(robot: Robot) -> RobotModel | None:
 
     Returns None for an arm whose flange transform is no DH row.
     """
-    import numpy as np
-
     flange = flange_row(robot.T_6_flange)
     if flange is None:
         return None
