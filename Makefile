@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 HOST ?= 127.0.0.1
 PORT ?= 8000
 
-.PHONY: install test lint demo serve bench bench-ik bench-plan bench-api load-test examples examples-bundle lint-deploy clean
+.PHONY: install test lint demo serve bench bench-ik bench-plan bench-api load-test examples examples-bundle lint-deploy test-deploy clean
 DURATION ?= 60
 
 $(BIN)/python:
@@ -60,6 +60,15 @@ examples-bundle: $(STAMP)
 lint-deploy: $(STAMP)
 	$(BIN)/hadolint docker/Dockerfile
 	docker-compose -f docker/compose.yaml config -q
+
+# The deployment for real (tests/deploy/test_stack.py): base images from Debian's packages where no
+# registry is reachable (docker/local-images.sh; as root, for debootstrap), the image built from
+# docker/Dockerfile, docker/compose.yaml up with podman-compose, checked, torn down.
+DEPLOY_CONF := $(CURDIR)/tests/deploy/containers.conf
+test-deploy: $(STAMP)
+	CONTAINERS_CONF=$${CONTAINERS_CONF:-$(DEPLOY_CONF)} docker/local-images.sh
+	PATH=$(CURDIR)/$(BIN):$$PATH CONTAINERS_CONF=$${CONTAINERS_CONF:-$(DEPLOY_CONF)} \
+		$(BIN)/python -m pytest tests/deploy/test_stack.py -m deploy
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .mypy_cache

@@ -44,6 +44,7 @@ services:
       start_period: 120s
       retries: 3
     deploy:
+      mode: replicated  # the default, but podman-compose starts one container without it
       replicas: 3
       resources:
         limits:
@@ -52,8 +53,10 @@ services:
 
   nginx:
     image: nginx:1.27-alpine
+    # HIIKA_PUBLISH: where the host listens, [ADDRESS:]PORT (default 8080 on every interface;
+    # 127.0.0.1:8080 for this host only).
     ports:
-      - "8080:8080"
+      - "${HIIKA_PUBLISH:-8080}:8080"
     volumes:
       - ./nginx.conf:/etc/nginx/nginx.conf:ro
     depends_on:
