@@ -7,7 +7,7 @@ failure.
 
 Marked ``deploy``: deselected from the default run (``make test``), run by ``make test-deploy``
 (which first makes the base images with ``docker/local-images.sh``) and by CI. Where podman or
-podman-compose is missing the module skips, with the reason (a failure in CI).
+podman-compose is missing the tests skip, with the reason (a failure in CI).
 
 Each replica's readiness (container start to the first passing ``/readyz`` health check) is
 measured and reported; issue 14 bounds it by :data:`READY_BOUND_S`, asserted once
@@ -62,37 +62,51 @@ UID = "10001"  # docker/Dockerfile's USER
 SAMPLE_PERIOD = 0.004  # s, README "Planning": the default sample_period
 BASE = f"http://127.0.0.1:{PORT}"
 
-if shutil.which("podman") is None:
-    pytest.skip("podman is not installed (apt-get install podman)", allow_module_level=True)
-if podman_compose() is None:
-    pytest.skip("podman-compose is not installed (pip install podman-compose)",
-                allow_module_level=True)  # fmt: skip
 
 #: A client run inside one replica against another by its container name (the compose
-#: network's DNS): it prints the status and the number of samples of a plan request read from
-#: stdin. Inside the stack, so that the request needs no route from the host to a replica.
+#: network's DNS), so that no route from the host to a replica is needed. It reads a plan
+#: request (one line) from stdin, sends the headers and the first half of the body, says
+#: "sent", waits for a line on stdin, sends the rest and prints the status and the number of
+#: samples: the request is in flight (admitted, its body being read) for as long as the test
+#: wants, whatever the plan's own duration.
 CLIENT = """
-import json, sys, urllib.error, urllib.request
-req = urllib.request.Request(sys.argv[1], data=sys.stdin.buffer.read(),
-                             headers={"Content-Type": "application/json"})
-try:
-    with urllib.request.urlopen(req, timeout=60) as r:
-        print(r.status, len(json.load(r)["time_from_start"]))
-except urllib.error.HTTPError as e:
-    print(e.code, e.read().decode()[:500])
+import http.client, json, sys
+host, body = sys.argv[1], sys.stdin.readline().strip().encode()
+conn = http.client.HTTPConnection(host, 8000, timeout=60)
+conn.putrequest("POST", "/v1/plan")
+conn.putheader("Content-Type", "application/json")
+conn.putheader("Content-Length", str(len(body)))
+conn.endheaders()
+conn.send(body[: len(body) // 2])
+print("sent", flush=True)
+sys.stdin.readline()
+conn.send(body[len(body) // 2 :])
+r = conn.getresponse()
+data = r.read()
+print(r.status, len(json.loads(data)["time_from_start"]) if r.status == 200 else data[:300])
 """
 
 
 def _report(request: pytest.FixtureRequest, line: str) -> None:
-    """A line in pytest's terminal output (measured figures; not an assertion)."""
+    """A line on the terminal, past pytest's capture (measured figures, not assertions)."""
+    capture = request.config.pluginmanager.get_plugin("capturemanager")
     reporter = request.config.pluginmanager.get_plugin("terminalreporter")
-    if reporter is not None:
+    if capture is None or reporter is None:
+        return
+    with capture.global_and_fixture_disabled():
         reporter.write_line(f"[deploy] {line}")
 
 
 @pytest.fixture(scope="module")
 def stack(request: pytest.FixtureRequest) -> Iterator[Stack]:
-    """The image built, compose up, every replica and nginx healthy; down at the end."""
+    """The image built, compose up, every replica and nginx healthy; down at the end.
+
+    Skips (in CI: fails) where podman or podman-compose is missing; here, not at the module's
+    import, so that the default run, which deselects this module, reports no skip."""
+    if shutil.which("podman") is None:
+        pytest.skip("podman is not installed (apt-get install podman)")
+    if podman_compose() is None:
+        pytest.skip("podman-compose is not installed (pip install podman-compose)")
     for image in (PYTHON_IMAGE, NGINX_IMAGE):
         if subprocess.run(["podman", "image", "exists", image], env=environment()).returncode != 0:
             pytest.fail(f"image {image} is missing: run docker/local-images.sh first "
@@ -107,9 +121,57 @@ def stack(request: pytest.FixtureRequest) -> Iterator[Stack]:
         s.wait_healthy([s.nginx], 60)
         for name, seconds in s.ready_s.items():
             _report(request, f"{name}: ready {seconds:.1f} s after its container started")
+        s.first_plans = first_plans(s)
+        for name, (statuses, seconds) in s.first_plans.items():
+            _report(request, f"{name}: first plans (the square): {statuses}, the 200 after "
+                             f"{seconds:.1f} s")  # fmt: skip
         yield s
     finally:
         s.down()
+
+
+#: The square planned inside a replica (127.0.0.1:8000) at the service's largest deadline;
+#: prints the status.
+FIRST_PLAN = """
+import json, sys, urllib.error, urllib.request
+base = "http://127.0.0.1:8000/v1"
+doc = json.load(urllib.request.urlopen(base + "/examples/square", timeout=10))
+doc["deadline_s"] = 30
+req = urllib.request.Request(base + "/plan", data=json.dumps(doc).encode(),
+                             headers={"Content-Type": "application/json"})
+try:
+    print(urllib.request.urlopen(req, timeout=60).status)
+except urllib.error.HTTPError as e:
+    print(e.code)
+"""
+
+
+#: Tries of a replica's first plan: a try cut at the deadline still leaves in numba's cache
+#: (the container's /tmp) the functions it finished compiling, so the next one gets further.
+FIRST_PLAN_TRIES = 5
+
+
+def first_plans(stack: Stack) -> dict[str, tuple[list[str], float]]:
+    """Per replica, all at once: the statuses of its first plans until one is 200, and the
+    seconds to that one. /readyz answers once the IK kernels are compiled (or loaded), but a
+    first plan compiles the rest of the numba code unless the image carries it in its cache:
+    the figure says what a client meets first."""
+    t0 = time.monotonic()
+    statuses: dict[str, list[str]] = {name: [] for name in stack.planners}
+    done: dict[str, float] = {}
+    for _ in range(FIRST_PLAN_TRIES):
+        todo = [n for n in stack.planners if n not in done]
+        if not todo:
+            break
+        procs = {name: subprocess.Popen(["podman", "exec", name, "python", "-c", FIRST_PLAN],
+                                        env=environment(), stdout=subprocess.PIPE, text=True)
+                 for name in todo}  # fmt: skip
+        for name, p in procs.items():
+            status = p.communicate(timeout=120)[0].strip()
+            statuses[name].append(status)
+            if status == "200":
+                done[name] = time.monotonic() - t0
+    return {n: (statuses[n], done.get(n, float("nan"))) for n in stack.planners}
 
 
 @pytest.fixture(scope="module")
@@ -141,9 +203,12 @@ def test_every_replica_becomes_ready(stack: Stack, request: pytest.FixtureReques
     _report(request, f"slowest replica ready after {worst:.1f} s (issue 14: < {READY_BOUND_S} s)")
     if ASSERT_READY_BOUND:
         assert worst < READY_BOUND_S, stack.ready_s
+        # Ready means ready to plan: each replica's first plan succeeds.
+        assert all(st[:1] == ["200"] for st, _ in stack.first_plans.values()), stack.first_plans
 
 
-def test_the_square_is_planned_through_nginx(client: httpx.Client) -> None:
+def test_the_square_is_planned_through_nginx(client: httpx.Client,
+                                             request: pytest.FixtureRequest) -> None:  # fmt: skip
     listing = client.get("/v1/examples")
     assert listing.status_code == 200, listing.text
     names = [e["name"] for e in listing.json()["examples"]]
@@ -153,6 +218,7 @@ def test_the_square_is_planned_through_nginx(client: httpx.Client) -> None:
     assert resp.status_code == 200, resp.text
     assert resp.headers.get("X-Request-ID")
     _check(doc, resp.json())
+    _report(request, f"the square through nginx: {resp.elapsed.total_seconds():.2f} s")
 
 
 def test_requests_spread_over_the_replicas(stack: Stack, client: httpx.Client) -> None:
@@ -176,75 +242,16 @@ def test_the_root_is_read_only_and_the_service_is_not_root(stack: Stack) -> None
     script = ("import pathlib\n"
               "for p in pathlib.Path('/proc').glob('[0-9]*'):\n"
               "    try:\n"
-              "        uid = (p / 'status').read_text().split('Uid:')[1].split()[0]\n"
+              "        uids = (p / 'status').read_text().split('Uid:')[1].splitlines()[0]\n"
               "        cmd = (p / 'cmdline').read_bytes().replace(b'\\0', b' ').decode()\n"
               "    except (OSError, IndexError):\n"
               "        continue\n"
-              "    print(uid, cmd)\n")  # fmt: skip
+              "    print(','.join(uids.split()), ' '.join(cmd.split()))\n")  # fmt: skip
     out = stack.exec(name, "python", "-c", script, check=True).stdout.splitlines()
     procs = [line.split(" ", 1) for line in out if line.strip()]
-    assert any("-m api" in cmd for _, cmd in procs), procs
-    assert all(uid == UID for uid, _ in procs), procs
-
-
-def _in_flight(stack: Stack, name: str) -> float:
-    """The replica's hiika_jobs_in_flight gauge (its /metrics, read inside it)."""
-    read = ("import urllib.request as u\n"
-            "print(u.urlopen('http://127.0.0.1:8000/metrics', timeout=5).read().decode())")
-    out = stack.exec(name, "python", "-c", read, check=True).stdout
-    for line in out.splitlines():
-        if line.startswith("hiika_jobs_in_flight "):
-            return float(line.split()[1])
-    raise AssertionError(f"no hiika_jobs_in_flight in {name}'s /metrics")
-
-
-def _long_plan() -> dict[str, Any]:
-    """A plan of several seconds: the circle example at 1 ms samples, tight precision and a
-    tenth of the limits (so many path samples and long timing)."""
-    from api.examples import examples
-
-    doc = dict(examples()["circle"]["request"])
-    doc.update(
-        sample_period=0.001,
-        deadline_s=30,
-        interpolation={"densify": True, "precision": 1.5e-4, "precision_rotation": 1.5e-3},
-        limits={"velocity_scale": 0.1, "acceleration_scale": 0.1, "jerk_scale": 0.1},
-    )
-    return doc
-
-
-def test_sigterm_lets_an_in_flight_plan_finish(stack: Stack) -> None:
-    """A replica that gets SIGTERM (a rolling update, ``podman stop``) answers the plan it holds
-    with 200 before it exits."""
-    target, peer = stack.planners[0], stack.planners[1]
-    body = json.dumps(_long_plan())
-    client = subprocess.Popen(
-        ["podman", "exec", "-i", peer, "python", "-c", CLIENT, f"http://{target}:8000/v1/plan"],
-        env=environment(), stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-        text=True,
-    )  # fmt: skip
-    try:
-        assert client.stdin is not None
-        client.stdin.write(body)
-        client.stdin.close()
-        end = time.monotonic() + 30
-        while _in_flight(stack, target) < 1:
-            assert client.poll() is None, "the plan ended before it was seen in flight"
-            assert time.monotonic() < end, "the plan never showed in flight"
-            time.sleep(0.2)
-        subprocess.run(["podman", "kill", "--signal", "TERM", target], env=environment(),
-                       check=True, capture_output=True)  # fmt: skip
-        out, err = client.communicate(timeout=90)
-    finally:
-        if client.poll() is None:
-            client.kill()
-            client.wait()
-    assert client.returncode == 0, err
-    status, samples = out.split()[:2]
-    assert status == "200", out
-    assert int(samples) > 1000, out
-    # The replica did go: its log says uvicorn shut down after the response.
-    assert "Shutting down" in stack.logs(target) or "shutdown" in stack.logs(target).lower()
+    assert any(cmd.endswith("-m api") for _, cmd in procs), procs
+    # Real, effective, saved and file-system uid of each.
+    assert [p for p in procs if p[0] != ",".join([UID] * 4)] == [], procs
 
 
 def test_a_stopped_replica_costs_no_request(stack: Stack, client: httpx.Client) -> None:
@@ -253,7 +260,44 @@ def test_a_stopped_replica_costs_no_request(stack: Stack, client: httpx.Client) 
                    capture_output=True)  # fmt: skip
     assert stack.state(stopped)["Status"] == "exited"
     statuses = [client.get("/v1/robots").status_code for _ in range(6 * REPLICAS)]
-    assert statuses == [200] * len(statuses), statuses
+    assert statuses == [200] * len(statuses), (statuses, stack.logs(stack.nginx)[-3000:])
     doc = client.get("/v1/examples/square").json()
     resp = client.post("/v1/plan", json=doc)
     assert resp.status_code == 200, resp.text
+
+
+def test_sigterm_lets_an_in_flight_plan_finish(stack: Stack) -> None:
+    """A replica that gets SIGTERM (a rolling update, ``podman stop``) keeps running while it
+    answers the plan it holds, with 200, and exits after."""
+    target, peer = stack.planners[0], stack.planners[1]  # the last one is stopped
+    from api.examples import examples
+
+    doc = examples()["circle"]["request"]
+    client = subprocess.Popen(
+        ["podman", "exec", "-i", peer, "python", "-c", CLIENT, target],
+        env=environment(), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert client.stdin is not None and client.stdout is not None
+        client.stdin.write(json.dumps(doc) + "\n")
+        client.stdin.flush()
+        assert client.stdout.readline().strip() == "sent"
+        time.sleep(1.0)  # the headers and half the body are in: uvicorn holds an open request
+        subprocess.run(["podman", "kill", "--signal", "TERM", target], env=environment(),
+                       check=True, capture_output=True)  # fmt: skip
+        time.sleep(1.0)  # uvicorn has begun its shutdown: it stops accepting, drains the rest
+        assert stack.state(target)["Running"], "the replica exited with a plan in flight"
+        client.stdin.write("go\n")
+        client.stdin.flush()
+        out, err = client.communicate(timeout=60)  # closes stdin
+    finally:
+        if client.poll() is None:
+            client.kill()
+            client.wait()
+    assert client.returncode == 0, err
+    status, samples = out.split()[:2]
+    assert status == "200", out
+    assert int(samples) > 2, out
+    logs = stack.logs(target)
+    assert "Shutting down" in logs, logs[-2000:]
