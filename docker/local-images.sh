@@ -10,8 +10,9 @@
 #                                      under the name compose.yaml uses (nginx 1.22, wget for the
 #                                      health check, the configuration at /etc/nginx/nginx.conf)
 #
-# Idempotent: an image that exists is kept, and so is the debootstrap root (DEBIAN_ROOT). Run as
-# root (debootstrap needs it). Usage: docker/local-images.sh [--force]   (--force: remake all)
+# Idempotent: the base image, once imported, is kept, and so is the debootstrap root
+# (DEBIAN_ROOT); the images on it are rebuilt from podman's layer cache. Run as
+# root (debootstrap needs it). Usage: docker/local-images.sh [--force]   (--force: debootstrap and import again)
 set -euo pipefail
 
 DEBIAN_ROOT=${DEBIAN_ROOT:-/var/tmp/hiika-debian-root}
@@ -45,32 +46,28 @@ else
         -c . | podman import --change 'CMD ["/bin/bash"]' - "$BASE_IMAGE" >/dev/null
 fi
 
-if have "$PYTHON_IMAGE"; then
-    log "$PYTHON_IMAGE exists"
-else
-    log "build $PYTHON_IMAGE"
-    # The host's own certificate authorities (Debian's place for them, LOCAL_CA_DIR) go into
-    # the image too: where the host reaches PyPI through a TLS-inspecting proxy, pip in the
-    # image build must trust what the host trusts. None there: nothing is added.
-    mkdir -p "$build_dir/ca"
-    find "${LOCAL_CA_DIR:-/usr/local/share/ca-certificates}" -maxdepth 1 -name '*.crt' \
-        -exec cp {} "$build_dir/ca/" \; 2>/dev/null || true
-    cat >"$build_dir/python.Containerfile" <<EOF
+# The two images on the base are built every time: podman's layer cache makes that a no-op
+# when nothing changed, and a change (the host's certificate authorities, a new base) is never
+# missed by an image that merely exists.
+log "build $PYTHON_IMAGE"
+# The host's own certificate authorities (Debian's place for them, LOCAL_CA_DIR) go into
+# the image too: where the host reaches PyPI through a TLS-inspecting proxy, pip in the
+# image build must trust what the host trusts. None there: nothing is added.
+mkdir -p "$build_dir/ca"
+find "${LOCAL_CA_DIR:-/usr/local/share/ca-certificates}" -maxdepth 1 -name '*.crt' \
+    -exec cp {} "$build_dir/ca/" \; 2>/dev/null || true
+cat >"$build_dir/python.Containerfile" <<EOF
 FROM $BASE_IMAGE
 COPY ca/ /usr/local/share/ca-certificates/
 RUN update-ca-certificates >/dev/null && ln -s /usr/bin/python3 /usr/local/bin/python
 CMD ["python"]
 EOF
-    podman build -q -f "$build_dir/python.Containerfile" -t "$PYTHON_IMAGE" "$build_dir" >/dev/null
-fi
+podman build -q -f "$build_dir/python.Containerfile" -t "$PYTHON_IMAGE" "$build_dir" >/dev/null
 
-if have "$NGINX_IMAGE"; then
-    log "$NGINX_IMAGE exists"
-else
-    log "build $NGINX_IMAGE (Debian's nginx-light)"
-    # The official image runs `nginx -g 'daemon off;'` on /etc/nginx/nginx.conf; -e stderr keeps
-    # Debian's nginx from opening its compiled-in /var/log/nginx/error.log on a read-only root.
-    cat >"$build_dir/nginx.Containerfile" <<EOF
+log "build $NGINX_IMAGE (Debian's nginx-light)"
+# The official image runs `nginx -g 'daemon off;'` on /etc/nginx/nginx.conf; -e stderr keeps
+# Debian's nginx from opening its compiled-in /var/log/nginx/error.log on a read-only root.
+cat >"$build_dir/nginx.Containerfile" <<EOF
 FROM $BASE_IMAGE
 RUN apt-get update \\
  && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends nginx-light wget \\
@@ -79,7 +76,6 @@ EXPOSE 80
 STOPSIGNAL SIGQUIT
 CMD ["nginx", "-e", "stderr", "-g", "daemon off;"]
 EOF
-    podman build -q --network host -f "$build_dir/nginx.Containerfile" -t "$NGINX_IMAGE" \
-        "$build_dir" >/dev/null
-fi
+podman build -q --network host -f "$build_dir/nginx.Containerfile" -t "$NGINX_IMAGE" \
+    "$build_dir" >/dev/null
 log "ready: PYTHON_IMAGE=$PYTHON_IMAGE"

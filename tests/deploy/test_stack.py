@@ -9,9 +9,10 @@ Marked ``deploy``: deselected from the default run (``make test``), run by ``mak
 (which first makes the base images with ``docker/local-images.sh``) and by CI. Where podman or
 podman-compose is missing the tests skip, with the reason (a failure in CI).
 
-Each replica's readiness (container start to the first passing ``/readyz`` health check) is
-measured and reported; issue 14 bounds it by :data:`READY_BOUND_S`, asserted once
-:data:`ASSERT_READY_BOUND` is switched on (when the image carries the compiled IK kernels).
+Readiness (container start to the first passing ``/readyz`` health check) is measured and
+reported twice: for the 3 replicas starting at once with compose (3 servers, 6 pool processes
+on 2 cores), and for one replica restarted while the others run, which issue 14 bounds by
+:data:`READY_BOUND_S`. Ready means ready to plan: each replica's first plan is a 200.
 """
 
 from __future__ import annotations
@@ -49,14 +50,11 @@ from tests.trajectory_checks import (
 
 pytestmark = pytest.mark.deploy
 
-#: Issue 14: a new container is ready in under 10 s on 2 cores.
+#: Issue 14: a new container is ready in under 10 s on 2 cores (a replica that restarts).
 READY_BOUND_S = 10.0
-#: Assert READY_BOUND_S (else the figure is only reported): on once the image compiles the IK
-#: kernels at build time; today each pool process compiles them at start (about 90 s).
-ASSERT_READY_BOUND = False
-#: How long the replicas may take to become healthy: compose's start period (120 s) plus its
-#: three retries at 10 s, and as much again for 3 replicas compiling at once on 2 cores.
-HEALTH_TIMEOUT_S = 300.0
+#: How long the replicas starting at once may take to become healthy: compose's start period
+#: (30 s) and its three retries at 10 s.
+HEALTH_TIMEOUT_S = 60.0
 REPLICAS = 3  # compose.yaml's deploy.replicas
 UID = "10001"  # docker/Dockerfile's USER
 SAMPLE_PERIOD = 0.004  # s, README "Planning": the default sample_period
@@ -200,11 +198,9 @@ def _check(doc: dict[str, Any], body: dict[str, Any]) -> None:
 def test_every_replica_becomes_ready(stack: Stack, request: pytest.FixtureRequest) -> None:
     assert sorted(stack.ready_s) == stack.planners
     worst = max(stack.ready_s.values())
-    _report(request, f"slowest replica ready after {worst:.1f} s (issue 14: < {READY_BOUND_S} s)")
-    if ASSERT_READY_BOUND:
-        assert worst < READY_BOUND_S, stack.ready_s
-        # Ready means ready to plan: each replica's first plan succeeds.
-        assert all(st[:1] == ["200"] for st, _ in stack.first_plans.values()), stack.first_plans
+    _report(request, f"slowest of {REPLICAS} replicas started at once: ready after {worst:.1f} s")
+    # Ready means ready to plan: each replica's first plan succeeds, at the first try.
+    assert all(st[:1] == ["200"] for st, _ in stack.first_plans.values()), stack.first_plans
 
 
 def test_the_square_is_planned_through_nginx(client: httpx.Client,
@@ -266,10 +262,27 @@ def test_a_stopped_replica_costs_no_request(stack: Stack, client: httpx.Client) 
     assert resp.status_code == 200, resp.text
 
 
+def test_a_restarted_replica_is_ready_within_the_bound(
+    stack: Stack, client: httpx.Client, request: pytest.FixtureRequest
+) -> None:
+    """The replica stopped above starts again (a crash, an OOM kill, a rolling update) while the
+    others serve: it is healthy within READY_BOUND_S of its start, and plans at once."""
+    name = stack.planners[-1]
+    assert stack.state(name)["Status"] == "exited", "run after the stopped-replica test"
+    subprocess.run(["podman", "start", name], env=environment(), check=True,
+                   capture_output=True)  # fmt: skip
+    seconds = stack.wait_healthy([name], HEALTH_TIMEOUT_S)[name]
+    _report(request, f"{name} restarted: ready {seconds:.1f} s after its container started "
+                     f"(issue 14: < {READY_BOUND_S} s)")  # fmt: skip
+    assert seconds < READY_BOUND_S
+    out = stack.exec(name, "python", "-c", FIRST_PLAN, check=True)
+    assert out.stdout.strip() == "200", out
+
+
 def test_sigterm_lets_an_in_flight_plan_finish(stack: Stack) -> None:
     """A replica that gets SIGTERM (a rolling update, ``podman stop``) keeps running while it
     answers the plan it holds, with 200, and exits after."""
-    target, peer = stack.planners[0], stack.planners[1]  # the last one is stopped
+    target, peer = stack.planners[0], stack.planners[1]
     from api.examples import examples
 
     doc = examples()["circle"]["request"]
