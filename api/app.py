@@ -84,10 +84,30 @@ def _problem_openapi(app: FastAPI) -> dict[str, Any]:
                     if code[0] in "45" and "application/json" in content:
                         resp["content"] = {PROBLEM_MEDIA_TYPE: content["application/json"]}
         _drop_unreferenced(schema, FASTAPI_VALIDATION_SCHEMAS)
+        _server_limits(schema, app.state.settings)
         for component in schema.get("components", {}).get("schemas", {}).values():
             _d_last(component)
         app.openapi_schema = schema
     return app.openapi_schema
+
+
+#: The list fields whose length this server's settings bound: (component, property, setting).
+_LIST_LIMITS = (("PlanRequest", "waypoints", "max_waypoints"), ("IKRequest", "poses", "max_poses"),
+                ("FKRequest", "positions", "max_joint_vectors"))  # fmt: skip
+
+
+def _server_limits(schema: dict[str, Any], settings: Settings) -> None:
+    """Write this server's list bounds (``HIIKA_MAX_WAYPOINTS``, ...) into the document as
+    ``maxItems``, so that it accepts no longer list than the server does."""
+    components = schema.get("components", {}).get("schemas", {})
+    for component, prop, setting in _LIST_LIMITS:
+        field = components.get(component, {}).get("properties", {}).get(prop)
+        if field is None:
+            continue
+        limit = int(getattr(settings, setting))
+        field["maxItems"] = limit
+        env = "HIIKA_" + setting.upper()
+        field["description"] = f"{field.get('description', '')} At most {limit} ({env})."
 
 
 #: FastAPI's own components of its automatic 422 response: never returned here (a validation

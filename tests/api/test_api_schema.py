@@ -323,3 +323,27 @@ def test_stage_times_refuse_an_unknown_stage_and_a_null():
     for bad in ({"ik": 0.5, "warmup": 0.1}, {"ik": None}, {"ik": -1.0}):
         with pytest.raises(ValidationError):
             StageTimes.model_validate(bad)
+
+
+# ------------------------------------------------------------------ the server's list bounds
+def test_the_document_bounds_lists_as_this_server_does(client: Any) -> None:
+    """maxItems of waypoints, poses and joint vectors are this server's settings: one more is
+    refused (too_long, located), as many is not refused for its length."""
+    from api_helpers import LIMITS
+
+    from api.examples import POSE_A, Q_A
+
+    schemas = client.get("/openapi.json").json()["components"]["schemas"]
+    cases = (("PlanRequest", "waypoints", "max_waypoints", "/v1/plan", POSE_A),
+             ("IKRequest", "poses", "max_poses", "/v1/ik", POSE_A),
+             ("FKRequest", "positions", "max_joint_vectors", "/v1/fk", Q_A))  # fmt: skip
+    for component, prop, setting, path, item in cases:
+        body: dict[str, Any] = {"deadline_s": 1e-9} if path == "/v1/plan" else {}
+        limit = LIMITS[setting]
+        assert schemas[component]["properties"][prop]["maxItems"] == limit, component
+        over = client.post(path, json={**body, prop: [item] * (limit + 1)})
+        assert over.status_code == 422, over.text
+        assert over.json()["errors"][0]["loc"] == ["body", prop], over.text
+        assert over.json()["errors"][0]["type"] == "too_long", over.text
+        at = client.post(path, json={**body, prop: [item] * limit})
+        assert not any(e["type"] == "too_long" for e in at.json().get("errors", [])), at.text
