@@ -50,8 +50,9 @@ class LiveServer:
 
 
 @contextmanager
-def live_server(log: Path, **env: str) -> Iterator[LiveServer]:
-    """Run ``python -m api`` on 127.0.0.1 with ``HIIKA_*`` overrides until the block ends."""
+def live_server(log: Path, wait: bool = True, **env: str) -> Iterator[LiveServer]:
+    """Run ``python -m api`` on 127.0.0.1 with ``HIIKA_*`` overrides until the block ends;
+    with ``wait``, the block starts once ``/readyz`` answers 200."""
     port = free_port()
     full_env = {**os.environ, "HIIKA_LOG_JSON": "true", **env}
     with log.open("wb") as out:
@@ -61,7 +62,8 @@ def live_server(log: Path, **env: str) -> Iterator[LiveServer]:
         )  # fmt: skip
     server = LiveServer(f"http://{HOST}:{port}", proc, log)
     try:
-        server.wait_ready()
+        if wait:
+            server.wait_ready()
         yield server
     finally:
         if proc.poll() is None:
