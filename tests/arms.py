@@ -7,6 +7,9 @@ Each arm is built from the preset layout (``robot_from_dict``), as an inline arm
 
 from __future__ import annotations
 
+import math
+import tomllib
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -14,6 +17,28 @@ import numpy as np
 import hiika
 
 PAPER_ALPHA_DEG = [0.0, 90.0, -90.0, -90.0, 90.0, -90.0]
+#: The paper arm's preset file, as data (degrees as written there).
+PAPER_PRESET = tomllib.loads(
+    (Path(__file__).resolve().parents[1] / "hiika" / "robots" / "paper-arm.toml").read_text()
+)
+
+
+def inline_paper_arm(**extra: Any) -> dict[str, Any]:
+    """The paper arm as a request's inline model, from its preset file (degrees converted
+    here, not by the code under test), with ``extra`` keys on top."""
+    dh, fl, lim = PAPER_PRESET["dh"], PAPER_PRESET["flange"], PAPER_PRESET["limits"]
+    return {
+        "name": "inline-paper-arm",
+        "dh": {"a": dh["a"], "alpha": [math.radians(x) for x in dh["alpha_deg"]], "d": dh["d"],
+               "theta_offset": [math.radians(x) for x in dh["theta_offset_deg"]]},
+        "flange": {"a": fl["a"], "alpha": math.radians(fl["alpha_deg"]),
+                   "theta": math.radians(fl["theta_deg"]), "d": fl["d"]},
+        "limits": {"position": [[math.radians(lo), math.radians(hi)]
+                                for lo, hi in lim["position_deg"]],
+                   "velocity": lim["velocity"], "acceleration": lim["acceleration"],
+                   "jerk": lim["jerk"]},
+        **extra,
+    }  # fmt: skip
 
 
 def random_rigid(rng: np.random.Generator, translation: float) -> list[list[float]]:

@@ -7,9 +7,6 @@ its index; without them the names are the robot's, as before.
 from __future__ import annotations
 
 import copy
-import math
-import tomllib
-from pathlib import Path
 from typing import Any
 
 import pytest
@@ -17,27 +14,13 @@ from api_helpers import assert_problem
 from fastapi.testclient import TestClient
 
 from api.examples import TWO_POINTS
+from tests.arms import PAPER_PRESET, inline_paper_arm
 
-PRESET = tomllib.loads(
-    (Path(__file__).resolve().parents[2] / "hiika" / "robots" / "paper-arm.toml").read_text()
-)
+PRESET = PAPER_PRESET
 NAMES = ["shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3"]
 LAYOUTS = ("columns", "points", "ros")
 
 
-def _inline_paper_arm(**extra: Any) -> dict[str, Any]:
-    """The paper arm as an inline model, from its preset file (degrees converted here)."""
-    dh, fl, lim = PRESET["dh"], PRESET["flange"], PRESET["limits"]
-    return {
-        "dh": {"a": dh["a"], "alpha": [math.radians(x) for x in dh["alpha_deg"]], "d": dh["d"]},
-        "flange": {"a": fl["a"], "alpha": math.radians(fl["alpha_deg"]),
-                   "theta": math.radians(fl["theta_deg"]), "d": fl["d"]},
-        "limits": {"position": [[math.radians(lo), math.radians(hi)]
-                                for lo, hi in lim["position_deg"]],
-                   "velocity": lim["velocity"], "acceleration": lim["acceleration"],
-                   "jerk": lim["jerk"]},
-        **extra,
-    }  # fmt: skip
 
 
 def _names(client: TestClient, doc: dict[str, Any]) -> list[list[str]]:
@@ -65,7 +48,7 @@ def test_a_requests_names_name_every_layout(client: TestClient, layout: str) -> 
 
 def test_a_requests_names_win_over_an_inline_models(client: TestClient) -> None:
     own = [f"axis_{i}" for i in range(1, 7)]
-    doc = {**copy.deepcopy(TWO_POINTS), "layout": "ros", "robot": _inline_paper_arm(
+    doc = {**copy.deepcopy(TWO_POINTS), "layout": "ros", "robot": inline_paper_arm(
         joint_names=own)}  # fmt: skip
     assert _names(client, doc) == [own, own]
     assert _names(client, {**doc, "joint_names": NAMES}) == [NAMES, NAMES]
@@ -86,7 +69,7 @@ def test_bad_names_are_located(client: TestClient, names: list[str], loc: list[A
 
 
 def test_an_inline_models_repeated_name_is_located(client: TestClient) -> None:
-    doc = {**TWO_POINTS, "robot": _inline_paper_arm(joint_names=list("abcdea"))}
+    doc = {**TWO_POINTS, "robot": inline_paper_arm(joint_names=list("abcdea"))}
     assert_problem(client.post("/v1/plan", json=doc), 422, ["body", "robot", "joint_names", 5],
                    "duplicate_joint_name")  # fmt: skip
 

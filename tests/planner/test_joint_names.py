@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import copy
 import json
-import math
-import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -27,10 +25,11 @@ from planner import (
     trajectory_to_dict,
 )
 from planner.__main__ import main
+from tests.arms import PAPER_PRESET, inline_paper_arm
 
 ROOT = Path(__file__).resolve().parents[2]
 SQUARE = json.loads((ROOT / "examples" / "square.json").read_text())
-PRESET = tomllib.loads((ROOT / "hiika" / "robots" / "paper-arm.toml").read_text())
+PRESET = PAPER_PRESET
 NAMES = ["shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3"]
 
 
@@ -40,21 +39,6 @@ def _request(**extra: Any) -> dict[str, Any]:
             "interpolation": {"densify": False}, **extra}  # fmt: skip
 
 
-def _inline_paper_arm(**extra: Any) -> dict[str, Any]:
-    """The paper arm as an inline model, from its preset file (degrees converted here)."""
-    dh, fl, lim = PRESET["dh"], PRESET["flange"], PRESET["limits"]
-    return {
-        "name": "inline-paper-arm",
-        "dh": {"a": dh["a"], "alpha": [math.radians(x) for x in dh["alpha_deg"]], "d": dh["d"],
-               "theta_offset": [math.radians(x) for x in dh["theta_offset_deg"]]},
-        "flange": {"a": fl["a"], "alpha": math.radians(fl["alpha_deg"]),
-                   "theta": math.radians(fl["theta_deg"]), "d": fl["d"]},
-        "limits": {"position": [[math.radians(lo), math.radians(hi)]
-                                for lo, hi in lim["position_deg"]],
-                   "velocity": lim["velocity"], "acceleration": lim["acceleration"],
-                   "jerk": lim["jerk"]},
-        **extra,
-    }  # fmt: skip
 
 
 def _names_in(doc: dict[str, Any], layout: str) -> list[list[str]]:
@@ -104,9 +88,9 @@ def test_request_names_appear_in_every_layout(layout: str, named_plan: Trajector
 
 def test_request_names_win_over_an_inline_models():
     own = [f"own_{i}" for i in range(6)]
-    args = parse_request(_request(robot=_inline_paper_arm(joint_names=own)))
+    args = parse_request(_request(robot=inline_paper_arm(joint_names=own)))
     assert args.robot.joint_names == tuple(own)
-    args = parse_request(_request(robot=_inline_paper_arm(joint_names=own), joint_names=NAMES))
+    args = parse_request(_request(robot=inline_paper_arm(joint_names=own), joint_names=NAMES))
     assert args.robot.joint_names == tuple(NAMES)
     # Only the names: the inline arm is still the paper arm's geometry and limits.
     preset = parse_request(_request()).robot
@@ -147,7 +131,7 @@ def test_a_repeated_name_says_which_and_where():
 
 def test_an_inline_models_repeated_name_is_refused_where_it_is():
     with pytest.raises(InvalidRequest) as err:
-        parse_request(_request(robot=_inline_paper_arm(joint_names=list("abcdeb"))))
+        parse_request(_request(robot=inline_paper_arm(joint_names=list("abcdeb"))))
     assert [loc for loc, _, _ in err.value.errors] == [("robot", "joint_names", 5)]
 
 

@@ -7,22 +7,7 @@ import pytest
 
 from hiika import forward_kinematics, load_robot, robot_names
 from planner.robot_model import flange_row, preset_model, resolve_robot
-
-
-def _rot_x(t: float) -> np.ndarray:
-    c, s = np.cos(t), np.sin(t)
-    return np.array([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1.0]])
-
-
-def _rot_z(t: float) -> np.ndarray:
-    c, s = np.cos(t), np.sin(t)
-    return np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
-
-
-def _trans(x: float, y: float, z: float) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, 3] = x, y, z
-    return T
+from tests.api.test_examples_module import rot_x, rot_z, trans
 
 
 def test_the_row_of_a_dh_transform_rebuilds_it() -> None:
@@ -30,10 +15,10 @@ def test_the_row_of_a_dh_transform_rebuilds_it() -> None:
     for _ in range(200):
         alpha, theta = rng.uniform(-np.pi, np.pi, 2)
         a, d = rng.uniform(-0.5, 0.5, 2)
-        T = _rot_x(alpha) @ _trans(a, 0, 0) @ _rot_z(theta) @ _trans(0, 0, d)
+        T = rot_x(alpha) @ trans(a, 0, 0) @ rot_z(theta) @ trans(0, 0, d)
         row = flange_row(T)
         assert row is not None
-        again = _rot_x(row.alpha) @ _trans(row.a, 0, 0) @ _rot_z(row.theta) @ _trans(0, 0, row.d)
+        again = rot_x(row.alpha) @ trans(row.a, 0, 0) @ rot_z(row.theta) @ trans(0, 0, row.d)
         assert np.abs(again - T).max() < 1e-14
 
 
@@ -42,7 +27,7 @@ def test_a_transform_that_is_no_dh_row_has_none() -> None:
     c, s = np.cos(0.3), np.sin(0.3)
     rot_y = np.array([[c, 0, s, 0], [0, 1, 0, 0], [-s, 0, c, 0], [0, 0, 0, 1.0]])
     assert flange_row(rot_y) is None
-    assert flange_row(_trans(0.0, 0.1, 0.0)) is None
+    assert flange_row(trans(0.0, 0.1, 0.0)) is None
 
 
 @pytest.mark.parametrize("name", robot_names())
