@@ -35,13 +35,14 @@ class LiveServer:
     proc: subprocess.Popen
     log: Path
 
-    def wait_ready(self, timeout: float = 120.0) -> None:
-        """Poll ``/readyz`` until it answers 200 (the pool is warm)."""
+    def wait_ready(self, timeout: float = 120.0, path: str = "/readyz") -> None:
+        """Poll ``path`` until it answers 200 (``/readyz``: the pool is warm; ``/healthz``: the
+        process answers)."""
         end = time.monotonic() + timeout
         while True:
             assert self.proc.poll() is None, self.log.read_text()
             try:
-                if httpx.get(f"{self.base}/readyz", timeout=2).status_code == 200:
+                if httpx.get(f"{self.base}{path}", timeout=2).status_code == 200:
                     return
             except httpx.TransportError:
                 pass

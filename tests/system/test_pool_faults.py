@@ -266,18 +266,6 @@ def _vm_size_mib(pid: int) -> float:
     raise AssertionError(f"no VmSize for pid {pid}")
 
 
-def _wait_for_health(s: LiveServer, timeout: float = 60.0) -> None:
-    end = time.monotonic() + timeout
-    while True:
-        try:
-            if httpx.get(f"{s.base}/healthz", timeout=2).status_code == 200:
-                return
-        except httpx.TransportError:
-            pass
-        assert time.monotonic() < end, "the server does not answer /healthz"
-        time.sleep(0.05)
-
-
 def test_a_cold_start_leaves_the_workers_their_memory(tmp_path: Path) -> None:
     """With an empty kernel cache (a fresh checkout), the kernels are compiled before the
     workers start, not in them: a worker that compiles keeps LLVM's address space, most of its
@@ -288,7 +276,7 @@ def test_a_cold_start_leaves_the_workers_their_memory(tmp_path: Path) -> None:
                      NUMBA_CACHE_DIR=str(cache)) as s:  # fmt: skip
         # While the kernels compile (some 25 s), a request is refused at once, 503 with
         # Retry-After: queued, it would wait for the warm-up and could pass its deadline there.
-        _wait_for_health(s)
+        s.wait_ready(60.0, path="/healthz")
         early = httpx.post(f"{s.base}/v1/fk", json={"positions": [[0.0] * 6]}, timeout=30)
         assert early.status_code == 503, early.text
         assert early.headers["retry-after"] and early.json()["errors"][0]["loc"] == ["server"]
