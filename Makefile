@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 HOST ?= 127.0.0.1
 PORT ?= 8000
 
-.PHONY: install lock test lint demo serve bench bench-ik bench-plan bench-api load-test examples examples-bundle lint-deploy test-deploy clean
+.PHONY: install lock test lint demo serve bench bench-ik bench-portable bench-plan bench-api load-test examples examples-bundle lint-deploy test-deploy clean
 DURATION ?= 60
 
 $(BIN)/python:
@@ -53,6 +53,9 @@ bench: bench-ik bench-plan bench-api
 
 bench-ik: $(STAMP)
 	$(BIN)/python benchmarks/bench_ik.py
+
+bench-portable: $(STAMP)
+	$(BIN)/python benchmarks/bench_portable.py
 
 bench-plan: $(STAMP)
 	$(BIN)/python benchmarks/bench_timing.py
