@@ -9,6 +9,8 @@ at most 16 KiB (h11's limit; more is a 400).
 from __future__ import annotations
 
 import argparse
+import signal
+import sys
 
 import uvicorn
 
@@ -26,6 +28,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--port", type=int, default=settings.port, help="port (HIIKA_PORT)")
     args = parser.parse_args(argv)
     configure_logging(settings.log_level, settings.log_json)
+    # uvicorn drains on SIGTERM, then raises the signal again with the handler that was there
+    # before it: the default one would end the process with status 143 (-15), which an init
+    # (compose's init: true) or a supervisor reports as a failure. A drained stop exits 0.
+    signal.signal(signal.SIGTERM, _exit_drained)
     uvicorn.run(
         create_app(settings),
         host=args.host,
@@ -36,6 +42,11 @@ def main(argv: list[str] | None = None) -> None:
         access_log=False,
         timeout_graceful_shutdown=10,
     )
+
+
+def _exit_drained(signum: int, frame: object) -> None:
+    """SIGTERM once uvicorn has drained and the lifespan has run to its end: exit 0."""
+    sys.exit(0)
 
 
 if __name__ == "__main__":

@@ -142,8 +142,9 @@ def test_sigterm_stops_the_server_and_frees_the_port(
     base, proc, log = server
     port = int(base.rsplit(":", 1)[1])
     proc.send_signal(signal.SIGTERM)
-    # uvicorn shuts down gracefully, then re-raises the signal it caught (exit status -15).
-    assert proc.wait(timeout=30) in (0, -signal.SIGTERM)
+    # uvicorn shuts down gracefully, then re-raises the signal it caught: the service's own
+    # handler makes that a clean exit (not -15, which an init reports as status 143).
+    assert proc.wait(timeout=30) == 0
     msgs = [json.loads(x).get("msg") for x in log.read_text().splitlines() if x.startswith("{")]
     assert "stopped" in msgs, "the lifespan did not run to its end (pool not shut down)"
     # No orphaned worker keeps the listening socket (the fork start method did).
