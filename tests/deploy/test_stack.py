@@ -217,15 +217,21 @@ def test_the_square_is_planned_through_nginx(client: httpx.Client,
     _report(request, f"the square through nginx: {resp.elapsed.total_seconds():.2f} s")
 
 
-def test_requests_spread_over_the_replicas(stack: Stack, client: httpx.Client) -> None:
-    """Each request carries its own X-Request-ID, which the replica that served it logs."""
-    ids = [f"spread-{uuid.uuid4().hex}" for _ in range(8 * REPLICAS)]
+def served_by(stack: Stack, client: httpx.Client, n: int) -> dict[str, int]:
+    """Send ``n`` requests through nginx, each with its own X-Request-ID, and count per replica
+    the ones it logged; each must be logged by exactly one."""
+    ids = [f"spread-{uuid.uuid4().hex}" for _ in range(n)]
     for rid in ids:
         resp = client.get("/v1/robots", headers={"X-Request-ID": rid})
         assert resp.status_code == 200 and resp.headers["X-Request-ID"] == rid, resp.text
     time.sleep(1.0)  # the last access lines reach podman's log files
     served = {name: sum(rid in stack.logs(name) for rid in ids) for name in stack.planners}
-    assert sum(served.values()) == len(ids), served  # each logged by exactly one replica
+    assert sum(served.values()) == len(ids), served
+    return served
+
+
+def test_requests_spread_over_the_replicas(stack: Stack, client: httpx.Client) -> None:
+    served = served_by(stack, client, 8 * REPLICAS)
     assert all(n > 0 for n in served.values()), served
 
 
@@ -277,6 +283,14 @@ def test_a_restarted_replica_is_ready_within_the_bound(
     assert seconds < READY_BOUND_S
     out = stack.exec(name, "python", "-c", FIRST_PLAN, check=True)
     assert out.stdout.strip() == "200", out
+    # A container started again may have a new address, and nginx resolved "planner" when it
+    # started: the README's step after recreating or scaling replicas is to restart nginx.
+    # Then the restarted replica gets its share of the traffic through nginx.
+    subprocess.run(["podman", "restart", "-t", "5", stack.nginx], env=environment(),
+                   check=True, capture_output=True)  # fmt: skip
+    stack.wait_healthy([stack.nginx], 60)
+    served = served_by(stack, client, 8 * REPLICAS)
+    assert served[name] > 0, served
 
 
 def test_sigterm_lets_an_in_flight_plan_finish(stack: Stack) -> None:
@@ -297,6 +311,7 @@ def test_sigterm_lets_an_in_flight_plan_finish(stack: Stack) -> None:
         client.stdin.flush()
         assert client.stdout.readline().strip() == "sent"
         time.sleep(1.0)  # the headers and half the body are in: uvicorn holds an open request
+        sent_at = time.time() - 1.0
         subprocess.run(["podman", "kill", "--signal", "TERM", target], env=environment(),
                        check=True, capture_output=True)  # fmt: skip
         time.sleep(1.0)  # uvicorn has begun its shutdown: it stops accepting, drains the rest
@@ -314,3 +329,17 @@ def test_sigterm_lets_an_in_flight_plan_finish(stack: Stack) -> None:
     assert int(samples) > 2, out
     logs = stack.logs(target)
     assert "Shutting down" in logs, logs[-2000:]
+    # A drained stop is a clean exit, under compose's init too (not 143, reported as a
+    # failure); the restart policy (unless-stopped) then starts the replica again.
+    codes: list[str] = []
+    for _ in range(100):
+        codes = subprocess.run(
+            ["podman", "events", "--stream=false", "--since", f"{int(sent_at)}",
+             "--filter", f"container={target}", "--filter", "event=died",
+             "--format", "{{.ContainerExitCode}}"],
+            env=environment(), capture_output=True, text=True, check=True,
+        ).stdout.split()  # fmt: skip
+        if codes:
+            break
+        time.sleep(0.2)
+    assert codes[:1] == ["0"], codes
