@@ -87,6 +87,6 @@ HEALTHCHECK --interval=10s --timeout=3s --start-period=30s --retries=3 \
 
 # The shell copies the caches, then execs python: python is PID 1 (or init's only child) and
 # gets SIGTERM itself; uvicorn drains, then the pool shuts down. Without a writable /tmp the
-# copy fails, and the service does not start (numba finds no cache directory it can write).
-ENTRYPOINT ["/bin/sh", "-c", "cp -R --preserve=timestamps /opt/warm/numba-cache/. \"$NUMBA_CACHE_DIR\" && cp -R --preserve=timestamps /opt/warm/matplotlib/. \"$MPLCONFIGDIR\" && exec \"$@\"", "--"]
+# copy fails, and the container exits 1 saying so (numba would find no cache it can write).
+ENTRYPOINT ["/bin/sh", "-c", "{ cp -R --preserve=timestamps /opt/warm/numba-cache/. \"$NUMBA_CACHE_DIR\" && cp -R --preserve=timestamps /opt/warm/matplotlib/. \"$MPLCONFIGDIR\"; } || { echo \"error: cannot copy the compiled kernels to $NUMBA_CACHE_DIR: /tmp must be writable (mount a tmpfs there: --tmpfs /tmp, or compose's tmpfs)\" >&2; exit 1; }; exec \"$@\"", "--"]
 CMD ["python", "-m", "api"]

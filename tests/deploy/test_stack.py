@@ -33,6 +33,7 @@ import pytest
 import hiika
 from tests.deploy.stack import (
     NGINX_IMAGE,
+    PLANNER_IMAGE,
     PORT,
     PYTHON_IMAGE,
     Stack,
@@ -343,3 +344,13 @@ def test_sigterm_lets_an_in_flight_plan_finish(stack: Stack) -> None:
             break
         time.sleep(0.2)
     assert codes[:1] == ["0"], codes
+
+
+def test_without_a_writable_tmp_the_container_says_what_it_needs(stack: Stack) -> None:
+    """The image needs a writable /tmp (compose gives it a tmpfs): without one it exits 1 at
+    once, naming the fix, rather than starting workers that would compile the kernels."""
+    p = subprocess.run(["podman", "run", "--rm", "--read-only", "--read-only-tmpfs=false",
+                        PLANNER_IMAGE], env=environment(), capture_output=True, text=True,
+                       timeout=120)  # fmt: skip
+    assert p.returncode == 1, (p.returncode, p.stderr[-2000:])
+    assert "/tmp must be writable" in p.stderr and "--tmpfs /tmp" in p.stderr, p.stderr
