@@ -24,6 +24,7 @@ from pydantic_core import CoreSchema, InitErrorDetails, core_schema
 
 from hiika import HiikaError, InvalidRobot, Robot, UnknownRobot, load_robot, robot_from_dict
 from hiika import robot_names as _robot_names
+from hiika.robot import dh_transform
 
 from .poses import Angle, DocumentModel, Length, Matrix4, document_error
 from .types import InvalidRequest, Loc
@@ -269,10 +270,7 @@ def flange_row(T: Any, tol: float = 1e-12) -> Flange | None:
     alpha = float(np.arctan2(-T[1, 2], T[2, 2]))
     a = float(T[0, 3])
     d = float(-np.sin(alpha) * T[1, 3] + np.cos(alpha) * T[2, 3])
-    ca, sa, ct, st = np.cos(alpha), np.sin(alpha), np.cos(theta), np.sin(theta)
-    row = np.array([[ct, -st, 0.0, a], [ca * st, ca * ct, -sa, -sa * d],
-                    [sa * st, sa * ct, ca, ca * d], [0.0, 0.0, 0.0, 1.0]])  # fmt: skip
-    if not np.allclose(row, T, rtol=0.0, atol=tol):
+    if not np.allclose(dh_transform(a, alpha, d, theta), T, rtol=0.0, atol=tol):
         return None
     return Flange(a=a + 0.0, alpha=alpha + 0.0, theta=theta + 0.0, d=d + 0.0)
 

@@ -94,8 +94,8 @@ class Stack:
     nginx: str = ""
     #: Per planner replica: seconds from its container's start to its first healthy check.
     ready_s: dict[str, float] = field(default_factory=dict)
-    #: Per planner replica: the statuses of its first plans, and the seconds to the first 200.
-    first_plans: dict[str, tuple[list[str], float]] = field(default_factory=dict)
+    #: Per planner replica: the status of its first plan, and the seconds it took.
+    first_plans: dict[str, tuple[str, float]] = field(default_factory=dict)
 
     def compose(self, *args: str, check: bool = True,
                 timeout: float = 600) -> subprocess.CompletedProcess[str]:  # fmt: skip

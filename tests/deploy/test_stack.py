@@ -121,9 +121,8 @@ def stack(request: pytest.FixtureRequest) -> Iterator[Stack]:
         for name, seconds in s.ready_s.items():
             _report(request, f"{name}: ready {seconds:.1f} s after its container started")
         s.first_plans = first_plans(s)
-        for name, (statuses, seconds) in s.first_plans.items():
-            _report(request, f"{name}: first plans (the square): {statuses}, the 200 after "
-                             f"{seconds:.1f} s")  # fmt: skip
+        for name, (status, seconds) in s.first_plans.items():
+            _report(request, f"{name}: first plan (the square): {status} after {seconds:.1f} s")
         yield s
     finally:
         s.down()
@@ -145,32 +144,15 @@ except urllib.error.HTTPError as e:
 """
 
 
-#: Tries of a replica's first plan: a try cut at the deadline still leaves in numba's cache
-#: (the container's /tmp) the functions it finished compiling, so the next one gets further.
-FIRST_PLAN_TRIES = 5
-
-
-def first_plans(stack: Stack) -> dict[str, tuple[list[str], float]]:
-    """Per replica, all at once: the statuses of its first plans until one is 200, and the
-    seconds to that one. /readyz answers once the IK kernels are compiled (or loaded), but a
-    first plan compiles the rest of the numba code unless the image carries it in its cache:
-    the figure says what a client meets first."""
+def first_plans(stack: Stack) -> dict[str, tuple[str, float]]:
+    """Per replica, all at once: the status of its first plan (the square) and the seconds it
+    took. Ready must mean ready to plan: nothing is left to compile after /readyz."""
     t0 = time.monotonic()
-    statuses: dict[str, list[str]] = {name: [] for name in stack.planners}
-    done: dict[str, float] = {}
-    for _ in range(FIRST_PLAN_TRIES):
-        todo = [n for n in stack.planners if n not in done]
-        if not todo:
-            break
-        procs = {name: subprocess.Popen(["podman", "exec", name, "python", "-c", FIRST_PLAN],
-                                        env=environment(), stdout=subprocess.PIPE, text=True)
-                 for name in todo}  # fmt: skip
-        for name, p in procs.items():
-            status = p.communicate(timeout=120)[0].strip()
-            statuses[name].append(status)
-            if status == "200":
-                done[name] = time.monotonic() - t0
-    return {n: (statuses[n], done.get(n, float("nan"))) for n in stack.planners}
+    procs = {name: subprocess.Popen(["podman", "exec", name, "python", "-c", FIRST_PLAN],
+                                    env=environment(), stdout=subprocess.PIPE, text=True)
+             for name in stack.planners}  # fmt: skip
+    return {name: (p.communicate(timeout=120)[0].strip(), time.monotonic() - t0)
+            for name, p in procs.items()}  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -201,7 +183,7 @@ def test_every_replica_becomes_ready(stack: Stack, request: pytest.FixtureReques
     worst = max(stack.ready_s.values())
     _report(request, f"slowest of {REPLICAS} replicas started at once: ready after {worst:.1f} s")
     # Ready means ready to plan: each replica's first plan succeeds, at the first try.
-    assert all(st[:1] == ["200"] for st, _ in stack.first_plans.values()), stack.first_plans
+    assert all(st == "200" for st, _ in stack.first_plans.values()), stack.first_plans
 
 
 def test_the_square_is_planned_through_nginx(client: httpx.Client,
