@@ -1,9 +1,9 @@
 """``python -m api --host H --port P``: run the service with uvicorn.
 
 uvicorn runs its h11 protocol subclassed (:mod:`api.server`): a request head must arrive within
-``HIIKA_HEADER_TIMEOUT_S``, and the server's own 400 and 408 are problem+json. An idle
+``HIIKA_HEADER_TIMEOUT_S``, and the server's own 400, 408 and 431 are problem+json. An idle
 keep-alive connection is closed after 5 s (uvicorn's ``timeout_keep_alive``), a request head is
-at most 16 KiB (h11's limit; more is a 400).
+at most 16 KiB (h11's limit; more is a 431).
 """
 
 from __future__ import annotations

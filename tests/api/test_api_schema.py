@@ -15,12 +15,13 @@ from typing import Any
 import hypothesis
 import pytest
 import schemathesis
-from api_helpers import make_settings
+from api_helpers import LIMITS, make_settings
 from openapi_spec_validator import validate
 from schemathesis.python import asgi
 from schemathesis.specs.openapi import checks as openapi_checks
 
 from api import create_app
+from api.examples import POSE_A, Q_A
 
 #: Examples per operation; about 8 operations, so a few hundred cases in all.
 MAX_EXAMPLES = 40
@@ -329,10 +330,6 @@ def test_stage_times_refuse_an_unknown_stage_and_a_null():
 def test_the_document_bounds_lists_as_this_server_does(client: Any) -> None:
     """maxItems of waypoints, poses and joint vectors are this server's settings: one more is
     refused (too_long, located), as many is not refused for its length."""
-    from api_helpers import LIMITS
-
-    from api.examples import POSE_A, Q_A
-
     schemas = client.get("/openapi.json").json()["components"]["schemas"]
     cases = (("PlanRequest", "waypoints", "max_waypoints", "/v1/plan", POSE_A),
              ("IKRequest", "poses", "max_poses", "/v1/ik", POSE_A),
