@@ -201,8 +201,10 @@ def _validation_errors(err: ValidationError) -> tuple[dict[str, Any], ...]:
                  for e in err.errors(include_url=False))  # fmt: skip
 
 
-def _parse(model: type[BaseModel], body: bytes) -> tuple[Any, JobResult | None]:
-    """Parse and validate a request body as FastAPI does for a body parameter of ``model``.
+def _parse(model: type[BaseModel], body: bytes,
+           bound: tuple[str, int]) -> tuple[Any, JobResult | None]:  # fmt: skip
+    """Parse and validate a request body as FastAPI does for a body parameter of ``model``,
+    then bound the length of its list field ``bound = (field, limit)`` (the server's setting).
 
     The same steps (``json.loads``, then ``validate_python``; an empty body is a missing
     body) and the same error items, so the problem answered is the one FastAPI's own parsing
@@ -223,9 +225,14 @@ def _parse(model: type[BaseModel], body: bytes) -> tuple[Any, JobResult | None]:
     except ValueError:  # bytes in no JSON encoding: FastAPI's 400 (not a JSONDecodeError)
         return None, JobResult(problem=_UNREADABLE, outcome="invalid")
     try:
-        return model.model_validate(value, from_attributes=True), None
+        req = model.model_validate(value, from_attributes=True)
     except ValidationError as err:
         return None, JobResult(invalid=_validation_errors(err), outcome="invalid")
+    field, limit = bound
+    n = len(getattr(req, field))
+    if n > limit:
+        return None, JobResult(problem=too_many(field, n, limit), outcome="invalid")
+    return req, None
 
 
 _UNREADABLE_MSG = "There was an error parsing the body"
@@ -350,11 +357,9 @@ def run_ik(body: bytes, max_poses: int, deadline_s: float, submitted: float) -> 
 
 
 def _run_ik(body: bytes, max_poses: int, deadline_s: float, submitted: float) -> JobResult:
-    req, failed = _parse(IKRequest, body)
+    req, failed = _parse(IKRequest, body, ("poses", max_poses))
     if failed is not None:
         return failed
-    if len(req.poses) > max_poses:
-        return JobResult(problem=too_many("poses", len(req.poses), max_poses), outcome="invalid")
     remaining = deadline_s - (time.time() - submitted)
     if remaining <= 0:
         return _expired(deadline_s)
@@ -378,12 +383,9 @@ def run_fk(body: bytes, max_joint_vectors: int, deadline_s: float, submitted: fl
 
 def _run_fk(body: bytes, max_joint_vectors: int, deadline_s: float, submitted: float
             ) -> JobResult:  # fmt: skip
-    req, failed = _parse(FKRequest, body)
+    req, failed = _parse(FKRequest, body, ("positions", max_joint_vectors))
     if failed is not None:
         return failed
-    n = len(req.positions)
-    if n > max_joint_vectors:
-        return JobResult(problem=too_many("positions", n, max_joint_vectors), outcome="invalid")
     if time.time() - submitted > deadline_s:
         return _expired(deadline_s)
     robot = req.robot if isinstance(req.robot, str) else req.robot.model_dump(
@@ -462,12 +464,9 @@ def check_plan(
 def _check_plan(
     body: bytes, max_waypoints: int, default_deadline_s: float, max_deadline_s: float
 ) -> JobResult:
-    req, failed = _parse(PlanRequest, body)
+    req, failed = _parse(PlanRequest, body, ("waypoints", max_waypoints))
     if failed is not None:
         return failed
-    m = len(req.waypoints)
-    if m > max_waypoints:
-        return JobResult(problem=too_many("waypoints", m, max_waypoints), outcome="invalid")
     return JobResult(deadline_s=min(req.deadline_s or default_deadline_s, max_deadline_s))
 
 
